@@ -1,0 +1,1 @@
+"""The PC controller: CLI, FastAPI server, µC bridge, camera, virtual robot."""

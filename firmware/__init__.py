@@ -1,0 +1,1 @@
+"""The µC program (MicroPython-compatible), its byte protocol and a simulated machine."""

@@ -1,0 +1,23 @@
+"""Parameters, table geometry, the batch JAX simulator, pool rules and the shot planner.
+
+Public API (DESIGN.md):
+    physics.Params, physics.simulate(balls, angles, speeds, params, paths=False), physics.plan(...)
+"""
+
+from physics.errors import BadInput
+from physics.params import Params
+
+__all__ = ["BadInput", "Params", "simulate", "plan"]
+
+
+def __getattr__(name):
+    # JAX loads only when the simulator or planner is first used.
+    if name == "simulate":
+        from physics.simulate import simulate
+
+        return simulate
+    if name == "plan":
+        from physics.planner import plan
+
+        return plan
+    raise AttributeError(name)

@@ -1,0 +1,245 @@
+"""The one frozen parameters object of poolbot: every constant of the table, balls, physics,
+powers, robot and planner, with its unit and source.
+
+Loaded from a TOML file (``poolbot.toml``; every key optional) and overridable by environment
+variables ``POOLBOT_<SECTION>_<KEY>`` (for example ``POOLBOT_PHYSICS_SLIDING_FRICTION=0.18``).
+Values marked *to be measured* are sourced estimates a user should measure on their own table.
+
+Each section is a frozen dataclass; ``Params`` holds one of each. Change with
+``dataclasses.replace`` or :meth:`Params.with_values`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from physics.errors import BadInput
+
+
+@dataclass(frozen=True)
+class Table:
+    """Playing surface between the cushion noses (seed §7.1)."""
+
+    length: float = 1.848  # L, m, along x
+    width: float = 0.921  # W, m, along y
+    corner_mouth: float = 0.1  # w_c, m; 0 = no corner pockets
+    side_mouth: float = 0.114  # w_s, m; 0 = no side pockets
+
+
+@dataclass(frozen=True)
+class Ball:
+    radius: float = 0.0286  # R, m (seed §7.1; WPA 57.15 mm diameter)
+    mass: float = 0.163  # m, kg
+
+
+@dataclass(frozen=True)
+class Physics:
+    restitution_ball: float = 0.96  # C_Rb, seed §7.1
+    restitution_cushion: float = 0.866  # C_Rw, seed §7.1
+    # Coulomb friction of ball on cushion; 0 = seed eq. (3), parallel component unchanged.
+    cushion_friction: float = 0.0
+    sliding_friction: float = 0.2  # mu_s, ball-cloth sliding; to be measured (pooltool 0.2)
+    rolling_friction: float = 0.01  # mu_r, rolling resistance; to be measured (pooltool 0.01)
+    gravity: float = 9.807  # g, m/s^2
+    sink_speed: float = 6.0  # v_sink, m/s: a faster ball rattles out; to be measured
+    time_step: float = 0.01  # T, s: sampling of recorded paths (the simulator is event-driven)
+
+
+@dataclass(frozen=True)
+class Powers:
+    # Cue-ball launch speed of power 1, 2, 3 (soft, medium, hard), m/s; to be measured.
+    speeds: tuple[float, ...] = (1.0, 2.5, 4.5)
+
+
+@dataclass(frozen=True)
+class Machine:
+    """The gantry robot: where the striker tip can be placed and what it occupies."""
+
+    x_range: tuple[float, float] = (0.0, 1.848)  # reachable striker-tip x, m (table frame)
+    y_range: tuple[float, float] = (0.0, 0.921)  # reachable striker-tip y, m
+    standoff: float = 0.01  # gap between striker tip and cue-ball surface before the stroke, m
+    striker_length: float = 0.12  # striker body behind its tip, along the shot line, m
+    striker_width: float = 0.03  # striker body width, m
+    park_positions: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.848, 0.921))
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Execution noise of the robot (1 sigma), used for robust planning and self-play."""
+
+    angle_deg: float = 0.25  # aim error, degrees
+    speed_rel: float = 0.03  # launch speed error, fraction
+    position: float = 0.001  # cue-ball contact point / table-state error, m
+
+
+@dataclass(frozen=True)
+class Planner:
+    angle_step_deg: float = 0.25  # candidate sweep increment, degrees (1440 angles)
+    robust_top: int = 24  # candidates re-simulated under noise
+    robust_samples: int = 32  # noise samples per re-simulated candidate
+    # Outcome weights (rules of 8-ball), score units.
+    weight_pot: float = 1.0
+    weight_foul: float = -1.0
+    weight_scratch: float = -1.5
+    weight_win: float = 10.0
+    weight_loss: float = -10.0
+    weight_position: float = 0.5  # value of the next shot's success probability
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The synthetic camera and the vision stage."""
+
+    elevation_deg: float = 60.0  # camera elevation above the cloth plane, degrees
+    image_width: int = 4032
+    image_height: int = 3024
+    cloth_color: tuple[int, int, int] = (40, 110, 60)  # RGB
+
+
+@dataclass(frozen=True)
+class Serial:
+    baudrate: int = 115200
+    receipt_timeout: float = 0.5  # s, wait for a 200 before resending
+    attempts: int = 5
+
+
+@dataclass(frozen=True)
+class Params:
+    """Every parameter of poolbot. ``Params()`` holds the defaults."""
+
+    table: Table = field(default_factory=Table)
+    ball: Ball = field(default_factory=Ball)
+    physics: Physics = field(default_factory=Physics)
+    powers: Powers = field(default_factory=Powers)
+    machine: Machine = field(default_factory=Machine)
+    noise: Noise = field(default_factory=Noise)
+    planner: Planner = field(default_factory=Planner)
+    camera: Camera = field(default_factory=Camera)
+    serial: Serial = field(default_factory=Serial)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None, env: dict | None = None) -> Params:
+        """Defaults, then the TOML file at ``path`` (if given), then ``POOLBOT_*`` variables."""
+        data: dict[str, dict[str, Any]] = {}
+        if path is not None:
+            p = Path(path)
+            try:
+                data = tomllib.loads(p.read_text(encoding="utf-8"))
+            except FileNotFoundError:
+                raise BadInput(
+                    f"parameters file {p} not found", hint="give an existing poolbot.toml"
+                ) from None
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+                raise BadInput(
+                    f"parameters file {p} is not valid TOML: {exc}",
+                    hint="see the parameters file in DESIGN.md for the format",
+                ) from None
+        env = os.environ if env is None else env
+        for key, text in env.items():
+            if not key.startswith("POOLBOT_"):
+                continue
+            rest = key[len("POOLBOT_") :].lower()
+            for section in (f.name for f in fields(cls)):
+                if rest.startswith(section + "_"):
+                    data.setdefault(section, {})[rest[len(section) + 1 :]] = _parse_env(text)
+                    break
+        return cls().with_values(data)
+
+    def with_values(self, data: dict[str, dict[str, Any]]) -> Params:
+        """A copy with ``{section: {key: value}}`` applied, each value checked against its type."""
+        sections = {}
+        for f in fields(self):
+            current = getattr(self, f.name)
+            given = data.get(f.name, {})
+            if not isinstance(given, dict):
+                raise BadInput(f"[{f.name}] must be a table of keys", hint="see DESIGN.md")
+            known = {g.name: g for g in fields(current)}
+            changes = {}
+            for key, value in given.items():
+                if key not in known:
+                    raise BadInput(
+                        f"unknown parameter {f.name}.{key}",
+                        hint=f"known keys of [{f.name}]: {', '.join(sorted(known))}",
+                    )
+                changes[key] = _coerce(f"{f.name}.{key}", getattr(current, key), value)
+            sections[f.name] = dataclasses.replace(current, **changes)
+        unknown = set(data) - set(sections)
+        if unknown:
+            raise BadInput(
+                f"unknown parameter section(s) {sorted(unknown)}",
+                hint=f"known sections: {', '.join(sections)}",
+            )
+        out = Params(**sections)
+        out.validate()
+        return out
+
+    def validate(self) -> None:
+        t, b, ph = self.table, self.ball, self.physics
+        checks = [
+            (t.length > 4 * b.radius and t.width > 4 * b.radius, "table smaller than two balls"),
+            (b.radius > 0 and b.mass > 0, "ball radius and mass must be positive"),
+            (0 <= ph.restitution_ball <= 1, "restitution_ball must be in [0, 1]"),
+            (0 <= ph.restitution_cushion <= 1, "restitution_cushion must be in [0, 1]"),
+            (ph.sliding_friction > 0 and ph.rolling_friction > 0, "friction must be positive"),
+            (ph.cushion_friction >= 0, "cushion_friction must be >= 0"),
+            (ph.gravity > 0 and ph.time_step > 0, "gravity and time_step must be positive"),
+            (t.corner_mouth >= 0 and t.side_mouth >= 0, "pocket mouths must be >= 0"),
+            (len(self.powers.speeds) == 3, "powers.speeds needs three speeds (power 1, 2, 3)"),
+            (all(s > 0 for s in self.powers.speeds), "power speeds must be positive"),
+        ]
+        for ok, what in checks:
+            if not ok:
+                raise BadInput(f"invalid parameters: {what}", hint="fix poolbot.toml")
+
+    def power_speed(self, power: int) -> float:
+        """Cue-ball launch speed of power 1, 2 or 3, m/s."""
+        if power not in (1, 2, 3):
+            raise BadInput(f"power must be 1, 2 or 3, not {power}", hint="use --power 1|2|3")
+        return float(self.powers.speeds[power - 1])
+
+
+def _parse_env(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _coerce(name: str, default: Any, value: Any) -> Any:
+    try:
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if isinstance(default, int):
+            if isinstance(value, float) and not value.is_integer():
+                raise TypeError
+            return int(value)
+        if isinstance(default, float):
+            v = float(value)
+            if not math.isfinite(v):
+                raise TypeError
+            return v
+        if isinstance(default, tuple):
+            if not isinstance(value, list | tuple):
+                raise TypeError
+            if default and isinstance(default[0], tuple):
+                return tuple(tuple(float(c) for c in item) for item in value)
+            kind = type(default[0]) if default else float
+            return tuple(kind(v) for v in value)
+        if isinstance(default, str):
+            return str(value)
+    except (TypeError, ValueError):
+        pass
+    else:
+        return value
+    raise BadInput(
+        f"parameter {name} = {value!r} has the wrong type (default {default!r})",
+        hint="see DESIGN.md for the parameters file",
+    )

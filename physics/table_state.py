@@ -1,0 +1,194 @@
+"""The table-state file (seed §9.2): 16 lines ``x, y`` in metres, ``nan, nan`` for an absent ball.
+
+Reading validates the state against the table (DESIGN.md): wrong line count, text that is not two
+numbers, a centre off the table or inside a pocket mouth, two balls overlapping by more than
+2 mm, no cue ball. Each problem is a :class:`BadInput` naming the line and carrying the seed's
+troubleshooting hints (seed §8.2.1). JSON (``[[x, y] or null × 16]``) goes through the same checks.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from physics.errors import BadInput
+from physics.params import Params
+
+N_BALLS = 16
+OVERLAP_TOLERANCE = 0.002  # m: two centres closer than 2R - this are "on top of each other"
+EDGE_TOLERANCE = 0.001  # m: a detected centre may sit this far past the cushion line
+
+HINT_VISION = (
+    "check the lighting (no glare or deep shadows), remove obstructions (cue, hands) from the "
+    "camera's view, and take balls that are in view but off the table out of the picture"
+)
+
+
+def parse(text: str, params: Params | None = None) -> np.ndarray:
+    """Table-state text → ``(16, 2)`` float array, NaN rows for absent balls; validated."""
+    lines = text.split("\n")
+    if lines and lines[-1] == "":
+        lines = lines[:-1]
+    if len(lines) != N_BALLS:
+        raise BadInput(
+            f"table state has {len(lines)} lines, expected exactly 16 (one per ball 0-15)",
+            hint="line n holds 'x, y' of ball n, or 'nan, nan' for a ball not on the table",
+            code="invalid_table_state",
+        )
+    balls = np.full((N_BALLS, 2), np.nan)
+    for n, line in enumerate(lines):
+        parts = [p.strip() for p in line.split(",")]
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            x, y = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise BadInput(
+                f"line {n + 1} (ball {n}): {line.strip()[:40]!r} is not two numbers 'x, y'",
+                hint="write 'x, y' in metres, or 'nan, nan' for a ball not on the table",
+                code="invalid_table_state",
+            ) from None
+        if math.isnan(x) != math.isnan(y) or math.isinf(x) or math.isinf(y):
+            raise BadInput(
+                f"line {n + 1} (ball {n}): both coordinates must be numbers, or both nan",
+                hint="write 'nan, nan' for a ball not on the table",
+                code="invalid_table_state",
+            )
+        balls[n] = (x, y)
+    return validate(balls, params)
+
+
+def from_json(rows, params: Params | None = None) -> np.ndarray:
+    """``[[x, y] or null × 16]`` → ``(16, 2)`` array; validated."""
+    if not isinstance(rows, list | tuple) or len(rows) != N_BALLS:
+        n = len(rows) if isinstance(rows, list | tuple) else "no"
+        raise BadInput(
+            f"balls must be a list of 16 entries, got {n}",
+            hint="give [x, y] in metres for each ball 0-15, null for a ball not on the table",
+            code="invalid_table_state",
+        )
+    balls = np.full((N_BALLS, 2), np.nan)
+    for n, row in enumerate(rows):
+        if row is None:
+            continue
+        try:
+            x, y = (float(v) for v in row)
+        except (TypeError, ValueError):
+            raise BadInput(
+                f"ball {n}: {row!r} is not [x, y]",
+                hint="give [x, y] in metres, or null for a ball not on the table",
+                code="invalid_table_state",
+            ) from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise BadInput(
+                f"ball {n}: coordinates must be finite numbers",
+                hint="use null for a ball not on the table",
+                code="invalid_table_state",
+            )
+        balls[n] = (x, y)
+    return validate(balls, params)
+
+
+def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
+    """Check a ``(16, 2)`` state against the table; returns it as float64."""
+    params = params or Params()
+    balls = np.asarray(balls, dtype=np.float64)
+    if balls.shape != (N_BALLS, 2):
+        raise BadInput(
+            f"table state must hold 16 balls × (x, y), got shape {balls.shape}",
+            hint="more than 16 balls were found: " + HINT_VISION,
+            code="invalid_table_state",
+        )
+    present = ~np.isnan(balls[:, 0])
+    if not present.any():
+        raise BadInput(
+            "no balls on the table", hint=HINT_VISION, code="invalid_table_state"
+        )
+    if not present[0]:
+        raise BadInput(
+            "no cue ball (ball 0) on the table",
+            hint="place the cue ball on the table; " + HINT_VISION,
+            code="invalid_table_state",
+        )
+    R, L, W = params.ball.radius, params.table.length, params.table.width
+    for n in np.flatnonzero(present):
+        x, y = balls[n]
+        e = EDGE_TOLERANCE
+        if not (R - e <= x <= L - R + e and R - e <= y <= W - R + e):
+            raise BadInput(
+                f"ball {n} at ({x:.4f}, {y:.4f}) is off the table "
+                f"(centres lie in [{R:.4f}, {L - R:.4f}] × [{R:.4f}, {W - R:.4f}] m)",
+                hint="balls in view but off the table confuse the camera: " + HINT_VISION,
+                code="invalid_table_state",
+            )
+        pocket = in_pocket(x, y, params)
+        if pocket >= 0:
+            raise BadInput(
+                f"ball {n} at ({x:.4f}, {y:.4f}) is inside the mouth of pocket {pocket}",
+                hint="a ball there has fallen in: take it out, or " + HINT_VISION,
+                code="invalid_table_state",
+            )
+    idx = np.flatnonzero(present)
+    pts = balls[idx]
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    iu = np.triu_indices(len(idx), 1)
+    bad = d[iu] < 2 * R - OVERLAP_TOLERANCE
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        a, b = idx[iu[0][k]], idx[iu[1][k]]
+        raise BadInput(
+            f"balls {a} and {b} overlap by {(2 * R - d[iu][k]) * 1000:.1f} mm "
+            f"(centres {d[iu][k] * 1000:.1f} mm apart, a ball is {2 * R * 1000:.1f} mm wide)",
+            hint="two balls cannot be on top of each other: " + HINT_VISION,
+            code="invalid_table_state",
+        )
+    return balls
+
+
+def in_pocket(x: float, y: float, params: Params) -> int:
+    """Pocket number whose mouth region holds centre (x, y) beyond its drop line, else -1."""
+    t = params.table
+    L, W = t.length, t.width
+    c = t.corner_mouth / math.sqrt(2)
+    if t.corner_mouth > 0:
+        for k, (px, py) in ((0, (0, 0)), (2, (L, 0)), (3, (L, W)), (5, (0, W))):
+            if abs(x - px) + abs(y - py) < c:
+                return k
+    if t.side_mouth > 0:
+        h = t.side_mouth / 2
+        if abs(x - L / 2) < h and (y < 0 or y > W):
+            return 1 if y < 0 else 4
+    return -1
+
+
+def format_state(balls: np.ndarray) -> str:
+    """``(16, 2)`` → the 16-line file text (4+ decimals, ``nan, nan`` for absent)."""
+    out = []
+    for x, y in np.asarray(balls, float):
+        out.append("nan, nan" if np.isnan(x) or np.isnan(y) else f"{x:.6f}, {y:.6f}")
+    return "\n".join(out) + "\n"
+
+
+def read(path: str | Path, params: Params | None = None) -> np.ndarray:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"{p} not found", hint="give a table-state file or a photo") from None
+    except UnicodeDecodeError:
+        raise BadInput(
+            f"{p} is not a UTF-8 text table-state file",
+            hint="for a photo, use a .jpg/.png name; a state file has 16 lines 'x, y'",
+            code="invalid_table_state",
+        ) from None
+    return parse(text, params)
+
+
+def write(path: str | Path, balls: np.ndarray) -> None:
+    Path(path).write_text(format_state(balls), encoding="utf-8")
+
+
+def to_json(balls: np.ndarray) -> list:
+    return [None if np.isnan(x) else [float(x), float(y)] for x, y in np.asarray(balls, float)]

@@ -1,0 +1,5 @@
+"""Shared test setup: JAX on the CPU."""
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")

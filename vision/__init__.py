@@ -1,0 +1,1 @@
+"""Photo → table state, and the synthetic camera."""

@@ -1,0 +1,1 @@
+"""Static dashboard and phone camera page, served by app/."""
