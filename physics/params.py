@@ -64,8 +64,12 @@ class Machine:
     x_range: tuple[float, float] = (0.0, 1.848)  # reachable striker-tip x, m (table frame)
     y_range: tuple[float, float] = (0.0, 0.921)  # reachable striker-tip y, m
     standoff: float = 0.01  # gap between striker tip and cue-ball surface before the stroke, m
-    striker_length: float = 0.12  # striker body behind its tip, along the shot line, m
-    striker_width: float = 0.03  # striker body width, m
+    # The striker's low part (at ball-centre height, below the cushion tops) behind its tip,
+    # along the shot line: it must clear every other ball and stay inside the cushion noses.
+    # The carriage above it clears balls and rails. Both to be measured on the real machine.
+    striker_length: float = 0.06  # m
+    striker_width: float = 0.03  # m
+    clearance: float = 0.002  # least gap between the striker footprint and a ball, m
     park_positions: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.848, 0.921))
 
 
@@ -90,6 +94,15 @@ class Planner:
     weight_win: float = 10.0
     weight_loss: float = -10.0
     weight_position: float = 0.5  # value of the next shot's success probability
+    weight_opponent_pot: float = -0.2  # an opponent's ball pocketed (no foul, but helps them)
+    alternatives: int = 3  # runner-up shots reported with a plan
+    sweep_bucket: int = 1024  # sweep batches are padded to a multiple of this (no recompiles)
+    robust_separation_deg: float = 0.5  # least angle between two candidates of one power
+    seed: int = 0  # seed of the noise samples of the robustness stage (plans are repeatable)
+    # Cheap next-shot estimate (position play): cut angles above this count as impossible, and
+    # a pocket's usable half-opening is 0.5 * mouth * cos(approach) - pocket_allowance * R.
+    max_cut_deg: float = 80.0
+    pocket_allowance: float = 0.5
 
 
 @dataclass(frozen=True)
