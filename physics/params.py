@@ -122,7 +122,7 @@ class Serial:
     baudrate: int = 115200  # 8N1
     receipt_timeout: float = 0.5  # s, wait for a 200 after a shot frame before resending
     attempts: int = 5  # tries of every hop (shot frame, capture request) before the user is told
-    frame_timeout: float = 5.0  # s, wait for a camera frame after a capture request
+    photo_timeout: float = 5.0  # s, wait for a camera photo after a capture request
     upload_limit: int = 25_000_000  # bytes, largest photo an HTTP client may upload
 
 
