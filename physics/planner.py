@@ -1,0 +1,352 @@
+"""The shot planner (the seed's InferenceEngine): table state + group → the shot to take, and why.
+
+``plan(balls, group, params, game)`` runs three stages, each one batched call of the simulator:
+
+1. **Sweep.** Every cue-ball direction at ``planner.angle_step_deg`` (default 0.25°, 1440 angles)
+   plus the exact ghost-ball direction of every (legal ball, pocket), each at the three powers.
+   Shots the robot cannot take (``physics.robot``) are dropped before simulating; the batch is
+   padded to a multiple of ``planner.sweep_bucket`` so that its size stays stable. Each shot is
+   judged by the game's rules (``physics.rules``) into a score.
+2. **Robustness.** The ``robust_top`` best legal candidates (ranked by their score blended with
+   the score of their angular neighbourhood, at least ``robust_separation_deg`` apart) are
+   re-simulated ``robust_samples`` times each under the execution noise of ``params.noise``,
+   all samples in one call. The simulator takes one table state per batch, so the position error
+   (cue ball and object ball, σ_p) is folded into the aim error as ``√(σ_a² + (σ_p / d)²)``, ``d``
+   the gap from the cue ball to the ball it first touches.
+3. **Position play.** Every noisy sample that pots and keeps the visit going adds
+   ``weight_position ×`` the cheap next-shot chance from where its cue ball stopped
+   (``physics.position``). The shot with the best expected score wins (ties: the higher success
+   probability); the runners-up are reported as alternatives.
+
+Then the chosen shot is simulated once more with paths, for drawing.
+
+Decisions: a table with no legal shot (every shot the robot can take fouls, or no ball to play)
+gives a :class:`Plan` whose ``shot`` is None, with a ``message`` and a ``hint`` — not an error,
+as the input was valid (seed §8.2.2: the PC then does not answer the µC). When no candidate pots,
+the legal shot with the best expected score (a safety) is proposed. Noise samples are seeded by
+``planner.seed``, so a plan is repeatable.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from physics import position, robot, rules, table_state
+from physics.errors import BadInput
+from physics.params import Params
+
+NO_SHOT_HINT = (
+    "no shot will be sent: move the cue ball or press cancel; check the table state "
+    "(lighting, obstructions) if balls are missing or misplaced"
+)
+
+
+@dataclass
+class Plan:
+    """A planned shot and its reasons (``to_json`` gives the HTTP API's plan object)."""
+
+    shot: robot.Shot | None
+    score: float | None
+    success_probability: float
+    predicted: dict | None
+    balls: np.ndarray
+    group: str
+    on_eight: bool
+    paths: dict | None = None
+    alternatives: list[dict] = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    counts: dict = field(default_factory=dict)
+    message: str = ""
+    hint: str = ""
+
+    def to_json(self) -> dict:
+        return {
+            "shot": self.shot.to_json() if self.shot else None,
+            "score": self.score,
+            "success_probability": self.success_probability,
+            "predicted": self.predicted,
+            "paths": self.paths,
+            "alternatives": self.alternatives,
+            "balls": table_state.to_json(self.balls),
+            "group": self.group,
+            "on_eight": self.on_eight,
+            "timings": self.timings,
+            "counts": self.counts,
+            "message": self.message,
+            "hint": self.hint,
+        }
+
+
+def _simulate(balls, angles, speeds, params, paths=False):
+    from physics import simulate
+
+    return simulate(balls, angles, speeds, params, paths=paths)
+
+
+def _circular_smooth(values: np.ndarray, sigma_steps: float) -> np.ndarray:
+    """Gaussian smoothing along the last (circular) axis."""
+    half = max(1, int(math.ceil(3 * sigma_steps)))
+    offsets = np.arange(-half, half + 1)
+    kernel = np.exp(-0.5 * (offsets / max(sigma_steps, 1e-9)) ** 2)
+    kernel /= kernel.sum()
+    out = np.zeros_like(values)
+    for k, w in zip(offsets, kernel, strict=True):
+        out += w * np.roll(values, -k, axis=-1)
+    return out
+
+
+def _ghost_angles(balls: np.ndarray, legal: frozenset[int], params: Params) -> np.ndarray:
+    """Cue-ball directions to the ghost ball of every (legal ball, existing pocket) whose cut is
+    below 90°."""
+    ids = sorted(legal)
+    if not ids:
+        return np.zeros(0)
+    aims, _, _, present = position.pocket_aims(params)
+    R = params.ball.radius
+    obj = balls[ids][:, None, :]  # (B, 1, 2)
+    u = aims[None] - obj
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    ghost = obj - 2 * R * u
+    a = ghost - balls[0]
+    cos_cut = (a * u).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1), 1e-12)
+    ok = present[None] & (cos_cut > 0)
+    return np.mod(np.arctan2(a[..., 1], a[..., 0])[ok], 2 * math.pi)
+
+
+def _predicted(sim, i: int) -> dict:
+    fc = int(sim.first_contact[i])
+    pocketed = [[int(b), int(p)] for b, p in enumerate(sim.pocket[i]) if p >= 0]
+    return {
+        "first_contact": fc if fc >= 0 else None,
+        "pocketed": pocketed,
+        "scratch": bool(sim.pocket[i][0] >= 0),
+        "cushion_after_contact": bool(sim.cushion_after_contact[i]),
+    }
+
+
+def _paths_json(sim, balls: np.ndarray) -> dict:
+    """Sampled paths of every ball that moves, cut at rest (or when pocketed)."""
+    dt = float(sim.dt)
+    track = np.asarray(sim.paths[0])  # (T, 16, 2)
+    n = min(len(track), int(math.ceil(float(sim.rest_time[0]) / dt)) + 2)
+    out = {}
+    for b in np.flatnonzero(~np.isnan(balls[:, 0])):
+        pts = track[:n, b]
+        gone = np.flatnonzero(np.isnan(pts[:, 0]))
+        pts = pts[: gone[0]] if len(gone) else pts
+        if len(pts) and np.abs(pts - balls[b]).max() > 1e-6 or len(gone):
+            out[str(int(b))] = np.round(pts, 5).tolist()
+    return {"dt": dt, "balls": out}
+
+
+def _no_shot(balls, group, on_eight, message, timings, counts) -> Plan:
+    return Plan(
+        shot=None, score=None, success_probability=0.0, predicted=None, balls=balls,
+        group=group, on_eight=on_eight, timings=timings, counts=counts, message=message,
+        hint=NO_SHOT_HINT,
+    )  # fmt: skip
+
+
+def plan(
+    balls,
+    group: str = "open",
+    params: Params | None = None,
+    game=None,
+    *,
+    rules_name: str = "eight_ball",
+    paths: bool = True,
+) -> Plan:
+    """Plan the robot's next shot.
+
+    balls: ``(16, 2)`` centres in m, NaN rows for balls not on the table. group: the robot's
+    group, ``"open"``, ``"solids"`` or ``"stripes"``; a ``game`` (``physics.game.GameRecord``)
+    given instead supplies the group and the rules. ``paths=False`` skips the drawing paths.
+    """
+    t_start = time.perf_counter()
+    params = params or Params()
+    if game is not None:
+        group, rules_name = game.group, game.rules
+    game_rules = rules.get(rules_name)
+    if group not in game_rules.GROUPS:
+        raise BadInput(
+            f"unknown group {group!r}", hint=f"use one of {', '.join(game_rules.GROUPS)}"
+        )
+    balls = table_state.validate(balls, params)
+    present = ~np.isnan(balls[:, 0])
+    legal = game_rules.targets(present, group)
+    on_eight = bool(game_rules.on_final(present, group))
+    timings: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    if not legal:
+        return _no_shot(balls, group, on_eight, "no ball to play on the table", timings, counts)
+    cfg, noise = params.planner, params.noise
+    speeds_of = np.asarray(params.powers.speeds, float)
+
+    # --- stage 1: the sweep ---------------------------------------------------------------
+    t0 = time.perf_counter()
+    n_grid = max(1, int(round(360.0 / cfg.angle_step_deg)))
+    step = 2 * math.pi / n_grid
+    grid = np.arange(n_grid) * step
+    ghosts = _ghost_angles(balls, legal, params)
+    base = np.concatenate([grid, ghosts])
+    grid_index = np.concatenate([np.arange(n_grid), np.round(ghosts / step).astype(int) % n_grid])
+    is_grid = np.arange(len(base)) < n_grid
+    ok = robot.feasible(balls, base, params)
+    n_power = len(speeds_of)
+    angles = np.tile(base[ok], n_power)
+    powers = np.repeat(np.arange(1, n_power + 1), ok.sum())
+    gidx = np.tile(grid_index[ok], n_power)
+    grid_cand = np.tile(is_grid[ok], n_power)
+    n = len(angles)
+    counts.update(candidates=n, infeasible=int((~ok).sum()) * n_power)
+    if n == 0:
+        timings["sweep"] = time.perf_counter() - t0
+        return _no_shot(
+            balls, group, on_eight, "the robot can take no shot: the striker does not fit "
+            "behind the cue ball at any angle", timings, counts,
+        )  # fmt: skip
+    bucket = max(1, cfg.sweep_bucket)
+    padded = int(math.ceil(n / bucket)) * bucket
+    pad = padded - n
+    sim_angles = np.concatenate([angles, np.repeat(angles[:1], pad)])
+    sim_speeds = speeds_of[np.concatenate([powers, np.repeat(powers[:1], pad)]) - 1]
+    sweep = _simulate(balls, sim_angles, sim_speeds, params)
+    sweep = _head(sweep, n)
+    verdict = game_rules.judge(sweep, present, group, params)
+    counts["batch"] = padded
+    timings["sweep"] = time.perf_counter() - t0
+
+    legal_shot = ~verdict.foul
+    if not legal_shot.any():
+        return _no_shot(
+            balls, group, on_eight, "no legal shot: every shot the robot can take is a foul "
+            f"(legal first balls: {sorted(legal)})", timings, counts,
+        )  # fmt: skip
+
+    # --- choose candidates for the robustness stage ------------------------------------------
+    t0 = time.perf_counter()
+    worst = min(cfg.weight_foul + cfg.weight_scratch, cfg.weight_loss)
+    table = np.full((n_power, n_grid), worst)
+    g = grid_cand
+    table[powers[g] - 1, gidx[g]] = verdict.score[g]
+    smooth = _circular_smooth(table, math.radians(noise.angle_deg) / step)
+    prior = 0.5 * verdict.score + 0.5 * smooth[powers - 1, gidx]
+    prior = np.where(legal_shot, prior, -np.inf)
+    chosen = _pick_separated(prior, angles, powers, cfg.robust_top, cfg.robust_separation_deg)
+    K, S = cfg.robust_top, cfg.robust_samples
+    slots = np.resize(chosen, K)  # repeat to a stable batch of K × S samples
+
+    rng = np.random.default_rng(cfg.seed)
+    fc = sweep.first_contact[slots]
+    gap = np.where(
+        fc >= 0,
+        np.linalg.norm(balls[np.maximum(fc, 0)] - balls[0], axis=-1) - 2 * params.ball.radius,
+        1.0,
+    )
+    sigma_a = math.radians(noise.angle_deg)
+    sigma = np.sqrt(sigma_a**2 + (noise.position / np.maximum(gap, 0.01)) ** 2)
+    noisy_angles = angles[slots, None] + sigma[:, None] * rng.standard_normal((K, S))
+    noisy_speeds = speeds_of[powers[slots] - 1, None] * (
+        1 + noise.speed_rel * rng.standard_normal((K, S))
+    )
+    noisy_speeds = np.maximum(noisy_speeds, 0.0)
+    robust = _simulate(
+        balls, np.mod(noisy_angles.ravel(), 2 * math.pi), noisy_speeds.ravel(), params
+    )
+    rv = game_rules.judge(robust, present, group, params)
+    counts.update(robust_candidates=len(chosen), samples=K * S)
+    timings["robust"] = time.perf_counter() - t0
+
+    # --- position play ---------------------------------------------------------------------
+    t0 = time.perf_counter()
+    goes_on = rv.success & ~rv.win
+    value = np.zeros(K * S)
+    if cfg.weight_position and goes_on.any():
+        nxt = game_rules.next_targets(robust.final[goes_on], robust.pocket[goes_on],
+                                      rv.foul[goes_on], group)  # fmt: skip
+        value[goes_on] = position.position_value(robust.final[goes_on], nxt, params)
+    total = (rv.score + cfg.weight_position * value).reshape(K, S)
+    expected = total.mean(axis=1)[: len(chosen)]
+    p_success = rv.success.reshape(K, S).mean(axis=1)[: len(chosen)]
+    p_position = value.reshape(K, S).mean(axis=1)[: len(chosen)]
+    order = np.lexsort((-p_success, -expected))
+    timings["position"] = time.perf_counter() - t0
+
+    def entry(j: int) -> dict:
+        i = int(chosen[j])
+        return {
+            "shot": robot.shot(balls[0], angles[i], int(powers[i]), params).to_json(),
+            "score": float(expected[j]),
+            "success_probability": float(p_success[j]),
+            "position_value": float(p_position[j]),
+            "predicted": _predicted(sweep, i),
+        }
+
+    best = int(order[0])
+    i_best = int(chosen[best])
+    the_shot = robot.shot(balls[0], angles[i_best], int(powers[i_best]), params)
+    predicted = _predicted(sweep, i_best)
+    drawn = None
+    if paths:
+        t0 = time.perf_counter()
+        traced = _simulate(
+            balls, np.array([the_shot.angle]), speeds_of[[the_shot.power - 1]], params, paths=True
+        )
+        drawn = _paths_json(traced, balls)
+        timings["paths"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return Plan(
+        shot=the_shot,
+        score=float(expected[best]),
+        success_probability=float(p_success[best]),
+        predicted=predicted,
+        balls=balls,
+        group=group,
+        on_eight=on_eight,
+        paths=drawn,
+        alternatives=[entry(int(j)) for j in order[1 : 1 + cfg.alternatives]],
+        timings=timings,
+        counts=counts,
+        message=_describe(predicted, float(p_success[best])),
+    )
+
+
+def _head(sim, n: int):
+    """The first n shots of a simulator result."""
+    import dataclasses
+
+    fields = {}
+    for f in dataclasses.fields(sim):
+        v = getattr(sim, f.name)
+        fields[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim and len(v) >= n else v
+    return dataclasses.replace(sim, **fields)
+
+
+def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.ndarray:
+    """Up to k indices of the best ``prior`` (finite only), no two of one power closer than
+    ``separation_deg``."""
+    sep = math.radians(separation_deg)
+    picked: list[int] = []
+    for i in np.argsort(-prior, kind="stable"):
+        if not np.isfinite(prior[i]) or len(picked) == k:
+            break
+        close = False
+        for j in picked:
+            if powers[j] == powers[i]:
+                d = abs((angles[i] - angles[j] + math.pi) % (2 * math.pi) - math.pi)
+                if d < sep:
+                    close = True
+                    break
+        if not close:
+            picked.append(int(i))
+    return np.array(picked, int)
+
+
+def _describe(predicted: dict, p: float) -> str:
+    pots = ", ".join(f"{b} in pocket {k}" for b, k in predicted["pocketed"]) or "nothing"
+    fc = predicted["first_contact"]
+    return f"hit {fc if fc is not None else 'no ball'} first, pot {pots} (success {p:.0%})"
