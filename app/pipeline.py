@@ -1,0 +1,253 @@
+"""The shot pipeline (seed §2.4, §2.5, §8): shot request → photo → vision → table state → plan →
+shot frame → receipt, one request at a time, every step on the live event stream and on disk.
+
+One worker thread runs the jobs, so the system stays batch-sequential (seed §3.1):
+- ``mcu``: a shot request (55) the bridge has already receipted. Photo from the camera hub,
+  vision, the table-state file written (seed §9.2: the VR → controller hand-over), plan, then the
+  shot frame through the bridge until receipted.
+- ``frame``: a photo that arrived with no capture request waiting (the phone's upload button, any
+  client). It is detected and planned for the dashboard; nothing is sent to the µC.
+
+Rules (DESIGN.md, seed §8):
+- A request arriving while one is in hand (the µC resending, a second press) is receipted by the
+  bridge and answered once: by the shot of the request in hand.
+- Cancel during planning is the µC's business: the plan finishes and is sent; the µC receipts it
+  and ignores it (seed §2.5).
+- No shot found, an invalid table state, a silent camera or µC: nothing is sent, the user is told
+  (an ``error`` event with the hint), and the µC's own timeout ends its wait (seed §8.2.2).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import traceback
+from collections import deque
+from collections.abc import Callable
+
+import numpy as np
+
+from app.camera import CameraHub
+from app.events import EventHub
+from app.links import LinkTimeout
+from app.stages import PlannerStage, VisionStage
+from app.storage import RunStore
+from app.timeline import Timeline
+from physics.errors import BadInput
+
+ERRORS_KEPT = 20  # recent errors shown to a dashboard that connects late
+NO_SHOT_HINT = (
+    "the planner found no legal shot worth taking: press cancel on the machine to stop the "
+    "request, rearrange or check the table state, then press take-shot again"
+)
+
+ShotSender = Callable[[float, float, float, int], int]  # (x, y, angle, power) → attempts
+
+
+class Pipeline:
+    def __init__(
+        self,
+        hub: EventHub,
+        store: RunStore,
+        camera: CameraHub,
+        vision: VisionStage,
+        planner: PlannerStage,
+        send_shot: ShotSender | None = None,
+        game: Callable[[], tuple[str, object]] = lambda: ("open", None),
+    ):
+        self.hub = hub
+        self.store = store
+        self.camera = camera
+        self.vision = vision
+        self.planner = planner
+        self.send_shot = send_shot
+        self.game = game  # → (group, game record) for the next plan
+        self._jobs: queue.Queue = queue.Queue()
+        self._busy = threading.Lock()  # held from a request's arrival to its end
+        self._thread: threading.Thread | None = None
+        self.last_plan: dict | None = None
+        self.last_detection: dict | None = None
+        self.last_photo: str | None = None  # file name of the last annotated photo
+        self.timeline: Timeline | None = None
+        self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
+        self.runs_done = 0
+
+    # -- control ----------------------------------------------------------------------------
+    def start(self) -> None:
+        self._thread = threading.Thread(target=self._work, name="pipeline", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._jobs.put(None)
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+    @property
+    def busy(self) -> bool:
+        return self._busy.locked()
+
+    def shot_request(self) -> bool:
+        """A receipted 55 from the µC; False if it joins the request already in hand."""
+        if not self._busy.acquire(blocking=False):
+            self.hub.publish("request", state="joined",
+                             detail="a request is in hand: it is answered once")
+            return False
+        self._jobs.put(("mcu", None))
+        return True
+
+    def frame(self, data: bytes) -> str:
+        """A photo from a camera: ``capture`` (answers a capture request), ``plan`` (planned for
+        the dashboard) or ``stored`` (kept only: a request is in hand)."""
+        if self.camera.submit_frame(data):
+            return "capture"
+        if not self._busy.acquire(blocking=False):
+            item = self.store.next_item("frame")
+            self.store.save_photo(item, data)
+            return "stored"
+        self._jobs.put(("frame", data))
+        return "plan"
+
+    # -- synchronous stages, shared with the HTTP routes ------------------------------------
+    def detect_photo(self, data: bytes, item: str) -> tuple[np.ndarray, dict]:
+        """Photo bytes → (table state, detection JSON); stores photo, detection, state."""
+        self.store.save_photo(item, data)
+        image = self.vision.decode(data)
+        try:
+            balls, found, preview = self.vision.detect(image)
+        except BadInput as exc:
+            self._show_photo(item, getattr(exc, "preview", None), getattr(exc, "detection", None))
+            raise
+        self._show_photo(item, preview, found)
+        self.store.save_json(item, "detection", found)
+        self.store.save_state(item, balls)
+        return balls, found
+
+    def plan_state(self, balls: np.ndarray, item: str, group: str | None = None) -> dict:
+        """Table state → plan object; stores it and shows it on the dashboard."""
+        default_group, record = self.game()
+        plan = self.planner.plan(balls, group or default_group, record)
+        self.store.save_json(item, "plan", plan)
+        self.last_plan = plan
+        self.hub.publish("plan", run=item, plan=plan)
+        return plan
+
+    # -- the worker ---------------------------------------------------------------------------
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            kind, data = job
+            try:
+                if kind == "mcu":
+                    self._run_request()
+                else:
+                    self._run_frame(data)
+            except Exception as exc:  # a bug must not kill the worker: show it, keep serving
+                self._error(None, "internal", f"{type(exc).__name__}: {exc}",
+                            "this is a bug in poolbot; the traceback is in the server log")
+                traceback.print_exc()
+            finally:
+                self.runs_done += 1
+                self._busy.release()
+
+    def _run_request(self) -> None:
+        item = self.store.next_item("mcu")
+        tl = self._new_timeline(item, "mcu")
+        tl.finish("request")
+        self._publish_timeline()
+        try:
+            tl.begin("photo")
+            self._publish_timeline()
+            data, attempts = self.camera.request_frame()
+            tl.finish("photo", attempts=attempts)
+            self._publish_timeline()
+            shot = self._vision_and_plan(tl, item, data)
+            if shot is None:
+                return
+            if self.send_shot is None:
+                tl.finish("sent", "error", detail="no µC link")
+                raise LinkTimeout("mcu", "there is no µC link to send the shot to",
+                                  hint="start the server with --serial URL")
+            tl.begin("sent")
+            self._publish_timeline()
+            attempts = self.send_shot(shot["x"], shot["y"], shot["angle"], int(shot["power"]))
+            tl.finish("sent", attempts=attempts)
+            tl.finish("receipt")
+            tl.outcome = "sent"
+        except LinkTimeout as exc:
+            stage = "photo" if exc.link == "camera" else "receipt"
+            self._fail(tl, stage, exc.to_json())
+        finally:
+            tl.skip(*tl.stages)
+            self._publish_timeline()
+
+    def _run_frame(self, data: bytes) -> None:
+        item = self.store.next_item("frame")
+        tl = self._new_timeline(item, "frame")
+        tl.skip("request")
+        tl.finish("photo")
+        try:
+            if self._vision_and_plan(tl, item, data) is not None:
+                tl.outcome = "planned"
+        finally:
+            tl.skip(*tl.stages)
+            self._publish_timeline()
+
+    def _vision_and_plan(self, tl: Timeline, item: str, data: bytes) -> dict | None:
+        """Vision then plan; the shot to send, or None (the user has been told why)."""
+        tl.begin("vision")
+        self._publish_timeline()
+        try:
+            balls, _ = self.detect_photo(data, item)
+        except BadInput as exc:
+            self._fail(tl, "vision", exc.to_json())
+            return None
+        tl.finish("vision")
+        tl.begin("plan")
+        self._publish_timeline()
+        try:
+            plan = self.plan_state(balls, item)
+        except BadInput as exc:
+            self._fail(tl, "plan", exc.to_json())
+            return None
+        shot = plan.get("shot")
+        if shot is None:
+            tl.finish("plan", "error", detail="no shot found")
+            self._fail(tl, "plan", {"error": "no_shot", "detail": "no shot found for this table",
+                                    "hint": NO_SHOT_HINT}, outcome="no_shot")
+            return None
+        tl.finish("plan")
+        self._publish_timeline()
+        return shot
+
+    # -- reporting ------------------------------------------------------------------------------
+    def _new_timeline(self, item: str, source: str) -> Timeline:
+        self.timeline = Timeline(item, source)
+        return self.timeline
+
+    def _publish_timeline(self) -> None:
+        if self.timeline is not None:
+            self.hub.publish("timeline", timeline=self.timeline.to_json())
+
+    def _fail(self, tl: Timeline, stage: str, error: dict, outcome: str = "error") -> None:
+        for s in tl.stages.values():
+            if s.state == "running" or s.name == stage and s.state == "pending":
+                tl.finish(s.name, "error", detail=error.get("detail", ""))
+        tl.outcome = outcome
+        self._error(tl.run, stage, error["detail"], error.get("hint", ""), error.get("error"))
+
+    def _error(self, run: str | None, stage: str, detail: str, hint: str,
+               code: str | None = None) -> None:
+        err = {"run": run, "stage": stage, "error": code or "error", "detail": detail,
+               "hint": hint}
+        self.errors.append(err)
+        self.hub.publish("error", **err)
+
+    def _show_photo(self, item: str, preview: bytes | None, found: dict | None) -> None:
+        if preview:
+            name = self.store.save_jpeg(item, "detections", preview).name
+            self.last_photo = name
+            self.last_detection = found
+            self.hub.publish("photo", run=item, url=f"/api/photo/{name}", detection=found)
+

@@ -1,0 +1,30 @@
+"""``GET /`` the dashboard, ``GET /camera`` the phone camera page, ``/web/*`` their modules."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import APIRouter, FastAPI
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+import web
+
+WEB_DIR = Path(web.__file__).resolve().parent
+NO_CACHE = {"Cache-Control": "no-cache"}
+
+router = APIRouter(tags=["pages"])
+
+
+@router.get("/", include_in_schema=False)
+def dashboard() -> FileResponse:
+    return FileResponse(WEB_DIR / "index.html", headers=NO_CACHE)
+
+
+@router.get("/camera", include_in_schema=False)
+def camera_page() -> FileResponse:
+    return FileResponse(WEB_DIR / "camera.html", headers=NO_CACHE)
+
+
+def mount_static(app: FastAPI) -> None:
+    app.mount("/web", StaticFiles(directory=WEB_DIR), name="web")

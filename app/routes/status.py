@@ -1,0 +1,29 @@
+"""``GET /api/status`` (links, game, last plan and more) and ``GET /api/photo/NAME`` (a photo
+of this run, e.g. the last one with its detections drawn)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.responses import FileResponse
+
+from app.deps import ServicesDep
+from physics.errors import BadInput
+
+PHOTO_SUFFIXES = (".jpg", ".png")
+
+router = APIRouter(prefix="/api", tags=["status"])
+
+
+@router.get("/status")
+def status(services: ServicesDep) -> dict:
+    """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows."""
+    return services.status()
+
+
+@router.get("/photo/{name}")
+def photo(name: str, services: ServicesDep) -> FileResponse:
+    path = services.store.path(name)
+    if path is None or path.suffix not in PHOTO_SUFFIXES:
+        raise BadInput(f"no photo {name!r} in this run", hint="use the url of a photo event",
+                       code="not_found")
+    return FileResponse(path)

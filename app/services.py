@@ -1,0 +1,120 @@
+"""Everything a running server holds, built and started in order and closed in reverse.
+
+``Services.start(settings)`` opens the run folder, the event hub, the camera hub, the vision and
+planner stages, the pipeline, and the µC link: with ``settings.serial`` a real board through
+:class:`app.bridge.MicroBridge`; without it the virtual robot (firmware on its simulated machine
+behind a pseudo-terminal), whose synthetic camera is the camera unless ``camera == "phone"``.
+The planner warm-up runs on its own thread so the server answers at once; the pipeline's first
+plan simply waits for the planner lock.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from app.bridge import MicroBridge
+from app.camera import CameraHub
+from app.events import EventHub
+from app.pipeline import Pipeline
+from app.settings import Settings
+from app.stages import PlannerStage, VisionStage
+from app.storage import RunStore
+
+
+class Services:
+    def __init__(self, settings: Settings):
+        self.settings = settings
+        self.params = settings.params
+        self.started = time.time()
+        self.store = RunStore(settings.data_dir)
+        self.hub = EventHub(log=self.store.log_event)
+        self.robot = None
+        self.bridge: MicroBridge | None = None
+        self.camera = CameraHub(self.hub, self.params)
+        self.vision = VisionStage(self.params)
+        self.planner = PlannerStage(self.params, settings.jax_cache_dir)
+        self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
+        self._warm_thread: threading.Thread | None = None
+
+    @classmethod
+    def start(cls, settings: Settings) -> Services:
+        self = cls(settings)
+        try:
+            self._start()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def _start(self) -> None:
+        url = self.settings.serial
+        if self.settings.virtual:
+            from app.virtual_robot import VirtualRobot
+
+            self.robot = VirtualRobot(self.hub, self.params, seed=self.settings.seed)
+            self.robot.start()
+            url = self.robot.port_url
+            if self.settings.camera == "virtual":
+                self.camera.source = self.robot.photo
+            self.pipeline.game = self.robot.game
+        self.bridge = MicroBridge(url, self.hub, self.params, on_request=self.pipeline.shot_request)
+        self.pipeline.send_shot = self.bridge.send_shot
+        self.pipeline.start()
+        self.bridge.start()
+        if self.settings.warm_planner:
+            self._warm_thread = threading.Thread(target=self._warm, name="warm", daemon=True)
+            self._warm_thread.start()
+
+    def _warm(self) -> None:
+        from app.racks import rack
+
+        self.hub.publish("planner", state="warming")
+        try:
+            seconds = self.planner.warm(rack(self.params))
+        except Exception as exc:
+            self.hub.publish("planner", state="failed", detail=str(exc))
+            return
+        self.hub.publish("planner", state="ready", seconds=seconds)
+
+    def wait_warm(self, timeout: float | None = None) -> bool:
+        """Block until the warm-up has ended; True if the planner is ready."""
+        if self._warm_thread is not None:
+            self._warm_thread.join(timeout)
+        return self.planner.state == "ready"
+
+    def close(self) -> None:
+        for part in (self.bridge, self.robot):
+            if part is not None:
+                part.close()
+        self.pipeline.close()
+        self.hub.close()
+        self.store.close()
+
+    def status(self) -> dict:
+        p = self.pipeline
+        return {
+            "links": {
+                "mcu": self.bridge.status() if self.bridge else {"connected": False},
+                "camera": self.camera.status(),
+            },
+            "game": self.robot.game_json() if self.robot else {"group": "open"},
+            "last_plan": p.last_plan,
+            "last_detection": p.last_detection,
+            "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,
+            "timeline": p.timeline.to_json() if p.timeline else None,
+            "errors": list(p.errors),
+            "planner": self.planner.status(),
+            "busy": p.busy,
+            "virtual": self.robot is not None,
+            "robot": self.robot.status() if self.robot else None,
+            "auth": self.settings.token is not None,
+            "run_folder": str(self.store.root),
+            "table": {
+                "length": self.params.table.length,
+                "width": self.params.table.width,
+                "ball_radius": self.params.ball.radius,
+                "corner_mouth": self.params.table.corner_mouth,
+                "side_mouth": self.params.table.side_mouth,
+            },
+        }

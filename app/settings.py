@@ -1,0 +1,109 @@
+"""The server's settings: read once at start (``poolbot serve`` options), validated, frozen.
+
+Decisions left open by DESIGN.md:
+- Default data folder ``./poolbot-data`` (``--data`` or ``POOLBOT_DATA``): beside where the
+  server was started, so a user finds the photos without looking for a hidden folder.
+- Listening on any address that is not loopback requires an access token. It is generated
+  (``secrets.token_urlsafe``) unless given (``--token`` / ``POOLBOT_TOKEN``) and printed at
+  start. On loopback no token is needed. Clients send it as ``Authorization: Bearer TOKEN``,
+  ``X-Poolbot-Token: TOKEN`` or ``?token=TOKEN``; the pages keep it in the browser's storage.
+- The camera source: ``virtual`` (the virtual robot's synthetic camera) or ``phone`` (capture
+  requests go to open camera pages). Default: ``virtual`` with the virtual robot, ``phone`` with
+  ``--serial``.
+- The persistent JAX compilation cache lives in ``DATA/jax-cache`` so a restart reuses it.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import os
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from physics.errors import BadInput
+from physics.params import Params
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8000
+CAMERAS = ("virtual", "phone")
+
+
+@dataclass(frozen=True)
+class Settings:
+    host: str = DEFAULT_HOST
+    port: int = DEFAULT_PORT
+    serial: str | None = None  # pyserial URL of a real board; None = the virtual robot
+    data_dir: Path = Path("poolbot-data")
+    token: str | None = None  # access token; required (generated) off loopback
+    camera: str = "virtual"
+    params: Params = field(default_factory=Params)
+    warm_planner: bool = True  # compile and run the planner once at start
+    seed: int | None = None  # the virtual robot's random seed (racks, execution noise)
+
+    @property
+    def virtual(self) -> bool:
+        return self.serial is None
+
+    @property
+    def upload_limit(self) -> int:
+        return self.params.serial.upload_limit
+
+    @property
+    def jax_cache_dir(self) -> Path:
+        return self.data_dir / "jax-cache"
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def make_settings(
+    host: str = DEFAULT_HOST,
+    port: int = DEFAULT_PORT,
+    serial: str | None = None,
+    data_dir: str | os.PathLike | None = None,
+    token: str | None = None,
+    camera: str | None = None,
+    params: Params | None = None,
+    warm_planner: bool = True,
+    seed: int | None = None,
+) -> Settings:
+    """Validated settings; a token is generated when listening off loopback without one."""
+    if not 0 <= port <= 65535:
+        raise BadInput(f"port {port} is not a TCP port", hint="give --port between 1 and 65535")
+    camera = camera or ("virtual" if serial is None else "phone")
+    if camera not in CAMERAS:
+        raise BadInput(f"unknown camera {camera!r}", hint="use --camera virtual or --camera phone")
+    if camera == "virtual" and serial is not None:
+        raise BadInput(
+            "the virtual camera films the virtual robot's table, not a real board's",
+            hint="with --serial use the phone camera page (--camera phone, the default)",
+        )
+    token = token or os.environ.get("POOLBOT_TOKEN") or None
+    if token is None and not is_loopback(host):
+        token = secrets.token_urlsafe(12)
+    data = Path(data_dir or os.environ.get("POOLBOT_DATA") or "poolbot-data")
+    try:
+        data.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInput(
+            f"cannot create the data folder {data}: {exc.strerror}",
+            hint="give a writable folder with --data DIR",
+        ) from None
+    return Settings(
+        host=host,
+        port=port,
+        serial=serial,
+        data_dir=data,
+        token=token,
+        camera=camera,
+        params=params or Params(),
+        warm_planner=warm_planner,
+        seed=seed,
+    )

@@ -1,0 +1,129 @@
+"""The two computing stages of the pipeline, as the server uses them: vision and planner.
+
+:class:`VisionStage` — photo bytes → validated table state, the detection as JSON and a
+downscaled photo with the detections drawn on it (the dashboard's "last photo").
+:class:`PlannerStage` — table state → plan object, one plan at a time (a lock: the planner is one
+big batch computation that already uses every core), warmed at start so the first shot is fast.
+
+Warm-up: JAX's persistent compilation cache is pointed at ``DATA/jax-cache`` (so a restarted
+server loads the compiled planner from disk instead of compiling it again) and one plan is made
+on a fresh rack, which compiles or loads every kernel a real plan will use.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.jsonable import plain
+from physics import table_state
+from physics.errors import BadInput
+from physics.params import Params
+
+PREVIEW_WIDTH = 960  # px, width of the annotated photo sent to the dashboard
+PREVIEW_QUALITY = 80  # JPEG quality of that photo
+
+_cache_lock = threading.Lock()
+_cache_dir: str | None = None
+
+
+def enable_compilation_cache(cache_dir: str | Path) -> None:
+    """Point JAX's persistent compilation cache at ``cache_dir`` (once per process)."""
+    global _cache_dir
+    import jax
+
+    with _cache_lock:
+        if _cache_dir is not None:
+            return
+        Path(cache_dir).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", str(cache_dir))
+        # Cache every compiled kernel, even quick ones: the planner is several.
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+        _cache_dir = str(cache_dir)
+
+
+class VisionStage:
+    def __init__(self, params: Params):
+        self.params = params
+
+    def decode(self, data: bytes):
+        """Encoded photo → BGR image; :class:`BadInput` for bytes that are not an image."""
+        import vision
+
+        if not data:
+            raise BadInput("the upload is empty", hint="send a JPEG or PNG photo of the table",
+                           code="not_an_image")
+        return vision.decode_image(data)
+
+    def detect(self, image) -> tuple[np.ndarray, dict, bytes]:
+        """Image → (validated (16, 2) table state, detection JSON, annotated preview JPEG)."""
+        import vision
+
+        detection = vision.detect(image, self.params)
+        balls = np.asarray(detection.balls, dtype=float)
+        found = {
+            "balls": table_state.to_json(balls),
+            "confidence": plain(getattr(detection, "confidence", None)),
+            "warnings": list(getattr(detection, "warnings", []) or []),
+            "corners": plain(getattr(detection, "corners", None)),
+        }
+        preview = _preview(vision.draw(image, detection))
+        # Validation after drawing: the user sees what was found even when it is impossible.
+        try:
+            table_state.validate(balls, self.params)
+        except BadInput as exc:
+            exc.preview = preview  # type: ignore[attr-defined]
+            exc.detection = found  # type: ignore[attr-defined]
+            raise
+        return balls, found, preview
+
+
+def _preview(image) -> bytes:
+    import cv2
+
+    h, w = image.shape[:2]
+    if w > PREVIEW_WIDTH:
+        image = cv2.resize(image, (PREVIEW_WIDTH, round(h * PREVIEW_WIDTH / w)),
+                           interpolation=cv2.INTER_AREA)
+    ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, PREVIEW_QUALITY])
+    return buf.tobytes() if ok else b""
+
+
+class PlannerStage:
+    def __init__(self, params: Params, cache_dir: str | Path | None = None):
+        self.params = params
+        self.cache_dir = cache_dir
+        self.lock = threading.Lock()
+        self.state = "cold"  # cold, warming, ready, failed
+        self.warm_seconds: float | None = None
+        self.error: str | None = None
+
+    def status(self) -> dict:
+        return {"state": self.state, "warm_seconds": self.warm_seconds, "error": self.error}
+
+    def warm(self, balls: np.ndarray) -> float:
+        """Compile (or load from the cache) and run the planner once; returns the seconds."""
+        self.state = "warming"
+        t0 = time.perf_counter()
+        try:
+            if self.cache_dir is not None:
+                enable_compilation_cache(self.cache_dir)
+            self.plan(balls, "open")
+        except Exception as exc:
+            self.state, self.error = "failed", f"{type(exc).__name__}: {exc}"
+            raise
+        self.warm_seconds = time.perf_counter() - t0
+        self.state = "ready"
+        return self.warm_seconds
+
+    def plan(self, balls: np.ndarray, group: str = "open", game=None) -> dict:
+        """The plan object (DESIGN.md) for this table state; ``shot`` is None if none found."""
+        import physics
+
+        with self.lock:
+            result = physics.plan(balls, group=group, params=self.params, game=game)
+        return plain(result.to_json())
