@@ -56,9 +56,9 @@ DEFAULTS = {
 def _number(config, key, positive=True):
     value = config[key]
     if type(value) not in (int, float) or not math.isfinite(value):
-        raise ValueError("config %s = %r must be a finite number" % (key, value))
+        raise ValueError(f"config {key} = {value!r} must be a finite number")
     if positive and value <= 0:
-        raise ValueError("config %s = %r must be positive" % (key, value))
+        raise ValueError(f"config {key} = {value!r} must be positive")
     return float(value)
 
 
@@ -69,9 +69,9 @@ def _pair(config, key):
         if len(value) != 2:
             raise ValueError
     except (TypeError, ValueError, IndexError):
-        raise ValueError("config %s = %r must be a pair (low, high)" % (key, value)) from None
+        raise ValueError(f"config {key} = {value!r} must be a pair (low, high)") from None
     if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise ValueError("config %s = %r needs finite low < high" % (key, value))
+        raise ValueError(f"config {key} = {value!r} needs finite low < high")
     return low, high
 
 
@@ -90,18 +90,18 @@ class Config:
         self.steps_per_metre_y = _number(values, "steps_per_metre_y")
         spr = values["steps_per_revolution"]
         if type(spr) is not int or spr < 4:
-            raise ValueError("config steps_per_revolution = %r must be an int >= 4" % (spr,))
+            raise ValueError(f"config steps_per_revolution = {spr!r} must be an int >= 4")
         self.steps_per_revolution = spr
         parks = values["park_positions"]
         try:
             self.park_positions = tuple((float(p[0]), float(p[1])) for p in parks)
         except (TypeError, ValueError, IndexError):
-            raise ValueError("config park_positions = %r must be two (x, y)" % (parks,)) from None
+            raise ValueError(f"config park_positions = {parks!r} must be two (x, y)") from None
         if len(self.park_positions) != 2:
             raise ValueError("config park_positions needs exactly two (x, y) positions")
         for px, py in self.park_positions:
             if not self.reachable(px, py):
-                raise ValueError("config park position (%r, %r) is not reachable" % (px, py))
+                raise ValueError(f"config park position ({px!r}, {py!r}) is not reachable")
         # Per-axis limits in steps: x, y, rotation.
         self.max_rate = (
             _number(values, "max_speed") * self.steps_per_metre_x,
@@ -133,7 +133,7 @@ class Config:
         self.receipt_timeout_us = _us(_number(values, "receipt_timeout"))
         attempts = values["attempts"]
         if type(attempts) is not int or attempts < 1:
-            raise ValueError("config attempts = %r must be an int >= 1" % (attempts,))
+            raise ValueError(f"config attempts = {attempts!r} must be an int >= 1")
         self.attempts = attempts
         self.shot_timeout_us = _us(_number(values, "shot_timeout"))
         self.frame_timeout_us = _us(_number(values, "frame_timeout"))
@@ -147,9 +147,7 @@ class Config:
 
     def reachable(self, x, y):
         """True when the striker tip can be placed at (x, y), m."""
-        return (
-            self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
-        )
+        return self.x_range[0] <= x <= self.x_range[1] and self.y_range[0] <= y <= self.y_range[1]
 
     def to_steps(self, x, y, angle):
         """Axis positions in steps of a pose (x, y in m, angle in rad; angle wrapped)."""
@@ -174,8 +172,7 @@ def make_config(overrides=None) -> Config:
     if overrides:
         for key in overrides:
             if key not in DEFAULTS:
-                raise ValueError(
-                    "unknown config key %r; known keys: %s" % (key, ", ".join(sorted(DEFAULTS)))
-                )
+                known = ", ".join(sorted(DEFAULTS))
+                raise ValueError(f"unknown config key {key!r}; known keys: {known}")
             values[key] = overrides[key]
     return Config(values)

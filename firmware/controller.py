@@ -189,7 +189,7 @@ class Controller:
                 self._set_mode(AWAITING_SHOT)
         elif what == "gave_up":
             if self.mode == REQUESTING:
-                self._error("no_receipt", "no receipt from the PC after %d requests" % value)
+                self._error("no_receipt", f"no receipt from the PC after {value} requests")
         elif what == "shot":
             if self.mode in (REQUESTING, AWAITING_SHOT):
                 self.comm.stop_waiting()
@@ -245,7 +245,7 @@ class Controller:
 
     def _park(self):
         target = self.interpreter.farther_park()
-        self._set_mode(MOVING, "to park (%.3f, %.3f)" % target)
+        self._set_mode(MOVING, "to park ({:.3f}, {:.3f})".format(*target))
         if self._run_motion(self.interpreter.plan_park()):
             self._set_mode(IDLE, "parked")
 
@@ -302,7 +302,7 @@ class Controller:
                 self._report_position()
                 self._error(
                     "homing_failed",
-                    "home sensor of axis %s not found within its travel" % _AXIS_NAMES[axis],
+                    f"home sensor of axis {_AXIS_NAMES[axis]} not found within its travel",
                 )
                 return
             self._step(axis, direction[axis])

@@ -17,23 +17,38 @@ monotonic count, with ``time.sleep_us`` for waits.
 
 import time
 
+if hasattr(time, "ticks_us"):  # MicroPython
+    _ticks_us = time.ticks_us
+    _ticks_diff = time.ticks_diff
+    _sleep_us = time.sleep_us
+else:  # CPython, so that main.build can be checked on a PC
+
+    def _ticks_us():
+        return time.monotonic_ns() // 1000
+
+    def _ticks_diff(a, b):
+        return a - b
+
+    def _sleep_us(us):
+        time.sleep(us / 1000000)
+
 
 class TicksClock:
     """A monotonic µs clock from ``time.ticks_us`` (MicroPython), unwrapped across wraps."""
 
     def __init__(self):
-        self._last = time.ticks_us()
+        self._last = _ticks_us()
         self._now = 0
 
     def now_us(self) -> int:
-        tick = time.ticks_us()
-        self._now += time.ticks_diff(tick, self._last)
+        tick = _ticks_us()
+        self._now += _ticks_diff(tick, self._last)
         self._last = tick
         return self._now
 
     def sleep_us(self, us: int) -> None:
         if us > 0:
-            time.sleep_us(us)
+            _sleep_us(us)
 
     def sleep_until_us(self, t_us: int) -> None:
         self.sleep_us(t_us - self.now_us())

@@ -30,11 +30,11 @@ class ShotInterpreter:
         if not (_finite(shot.x) and _finite(shot.y) and _finite(shot.angle)):
             return "shot numbers are not finite"
         if not self.config.reachable(shot.x, shot.y):
-            return "position (%.4f, %.4f) m is not reachable" % (shot.x, shot.y)
+            return f"position ({shot.x:.4f}, {shot.y:.4f}) m is not reachable"
         if not 0.0 <= shot.angle < TWO_PI:
-            return "angle %.6f rad is outside [0, 2pi)" % shot.angle
+            return f"angle {shot.angle:.6f} rad is outside [0, 2pi)"
         if type(shot.power) is not int or not 1 <= shot.power <= 3:
-            return "power %r is not 1, 2 or 3" % (shot.power,)
+            return f"power {shot.power!r} is not 1, 2 or 3"
         return None
 
     def _move_to_steps(self, target):

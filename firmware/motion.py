@@ -63,11 +63,13 @@ class Move:
         self.deltas = tuple(int(d) for d in deltas)
         v = None
         a = None
-        for delta, rate, accel in zip(self.deltas, max_rate, max_accel):
-            n = abs(delta)
+        for i in range(3):  # (zip's strict= does not exist on MicroPython)
+            n = abs(self.deltas[i])
             if n:
-                v = rate / n if v is None else min(v, rate / n)
-                a = accel / n if a is None else min(a, accel / n)
+                rate = max_rate[i] / n
+                accel = max_accel[i] / n
+                v = rate if v is None else min(v, rate)
+                a = accel if a is None else min(a, accel)
         self.profile = None if v is None else Profile(v, a)
 
     @property

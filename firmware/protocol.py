@@ -77,7 +77,7 @@ class Signal:
         return self.byte
 
     def __repr__(self):
-        return "Signal(%s)" % self.kind
+        return f"Signal({self.kind})"
 
 
 REQUEST_MESSAGE = Signal(KIND_REQUEST, SHOT_REQUEST)
@@ -107,7 +107,7 @@ class Shot:
         return hash(encode_shot(self.x, self.y, self.angle, self.power))
 
     def __repr__(self):
-        return "Shot(x=%r, y=%r, angle=%r, power=%r)" % (self.x, self.y, self.angle, self.power)
+        return f"Shot(x={self.x!r}, y={self.y!r}, angle={self.angle!r}, power={self.power!r})"
 
     def to_bytes(self):
         return encode_shot(self.x, self.y, self.angle, self.power)
@@ -120,7 +120,7 @@ def encode_shot(x: float, y: float, angle: float, power: int) -> bytes:
     must fit in a byte (``ValueError`` otherwise).
     """
     if not 0 <= power <= 255:
-        raise ValueError("power %r does not fit in one byte" % (power,))
+        raise ValueError(f"power {power!r} does not fit in one byte")
     return struct.pack(_SHOT_FORMAT, SHOT_HEADER, x, y, angle, power)
 
 
@@ -142,7 +142,7 @@ class Parser:
     def __init__(self, accept=ANY, frame_timeout_us=DEFAULT_FRAME_TIMEOUT_US):
         for byte in accept:
             if byte not in ANY:
-                raise ValueError("accept holds %r, not a header of the protocol" % (byte,))
+                raise ValueError(f"accept holds {byte!r}, not a header of the protocol")
         self._accept_request = SHOT_REQUEST in accept
         self._accept_receipt = RECEIPT in accept
         self._accept_shot = SHOT_HEADER in accept

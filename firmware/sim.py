@@ -173,7 +173,7 @@ class SimMachine:
         }
         stops = []
         for i in range(stop_buttons):
-            name = "stop%d" % (i + 1)
+            name = "stop" + str(i + 1)
             self.buttons[name] = Button(name, clock, self.recording, low)
             stops.append(self.buttons[name])
         spr = config.steps_per_revolution
@@ -199,7 +199,7 @@ class SimMachine:
         if button == "stop":
             button = "stop1"
         if button not in self.buttons:
-            raise ValueError("no button %r; buttons: %s" % (button, ", ".join(self.buttons)))
+            raise ValueError("no button {!r}; buttons: {}".format(button, ", ".join(self.buttons)))
         self.buttons[button].press(at_us, hold_us)
 
     def steps(self) -> tuple:
@@ -283,9 +283,7 @@ class ScriptedPC:
     ``protocol.Shot`` or raw frame bytes; None: never) after ``shot_delay_us``. Counts the µC's
     200s in ``receipts``."""
 
-    def __init__(
-        self, shot=None, receipt_delay_us=20000, shot_delay_us=300000, drop_receipts=0
-    ):
+    def __init__(self, shot=None, receipt_delay_us=20000, shot_delay_us=300000, drop_receipts=0):
         self.shot = shot
         self.receipt_delay_us = receipt_delay_us
         self.shot_delay_us = shot_delay_us

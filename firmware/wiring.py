@@ -24,7 +24,8 @@ def build_controller(config, clock, uart, pins, emit=no_events) -> Controller:
     """The µC program on these pins (a dict with every name of ``PIN_NAMES``)."""
     for name in PIN_NAMES:
         if name not in pins:
-            raise ValueError("pin %r missing; the machine needs %s" % (name, ", ".join(PIN_NAMES)))
+            needed = ", ".join(PIN_NAMES)
+            raise ValueError(f"pin {name!r} missing; the machine needs {needed}")
     cancel = pins["cancel"]
     if not isinstance(cancel, (list, tuple)) or not cancel:
         raise ValueError("pins['cancel'] must be a list: the cancel button and the stop buttons")

@@ -1,0 +1,253 @@
+"""Checks of the firmware run on real MicroPython (``run_checks.mjs`` loads this in Node.js).
+
+Each ``check_*`` function asserts one behaviour of the protocol, the controller or the
+interpreter on the simulated machine and a fake clock. The last line printed is one JSON object:
+``{"implementation", "version", "passed", "failed": [[name, error], …], "step_rate"}`` —
+``step_rate``: motor steps the controller issued per second of wall time on this interpreter.
+It runs under CPython too (``python firmware/mpy/checks.py`` from the repository root).
+"""
+
+import json
+import math
+import sys
+import time
+
+from firmware import protocol, sim
+from firmware.config import make_config
+from firmware.motion import rotation_delta
+
+MS = 1000  # µs
+S = 1000000  # µs
+
+
+def _ticks_ms():
+    if hasattr(time, "ticks_ms"):
+        return time.ticks_ms()
+    return int(time.time() * 1000)
+
+
+def check_protocol_bytes():
+    # 170 = 0xaa; 1.0 = 3ff0000000000000, LE 00..00 f0 3f; 0.5 = 3fe0..., LE .. e0 3f;
+    # pi = 400921fb54442d18, LE 18 2d 44 54 fb 21 09 40; power 2 = 02.
+    frame = protocol.encode_shot(1.0, 0.5, math.pi, 2)
+    expected = (
+        b"\xaa"
+        + b"\x00\x00\x00\x00\x00\x00\xf0\x3f"
+        + b"\x00\x00\x00\x00\x00\x00\xe0\x3f"
+        + b"\x18\x2d\x44\x54\xfb\x21\x09\x40"
+        + b"\x02"
+    )
+    assert frame == expected, frame
+    assert len(frame) == 26
+    assert protocol.REQUEST_BYTES == b"\x37" and protocol.RECEIPT_BYTES == b"\xc8"
+
+
+def check_parser_chunks_and_garbage():
+    frame = protocol.encode_shot(0.25, 0.75, 3.0, 3)
+    stream = b"\x01\x37\xc8\x99" + frame + b"\x00\xc8"
+    parser = protocol.Parser(protocol.FROM_PC)
+    out = []
+    for b in stream:  # one byte at a time
+        out.extend(parser.feed(bytes([b])))
+    kinds = [m.kind for m in out]
+    assert kinds == ["receipt", "shot", "receipt"], kinds  # 55 is garbage to the µC
+    assert out[1] == protocol.Shot(0.25, 0.75, 3.0, 3)
+    # 200 and 55 inside a frame's floats belong to the frame.
+    x = protocol.decode_shot(b"\xaa" + b"\xc8" * 8 + b"\x37" * 8 + bytes(8) + b"\x01").x
+    inner = protocol.encode_shot(x, 0.0, 0.0, 1)
+    got = protocol.Parser(protocol.FROM_PC).feed(inner)
+    assert len(got) == 1 and got[0].kind == "shot", got
+
+
+def check_parser_frame_timeout():
+    frame = protocol.encode_shot(0.1, 0.2, 0.3, 1)
+    parser = protocol.Parser(protocol.FROM_PC, frame_timeout_us=200 * MS)
+    assert parser.feed(frame[:10], now_us=0) == []
+    got = parser.feed(frame, now_us=600 * MS)  # the stale partial frame is dropped first
+    assert got == [protocol.Shot(0.1, 0.2, 0.3, 1)], got
+
+
+def check_shot_executes():
+    pc = sim.ScriptedPC(shot=protocol.Shot(1.2, 0.6, math.pi / 2, 2))
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    machine.press("shot")
+    assert c.run_until(lambda: len(machine.strikes()) == 1 and c.mode == "idle", 20 * S)
+    x, y, angle = machine.pose()
+    assert abs(x - 1.2) < 1e-4 and abs(y - 0.6) < 1e-4 and abs(angle - math.pi / 2) < 1e-3
+    assert machine.strikes()[0][1] == 70 * MS  # power 2
+    assert pc.receipts == 1 and link.sent().count(b"\x37") == 1
+    assert not machine.crashes()
+
+
+def check_five_requests_then_error():
+    pc = sim.ScriptedPC(drop_receipts=99)
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    t0 = clock.now_us()
+    machine.press("shot")
+    assert c.run_until(lambda: c.mode == "error", 10 * S)
+    sends = [t for t, d in link.written if d == b"\x37"]
+    assert len(sends) == 5, sends
+    for i in range(1, len(sends)):
+        assert abs((sends[i] - sends[i - 1]) - 500 * MS) <= 3 * MS, sends
+    assert sends[-1] - t0 < 2200 * MS
+    assert machine.error_led.level == 1
+
+
+def check_cancel_mid_motion():
+    c, machine, link, clock = sim.build()
+    c.start()
+    machine.press("move")  # from home (0, 0) the far park is (1.848, 0.921)
+    press_at = clock.now_us() + 1500 * MS  # the move runs blocking: schedule cancel first
+    machine.press("cancel", at_us=press_at)
+    assert c.run_until(lambda: c.mode == "cooldown", 10 * S)
+    late = [
+        t for t, n, v in machine.recording.entries if n.startswith("step_") and v and t > press_at
+    ]
+    assert len(late) <= 1, late
+    assert list(machine.steps()) == list(c.machine.steps)
+    x, y, _ = machine.pose()
+    assert 0.05 < x < 1.8, x
+    # Cooldown: a move pressed now is ignored; after it, a move is accepted.
+    machine.press("move")
+    c.run_for(300 * MS)
+    assert c.mode == "cooldown"
+    assert c.run_until(lambda: c.mode == "idle", 2 * S)
+
+
+def check_simultaneous_presses():
+    c, machine, link, clock = sim.build()
+    c.start()
+    machine.press("move")
+    machine.press("shot")
+    c.run_for(500 * MS)
+    assert c.mode == "idle" and link.written == []
+    machine.press("move")
+    machine.press("stop2")
+    c.run_for(100 * MS)
+    assert c.mode == "cooldown"
+
+
+def check_shot_after_cancel_ignored():
+    pc = sim.ScriptedPC(shot=protocol.Shot(0.5, 0.5, 1.0, 1), shot_delay_us=2 * S)
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    machine.press("shot")
+    assert c.run_until(lambda: c.mode == "awaiting_shot", S)
+    machine.press("cancel")
+    c.run_for(4 * S)
+    assert pc.receipts == 1  # the shot was receipted ...
+    assert machine.strikes() == [] and machine.steps() == (0, 0, 0)  # ... and ignored
+
+
+def check_interpreter_validation():
+    bad = [
+        protocol.Shot(float("nan"), 0.5, 1.0, 1),
+        protocol.Shot(0.5, float("inf"), 1.0, 1),
+        protocol.Shot(2.5, 0.5, 1.0, 1),
+        protocol.Shot(0.5, -0.01, 1.0, 1),
+        protocol.Shot(0.5, 0.5, 2 * math.pi, 1),
+        protocol.Shot(0.5, 0.5, -0.1, 1),
+        protocol.Shot(0.5, 0.5, 1.0, 0),
+        protocol.Shot(0.5, 0.5, 1.0, 4),
+    ]
+    for shot in bad:
+        c, machine, link, clock = sim.build(peer=sim.ScriptedPC(shot=shot))
+        c.start()
+        machine.press("shot")
+        assert c.run_until(lambda: c.mode == "error", 5 * S), shot
+        c.run_for(200 * MS)
+        assert machine.strikes() == [] and machine.steps() == (0, 0, 0), shot
+        assert c.last_error["code"] == "bad_shot"
+    assert rotation_delta(0, 3300, 6400) == -3100
+    assert rotation_delta(6300, 100, 6400) == 200
+    assert abs(rotation_delta(0, 3200, 6400)) == 3200
+
+
+def check_board_binding():
+    class FakePin:
+        OUT = 1
+        IN = 0
+        PULL_UP = 2
+
+        def __init__(self, number, mode=0, pull=None, value=None):
+            self.number = number
+            self.level = 1 if mode == 0 else 0
+
+        def value(self, v=None):
+            if v is None:
+                return self.level
+            self.level = v
+
+    class FakeUART:
+        def __init__(self, uart_id, baudrate=0, bits=8, parity=None, stop=1):
+            self.baudrate = baudrate
+
+        def any(self):
+            return 0
+
+        def read(self, n=-1):
+            return None
+
+        def write(self, data):
+            return len(data)
+
+    class FakeMachine:
+        Pin = FakePin
+        UART = FakeUART
+
+    from firmware import main
+
+    controller = main.build(FakeMachine())
+    assert controller.comm.uart.baudrate == 115200
+    assert len(controller.monitor.home_pins) == 3
+
+
+def measure_step_rate():
+    config = make_config({"park_positions": ((0.0, 0.0), (0.4, 0.2))})  # a 6000-step move
+    c, machine, link, clock = sim.build(config=config)
+    c.start()
+    machine.press("move")
+    start = _ticks_ms()
+    c.run_for(100 * MS)  # the whole move happens inside this
+    elapsed = max(1, _ticks_ms() - start) / 1000
+    return (machine.x.steps_made + machine.y.steps_made + machine.rotation.steps_made) / elapsed
+
+
+def main():
+    checks = [(name, fn) for name, fn in sorted(globals().items()) if name.startswith("check_")]
+    passed = 0
+    failed = []
+    for name, fn in checks:
+        try:
+            fn()
+            passed += 1
+            print("ok   " + name)
+        except Exception as exc:
+            failed.append([name, repr(exc)])
+            print("FAIL " + name + ": " + repr(exc))
+            if hasattr(sys, "print_exception"):
+                sys.print_exception(exc)
+    try:
+        rate = measure_step_rate()
+    except Exception as exc:
+        failed.append(["measure_step_rate", repr(exc)])
+        rate = 0
+    version = sys.implementation.version
+    print(
+        json.dumps(
+            {
+                "implementation": sys.implementation.name,
+                "version": ".".join(str(v) for v in version[:3]),
+                "passed": passed,
+                "failed": failed,
+                "step_rate": round(rate),
+            }
+        )
+    )
+    return not failed
+
+
+if __name__ == "__main__":
+    main()
