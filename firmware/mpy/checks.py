@@ -156,7 +156,7 @@ def check_interpreter_validation():
         c, machine, link, clock = sim.build(peer=sim.ScriptedPC(shot=shot))
         c.start()
         machine.press("shot")
-        assert c.run_until(lambda: c.mode == "error", 5 * S), shot
+        assert c.run_until(lambda c=c: c.mode == "error", 5 * S), shot
         c.run_for(200 * MS)
         assert machine.strikes() == [] and machine.steps() == (0, 0, 0), shot
         assert c.last_error["code"] == "bad_shot"
