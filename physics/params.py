@@ -110,9 +110,19 @@ class Camera:
     """The synthetic camera and the vision stage."""
 
     elevation_deg: float = 60.0  # camera elevation above the cloth plane, degrees
+    azimuth_deg: float = -90.0  # direction table centre → camera, from +x; -90 = the y<0 side
     image_width: int = 4032
     image_height: int = 3024
     cloth_color: tuple[int, int, int] = (40, 110, 60)  # RGB
+    focal_ratio: float = 0.75  # focal length / image width: a phone's main camera (~26 mm eq.)
+    # The table's rails as the camera sees them: cushions (cloth-covered) run from the nose line
+    # outwards `cushion_width` at height `cushion_height`; the wooden rail is `rail_width` wide.
+    # The vision stage finds the cloth's outline = the cushion/rail seam. To be measured.
+    cushion_width: float = 0.05  # m
+    cushion_height: float = 0.036  # m, nose height (WPA: 63.5 % of the ball diameter)
+    rail_width: float = 0.12  # m
+    rectified_scale: float = 1.0  # px per mm of the rectified top view balls are found in
+    max_image_pixels: int = 50_000_000  # larger photos are refused (decompression bombs)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,323 @@
+"""Finding the table in a photo: cloth segmentation, the four rail lines, the camera pose.
+
+The cloth is the largest region of one hue (any colour). Its outline — where the cloth-covered
+cushions meet the wooden rails — is a rectangle ``cushion_width`` outside the cushion noses, at
+the nose height (``params.camera``). Four lines are fitted to that outline (robustly, so that
+pockets, balls on the cushions and a cue across the rail do not pull them), refined at full
+resolution, and intersected. The four corners give the homography of that plane and the camera
+pose (:func:`vision.camera.pose_from_homography`).
+
+Which corner is the origin: a table is symmetric, so the photo alone cannot tell the ends apart.
+The convention (DESIGN.md's frame seen from the default camera on the ``y < 0`` side): the
+camera stands on the ``y < 0`` side of the table's long axis; where it is too close to that axis
+to tell (top-down views), the rail ``y = 0`` is the long rail lower in the picture. A
+saved calibration — the four outline corners in pixels, in table order (0: the corner at
+``(-cw, -cw)``, 1: ``(L + cw, -cw)``, 2: ``(L + cw, W + cw)``, 3: ``(-cw, W + cw)``), e.g. clicked
+once for a fixed camera — overrides the search and fixes the ends.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from physics.errors import BadInput
+from physics.params import Params
+from physics.table_state import HINT_VISION
+from vision.camera import Pinhole, pose_from_homography
+
+SEARCH_SIZE = 640  # px, longer side of the image the cloth is segmented in
+HUE_TOLERANCE = 8  # OpenCV hue units (of 180) around the cloth's hue
+MIN_SATURATION = 40  # a cloth must be coloured
+MIN_TABLE_SHARE = 0.08  # the cloth must cover this share of the picture
+REFINE_SAMPLES = 48  # profiles per side for the full-resolution edge refinement
+REFINE_REACH = 2.5  # search-image pixels either side of the coarse line
+AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
+
+
+@dataclass(frozen=True)
+class TableView:
+    """Where the table is: ``corners`` (4, 2) px of the cloth outline in table order, the
+    ``camera`` that saw it, the cloth's ``cloth_lab`` (3,) median colour (OpenCV 8-bit LAB) and
+    ``cloth_hue`` (OpenCV hue)."""
+
+    corners: np.ndarray
+    camera: Pinhole
+    cloth_lab: np.ndarray
+    cloth_hue: float
+    calibrated: bool
+
+
+def outline_points(params: Params) -> np.ndarray:
+    """(4, 2) table-frame corners of the cloth outline, in table order."""
+    L, W, cw = params.table.length, params.table.width, params.camera.cushion_width
+    return np.array([[-cw, -cw], [L + cw, -cw], [L + cw, W + cw], [-cw, W + cw]], float)
+
+
+def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> TableView:
+    """Locate the table; ``calibration`` (4, 2) corner pixels in table order skips the search."""
+    height, width = image_bgr.shape[:2]
+    scale = SEARCH_SIZE / max(height, width)
+    small = cv2.resize(image_bgr, (round(width * scale), round(height * scale)),
+                       interpolation=cv2.INTER_AREA)
+    hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
+    if calibration is not None:
+        corners = _calibration_corners(calibration, width, height)
+        mask = _polygon_mask(small.shape[:2], corners * scale)
+        hue = _dominant_hue(hsv, mask > 0)
+    else:
+        hue = _dominant_hue(hsv, None)
+        mask = _cloth_mask(hsv, hue)
+        quad = _quad(mask)
+        lines = [_fit_side(mask, quad[i], quad[(i + 1) % 4]) for i in range(4)]
+        lines = [_refine_side(image_bgr, line, scale, hue) for line in lines]
+        corners = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]) / scale
+        corners = _order(corners, params, width, height)
+    lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
+    cloth_pixels = lab[(mask > 0) & _hue_near(hsv, hue)]
+    if len(cloth_pixels) < 50:
+        raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
+    H = cv2.getPerspectiveTransform(
+        outline_points(params).astype(np.float32), corners.astype(np.float32)
+    )
+    f0 = params.camera.focal_ratio * width
+    cam = pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
+    if cam.centre[2] <= 0:
+        raise BadInput(
+            "the table corners do not make sense as a view from above",
+            hint="check the calibration corners are in table order; " + HINT_VISION,
+            code="no_table",
+        )
+    return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None)
+
+
+def _calibration_corners(calibration, width, height) -> np.ndarray:
+    if isinstance(calibration, dict):
+        calibration = calibration.get("corners")
+    try:
+        corners = np.asarray(calibration, float).reshape(4, 2)
+    except (TypeError, ValueError):
+        raise BadInput(
+            "calibration must be four corner pixels [[u, v] × 4]",
+            hint="click the four cloth-outline corners in table order",
+            code="bad_calibration",
+        ) from None
+    if not np.isfinite(corners).all():
+        raise BadInput("calibration corners must be finite", hint="recalibrate",
+                       code="bad_calibration")
+    return corners
+
+
+def _dominant_hue(hsv: np.ndarray, where) -> float:
+    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    ok = (s >= MIN_SATURATION) & (v >= 35)
+    if where is not None:
+        ok &= where
+    if ok.sum() < 0.02 * ok.size:
+        raise BadInput("no coloured table cloth found in the photo", hint=HINT_VISION,
+                       code="no_table")
+    hist = np.bincount(h[ok].ravel(), minlength=180)[:180].astype(float)
+    kernel = np.ones(2 * 5 + 1)
+    smooth = np.convolve(np.concatenate([hist[-5:], hist, hist[:5]]), kernel, "valid")
+    return float(np.argmax(smooth))
+
+
+def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
+    d = np.abs(hsv[..., 0].astype(np.int16) - int(round(hue)))
+    d = np.minimum(d, 180 - d)
+    return (d <= HUE_TOLERANCE) & (hsv[..., 1] >= MIN_SATURATION) & (hsv[..., 2] >= 35)
+
+
+def _cloth_mask(hsv: np.ndarray, hue: float) -> np.ndarray:
+    mask = _hue_near(hsv, hue).astype(np.uint8)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if n < 2:
+        raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
+    biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[biggest, cv2.CC_STAT_AREA] < MIN_TABLE_SHARE * mask.size:
+        raise BadInput(
+            "the cloth covers too little of the photo to be a table",
+            hint="frame the whole table, filling most of the picture; " + HINT_VISION,
+            code="no_table",
+        )
+    region = (labels == biggest).astype(np.uint8)
+    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(region)
+    cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
+    return filled
+
+
+def _polygon_mask(shape, corners) -> np.ndarray:
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(corners).astype(np.int32)], 1)
+    return mask
+
+
+def _quad(mask: np.ndarray) -> np.ndarray:
+    """Four corners from the outline's convex hull: its four longest edges in distinct
+    directions are the rails (pockets only bevel the corners), intersected."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    hull = cv2.convexHull(max(contours, key=cv2.contourArea))
+    poly = cv2.approxPolyDP(hull, 0.004 * cv2.arcLength(hull, True), True).reshape(-1, 2)
+    poly = poly.astype(float)
+    edges = []
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        edges.append((np.linalg.norm(b - a), i, a, b))
+    edges.sort(key=lambda e: -e[0])
+    chosen = []
+    for length, i, a, b in edges:
+        d = (b - a) / length
+        n = np.array([-d[1], d[0]])
+        same_line = [abs(d @ c[4]) > 0.97 and abs((c[2] - a) @ n) < 0.05 * length
+                     for c in chosen]
+        if not any(same_line):
+            chosen.append((length, i, a, b, d))
+        if len(chosen) == 4:
+            break
+    if len(chosen) < 4:
+        raise BadInput("the cloth's outline is not a four-sided table", hint=HINT_VISION,
+                       code="no_table")
+    chosen.sort(key=lambda c: c[1])  # hull order
+    lines = [(c[2], c[4]) for c in chosen]
+    return np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
+
+
+def _fit_side(mask: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Robust line (point, unit direction) through the outline points between corners a, b."""
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    pts = max(contours, key=cv2.contourArea).reshape(-1, 2).astype(float)
+    direction = (b - a) / np.linalg.norm(b - a)
+    normal = np.array([-direction[1], direction[0]])
+    length = np.linalg.norm(b - a)
+    along = (pts - a) @ direction
+    point, band = a, max(3.0, 0.03 * length)
+    for _ in range(3):
+        off = (pts - point) @ normal
+        keep = (along > 0.1 * length) & (along < 0.9 * length) & (np.abs(off) < band)
+        if keep.sum() < 10:
+            break
+        vx, vy, x0, y0 = cv2.fitLine(pts[keep].astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01)
+        direction = np.array([vx[0], vy[0]], float)
+        normal = np.array([-direction[1], direction[0]])
+        point = np.array([x0[0], y0[0]], float)
+        along = (pts - a) @ direction * np.sign(direction @ (b - a))
+        band = max(1.5, band / 2)
+    return point, direction
+
+
+def _refine_side(image_bgr, line, scale: float, hue: float):
+    """The same rail line, located at full resolution from cloth/rail edge profiles."""
+    point, direction = line
+    normal = np.array([-direction[1], direction[0]])
+    h, w = image_bgr.shape[:2]
+    # where the line crosses the (small) image, in full-resolution pixels
+    p0, d0 = point / scale, direction
+    ts = _span_in_image(p0, d0, w, h)
+    if ts is None:
+        return line
+    t0, t1 = ts
+    samples = np.linspace(t0 + 0.08 * (t1 - t0), t1 - 0.08 * (t1 - t0), REFINE_SAMPLES)
+    reach = REFINE_REACH / scale
+    steps = np.linspace(-reach, reach, max(9, int(2 * reach) + 1))
+    grid = (p0 + samples[:, None] * d0)[:, None, :] + steps[None, :, None] * normal
+    maps = grid.astype(np.float32)
+    prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+    hsv = cv2.cvtColor(prof, cv2.COLOR_BGR2HSV).astype(np.float32)
+    dh = np.abs(hsv[..., 0] - hue)
+    dh = np.minimum(dh, 180 - dh)
+    cloth = np.clip(1.5 - dh / HUE_TOLERANCE, 0, 1) * np.clip(hsv[..., 1] / MIN_SATURATION - 0.5,
+                                                               0, 1)
+    found = []
+    for i in range(len(samples)):
+        c = np.convolve(cloth[i], np.ones(3) / 3, "same")
+        inside, outside = c[:3].mean(), c[-3:].mean()
+        if abs(inside - outside) < 0.5:
+            continue
+        level = (inside + outside) / 2
+        sign = np.sign(inside - outside)
+        above = sign * (c - level) > 0
+        cross = np.flatnonzero(above[:-1] & ~above[1:])
+        if len(cross) != 1:
+            continue
+        k = cross[0]
+        frac = (c[k] - level) / (c[k] - c[k + 1] + 1e-9)
+        off = steps[k] + frac * (steps[k + 1] - steps[k])
+        found.append(p0 + samples[i] * d0 + off * normal)
+    if len(found) < 8:
+        return line
+    pts = np.array(found, np.float32)
+    vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)
+    return np.array([x0[0], y0[0]]) * scale, np.array([vx[0], vy[0]])
+
+
+def _span_in_image(p, d, w, h):
+    ts = []
+    for axis, size in ((0, w), (1, h)):
+        if abs(d[axis]) < 1e-9:
+            if not 0 <= p[axis] <= size - 1:
+                return None
+            continue
+        a, b = (0 - p[axis]) / d[axis], (size - 1 - p[axis]) / d[axis]
+        ts.append((min(a, b), max(a, b)))
+    lo = max(t[0] for t in ts)
+    hi = min(t[1] for t in ts)
+    return (lo, hi) if hi > lo else None
+
+
+def _intersect(l1, l2) -> np.ndarray:
+    (p1, d1), (p2, d2) = l1, l2
+    A = np.column_stack([d1, -d2])
+    if abs(np.linalg.det(A)) < 1e-9:
+        raise BadInput("the table's rails look parallel", hint=HINT_VISION, code="no_table")
+    s = np.linalg.solve(A, p2 - p1)
+    return p1 + s[0] * d1
+
+
+def _order(corners: np.ndarray, params: Params, width: int, height: int) -> np.ndarray:
+    """The corners in table order: clockwise in the picture (un-mirrored top view), long side
+    0→1 chosen by the rectangle's consistency with a camera, origin by the convention above."""
+    area = 0.5 * np.sum(corners[:, 0] * np.roll(corners[:, 1], -1)
+                        - np.roll(corners[:, 0], -1) * corners[:, 1])
+    if area > 0:
+        corners = corners[::-1]
+    table = outline_points(params).astype(np.float32)
+    f0 = params.camera.focal_ratio * width
+    costs = []
+    for k in (0, 1):
+        c = np.roll(corners, -k, axis=0)
+        costs.append(_rectangle_cost(cv2.getPerspectiveTransform(table, c.astype(np.float32)),
+                                     width, height, f0))
+    k = int(np.argmin(costs))
+    W = params.table.width
+    candidates = []
+    for kk in (k, k + 2):
+        c = np.roll(corners, -kk, axis=0)
+        H = cv2.getPerspectiveTransform(table, c.astype(np.float32))
+        cam = pose_from_homography(H, width, height, f0, params.camera.cushion_height)
+        mid = lambda i, j: (c[i] + c[j]) / 2  # noqa: E731
+        lower = (mid(0, 1)[1] - mid(2, 3)[1]) + 0.5 * (mid(3, 0)[1] - mid(1, 2)[1])
+        candidates.append((cam.centre[1] - W / 2, lower, c))
+    (y0, low0, c0), (_, low1, c1) = candidates
+    if abs(y0) > AMBIGUOUS_CAMERA_Y * W:
+        return c0 if y0 < 0 else c1
+    return c0 if low0 >= low1 else c1
+
+
+def _rectangle_cost(H, width, height, f0) -> float:
+    from vision.camera import estimate_focal
+
+    c = np.array([(width - 1) / 2, (height - 1) / 2])
+    T = np.array([[1, 0, -c[0]], [0, 1, -c[1]], [0, 0, 1.0]])
+    Hc = T @ H
+    Hc = Hc / np.linalg.norm(Hc[:, :2])
+    f = estimate_focal(Hc)
+    f = f0 if f is None else float(np.clip(f, 0.55 * f0, 1.8 * f0))
+    M = np.diag([1 / f, 1 / f, 1.0]) @ Hc
+    m1, m2 = M[:, 0], M[:, 1]
+    n1, n2 = np.linalg.norm(m1), np.linalg.norm(m2)
+    return abs(m1 @ m2) / (n1 * n2) + abs(np.log(n1 / n2))
