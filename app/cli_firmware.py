@@ -73,7 +73,9 @@ def main(args) -> int:
     try:
         config = config_from_params(params)
     except ValueError as exc:
-        raise BadInput(f"machine parameters rejected by the firmware: {exc}", "fix poolbot.toml")
+        raise BadInput(
+            f"machine parameters rejected by the firmware: {exc}", hint="fix poolbot.toml"
+        ) from None
     emit = _Printer(sys.stdout)
     link = None
     url = args.port
