@@ -233,9 +233,16 @@ class Controller:
         self._next_report_us = self.clock.now_us() + self.config.position_report_period_us
         completed, _ = run_move(move, self.clock, self._step, self._before_step)
         self._report_position()
-        if not completed:
+        if completed:
+            self._drop_busy_presses()
+        else:
             self._stopped_by_cancel()
         return completed
+
+    def _drop_busy_presses(self):
+        """Move/shot pressed during a motion were pressed while busy: ignore them."""
+        for flag in self.monitor.take():
+            self.emit("press_ignored", {"button": flag, "reason": self.mode})
 
     def _stopped_by_cancel(self):
         flags = self.monitor.take()
@@ -308,6 +315,7 @@ class Controller:
             self._step(axis, direction[axis])
             made[axis] += 1
             next_t[axis] += period[axis]
+        self._drop_busy_presses()
         self.machine.steps = [0, 0, 0]
         self.machine.homed = True
         self._report_position()

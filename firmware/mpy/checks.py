@@ -14,7 +14,7 @@ import time
 
 from firmware import protocol, sim
 from firmware.config import make_config
-from firmware.motion import rotation_delta
+from firmware.motion import Move, rotation_delta
 
 MS = 1000  # µs
 S = 1000000  # µs
@@ -163,6 +163,21 @@ def check_interpreter_validation():
     assert rotation_delta(0, 3300, 6400) == -3100
     assert rotation_delta(6300, 100, 6400) == 200
     assert abs(rotation_delta(0, 3200, 6400)) == 3200
+
+
+def check_motion_profile():
+    config = make_config()
+    move = Move((18480, 9210, -3200), config.max_rate, config.max_accel)
+    rates = move.peak_rates()
+    for i in range(3):
+        assert rates[i] <= config.max_rate[i] * (1 + 1e-9), rates
+    schedule = list(move.schedule())
+    assert len(schedule) == 18480 + 9210 + 3200
+    times = [t for t, _, _ in schedule]
+    assert times == sorted(times)
+    assert abs(times[-1] / 1e6 - move.duration) < 0.01
+    short = Move((10, 0, 0), config.max_rate, config.max_accel)  # triangular: never at full speed
+    assert short.profile.v < config.max_rate[0] / 10
 
 
 def check_board_binding():

@@ -136,6 +136,16 @@ def test_cancel_mid_motion_stops_within_one_step_and_keeps_the_position():
     assert "moving" in rig.states() and rig.states()[-1] == "cooldown"
 
 
+def test_presses_during_a_motion_are_ignored_not_kept():
+    rig = Rig()
+    rig.machine.press("move")
+    rig.machine.press("shot", at_us=rig.clock.now_us() + 1 * S)  # mid-way to the far park
+    rig.run_until(lambda: any(d.get("reason") == "parked" for d in rig.kinds("state")))
+    rig.c.run_for(500 * MS)
+    assert rig.c.mode == "idle" and rig.link.written == []
+    assert [d["button"] for d in rig.kinds("press_ignored")] == ["shot"]
+
+
 def test_stop_button_cancels_a_shot_before_the_strike():
     rig, _ = shot_rig(protocol.Shot(1.8, 0.9, 3.0, 3))
     rig.machine.press("shot")
