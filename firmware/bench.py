@@ -19,7 +19,38 @@ MOTION_BUDGET_S = 20.0  # seed §10.1
 
 
 def register(parser) -> None:
-    """``bench firmware`` has only the common options (--params, --json)."""
+    parser.add_argument(
+        "--micropython",
+        action="store_true",
+        help="also run the firmware checks on MicroPython (Node.js) and report its step rate",
+    )
+
+
+def micropython_figures() -> dict:
+    """Run ``firmware/mpy/run_checks.mjs``: MicroPython's check results and step rate."""
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    from physics.errors import BadInput
+
+    mpy = Path(__file__).resolve().parent / "mpy"
+    node = shutil.which("node")
+    if not node or not (mpy / "node_modules").is_dir():
+        raise BadInput("MicroPython for Node.js is not installed", hint="run `make deps-node`")
+    result = subprocess.run(
+        [node, "run_checks.mjs"], cwd=mpy, capture_output=True, text=True, timeout=600
+    )
+    lines = [line for line in result.stdout.splitlines() if line.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"no summary from MicroPython: {result.stderr[-500:]}")
+    summary = json.loads(lines[-1])
+    return {
+        "micropython_version": summary["version"],
+        "micropython_checks_passed": summary["passed"],
+        "micropython_checks_failed": len(summary["failed"]),
+        "micropython_step_rate": summary["step_rate"],
+    }
 
 
 def measure(config) -> dict:
@@ -76,6 +107,8 @@ def main(args) -> int:
 
     config = config_from_params(load_params(args))
     figures = measure(config)
+    if getattr(args, "micropython", False):
+        figures.update(micropython_figures())
     if getattr(args, "json", False):
         print(json.dumps(figures))
         return 0
@@ -96,4 +129,11 @@ def main(args) -> int:
     )
     print(f"  steps            {figures['steps']}")
     print(f"  host step rate   {figures['host_step_rate']} steps/s (CPython, firmware + sim)")
+    if "micropython_step_rate" in figures:
+        print(
+            f"  MicroPython {figures['micropython_version']} (WebAssembly, Node.js): "
+            f"{figures['micropython_checks_passed']} checks passed, "
+            f"{figures['micropython_checks_failed']} failed, "
+            f"{figures['micropython_step_rate']} steps/s (firmware + sim)"
+        )
     return 0

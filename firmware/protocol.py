@@ -35,7 +35,9 @@ How the parser decides (the protocol has no checksum; these are this codec's rul
   that fails validation. That is the price of a checksum-free protocol, and the reason the
   interpreter validates every field.
 
-Runs on MicroPython unchanged (``struct``, no dataclasses, no typing at run time).
+Runs on MicroPython unchanged (``struct``, no dataclasses, no typing at run time). On a board
+whose MicroPython floats are single precision, ``struct`` still reads and writes float64 on the
+wire; the values are rounded to float32 (≈ 0.1 µm at table scale), which the robot cannot feel.
 """
 
 import struct
