@@ -52,7 +52,8 @@ class Services:
         if self.settings.virtual:
             from app.virtual_robot import VirtualRobot
 
-            self.robot = VirtualRobot(self.hub, self.params, seed=self.settings.seed)
+            self.robot = VirtualRobot(self.hub, self.params, seed=self.settings.seed,
+                                      time_scale=self.settings.robot_time_scale)
             self.robot.start()
             url = self.robot.port_url
             if self.settings.camera == "virtual":
@@ -71,7 +72,12 @@ class Services:
 
         self.hub.publish("planner", state="warming")
         try:
-            seconds = self.planner.warm(rack(self.params))
+            if self.robot is not None:
+                self.robot.break_rack()  # also compiles the simulator's smallest batch
+                balls = self.robot.balls
+            else:
+                balls = rack(self.params)
+            seconds = self.planner.warm(balls)
         except Exception as exc:
             self.hub.publish("planner", state="failed", detail=str(exc))
             return

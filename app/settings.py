@@ -40,6 +40,7 @@ class Settings:
     params: Params = field(default_factory=Params)
     warm_planner: bool = True  # compile and run the planner once at start
     seed: int | None = None  # the virtual robot's random seed (racks, execution noise)
+    robot_time_scale: float = 1.0  # the virtual machine runs this many times faster than life
 
     @property
     def virtual(self) -> bool:
@@ -73,10 +74,14 @@ def make_settings(
     params: Params | None = None,
     warm_planner: bool = True,
     seed: int | None = None,
+    robot_time_scale: float = 1.0,
 ) -> Settings:
     """Validated settings; a token is generated when listening off loopback without one."""
     if not 0 <= port <= 65535:
         raise BadInput(f"port {port} is not a TCP port", hint="give --port between 1 and 65535")
+    if not (robot_time_scale > 0 and robot_time_scale < float("inf")):
+        raise BadInput(f"time scale {robot_time_scale} is not a positive number",
+                       hint="1 runs the virtual machine in real time")
     camera = camera or ("virtual" if serial is None else "phone")
     if camera not in CAMERAS:
         raise BadInput(f"unknown camera {camera!r}", hint="use --camera virtual or --camera phone")
@@ -106,4 +111,5 @@ def make_settings(
         params=params or Params(),
         warm_planner=warm_planner,
         seed=seed,
+        robot_time_scale=robot_time_scale,
     )

@@ -1,0 +1,86 @@
+"""``poolbot serve``: the server, the dashboard and the camera page.
+
+With no ``--serial`` it runs the virtual robot (firmware on its simulated machine behind a
+pseudo-terminal, synthetic camera, physics table). With ``--serial URL`` (a device such as
+``/dev/ttyUSB0`` or ``/dev/rfcomm0``, or ``socket://host:port``) it talks to a real board and the
+photos come from the phone camera page (``/camera``) or any client posting images.
+
+Listens on 127.0.0.1 unless ``--host`` says otherwise; then an access token is generated (or
+taken from ``--token`` / ``POOLBOT_TOKEN``) and printed, with the addresses to open on a phone.
+"""
+
+from __future__ import annotations
+
+import socket
+import sys
+
+from app.cli import add_common, load_params
+from app.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="the server and dashboard (virtual robot without --serial)")
+    p.add_argument("--serial", metavar="URL",
+                   help="pyserial URL of the board (/dev/ttyUSB0, socket://host:port); "
+                   "without it the virtual robot runs")
+    p.add_argument("--host", default=DEFAULT_HOST,
+                   help=f"address to listen on (default {DEFAULT_HOST}; others need the token)")
+    p.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"default {DEFAULT_PORT}")
+    p.add_argument("--data", metavar="DIR",
+                   help="data folder: one sub-folder per run keeps every photo, table state "
+                   "and plan (default ./poolbot-data)")
+    p.add_argument("--token", help="access token to require (default: generated off loopback)")
+    p.add_argument("--camera", choices=CAMERAS,
+                   help="where photos come from (default: virtual with the virtual robot, "
+                   "phone with --serial)")
+    p.add_argument("--seed", type=int, help="random seed of the virtual robot")
+    p.add_argument("--time-scale", type=float, default=1.0, metavar="K",
+                   help="run the virtual machine K times faster than real time")
+    p.add_argument("--no-warm", action="store_true", help="do not warm up the planner at start")
+    add_common(p)
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    import uvicorn
+
+    from app.server import create_app
+    from app.settings import make_settings
+
+    settings = make_settings(
+        host=args.host, port=args.port, serial=args.serial, data_dir=args.data,
+        token=args.token, camera=args.camera, params=load_params(args),
+        warm_planner=not args.no_warm, seed=args.seed, robot_time_scale=args.time_scale,
+    )
+    _announce(settings)
+    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
+                log_level="warning", timeout_graceful_shutdown=2)
+    return 0
+
+
+def _announce(settings) -> None:
+    hosts = [settings.host]
+    if settings.host in ("0.0.0.0", "::"):
+        hosts = [_lan_address() or "localhost"]
+    query = f"?token={settings.token}" if settings.token else ""
+    for host in hosts:
+        base = f"http://{host}:{settings.port}"
+        print(f"poolbot: dashboard    {base}/{query}")
+        print(f"poolbot: camera page  {base}/camera{query}")
+    if settings.token:
+        print(f"poolbot: access token {settings.token}  (uploads and robot buttons need it)")
+    link = settings.serial or "virtual robot (firmware on a simulated machine, pseudo-terminal)"
+    print(f"poolbot: µC link      {link}")
+    print(f"poolbot: camera       {settings.camera}")
+    print(f"poolbot: data folder  {settings.data_dir.resolve()}")
+    sys.stdout.flush()
+
+
+def _lan_address() -> str | None:
+    """This machine's address on its local network (no packet is sent)."""
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("10.255.255.255", 1))
+            return s.getsockname()[0]
+    except OSError:
+        return None

@@ -1,0 +1,213 @@
+"""The virtual robot: the whole machine in software, for ``poolbot serve`` with no hardware.
+
+- **µC**: the real firmware on its simulated machine (``firmware.host.HostRobot``), in real time
+  (or ``time_scale`` × faster), talking over a real serial link: a pair of pseudo-terminals
+  joined back to back (``firmware.host.PtyLink``). The firmware opens one end, the server's
+  bridge opens the other (``port_url``) with pyserial, exactly as it would open a board.
+- **Buttons**: ``press("move" | "cancel" | "shot")`` presses the simulated machine's buttons;
+  ``press("rack")`` is the table's "new rack" control.
+- **Camera**: ``photo()`` renders the simulated table with the synthetic camera
+  (``vision.render``) and encodes it as JPEG, as a phone would send it.
+- **Table**: when the firmware reports ``shot_executed``, the shot the machine actually placed
+  (its quantised angle) is played on the table by the physics with execution noise
+  (``params.noise``: aim and speed errors, 1 σ), balls that drop leave the table, a pocketed cue
+  ball is put back behind the head string (ball in hand), and the game record moves on
+  (group assignment by the rules' ``group_after``). When the eight ball drops the game is over
+  and a fresh rack is broken. A new rack is broken by a hard shot from behind the head string at
+  the apex, with the same noise.
+
+Decision: the virtual robot plays alone (no opponent), so every shot is the robot's visit.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+from app.events import EventHub
+from app.racks import rack
+from physics import table_state
+from physics.params import Params
+
+BUTTONS = ("move", "cancel", "shot", "stop")
+JPEG_QUALITY = 90
+BREAK_POWER = 3
+BREAK_AIM_SPREAD = 0.01  # m, sideways jitter of the break's aim point on the apex ball
+CUE_SPOTS = 40  # candidate places tried when the cue ball is put back on the table
+
+
+class VirtualGame:
+    """The virtual robot's game record: its group and what its shots did."""
+
+    def __init__(self):
+        self.group = "open"
+        self.rules = "eight_ball"
+        self.shots = 0
+        self.racks = 0
+        self.pots = 0
+        self.fouls = 0
+        self.last = ""
+
+    def to_json(self) -> dict:
+        return {"group": self.group, "rules": self.rules, "shots": self.shots,
+                "racks": self.racks, "pots": self.pots, "fouls": self.fouls, "last": self.last}
+
+
+class VirtualRobot:
+    def __init__(self, hub: EventHub, params: Params, seed: int | None = None,
+                 time_scale: float = 1.0):
+        self.hub = hub
+        self.params = params
+        self.time_scale = time_scale
+        self.rng = np.random.default_rng(seed)
+        self.game_record = VirtualGame()
+        self._lock = threading.Lock()
+        self.balls = rack(params, self.rng)
+        self.link = None
+        self.machine = None
+        self.state = "off"
+        self.shots_played = 0
+        self._played = threading.Condition()
+
+    # -- life cycle --------------------------------------------------------------------------
+    @property
+    def port_url(self) -> str:
+        return self.link.paths[1]
+
+    def start(self) -> None:
+        from firmware.host import HostRobot, PtyLink, config_from_params
+
+        self.link = PtyLink()
+        self.machine = HostRobot(
+            self.link.paths[0], config_from_params(self.params), self._on_event,
+            time_scale=self.time_scale, baudrate=self.params.serial.baudrate,
+        )
+        self.machine.start()
+
+    def close(self) -> None:
+        if self.machine is not None:
+            self.machine.stop()
+        if self.link is not None:
+            self.link.close()
+
+    # -- the controls -------------------------------------------------------------------------
+    def press(self, button: str) -> None:
+        if button == "rack":
+            threading.Thread(target=self.break_rack, name="new-rack", daemon=True).start()
+            return
+        if button not in BUTTONS:
+            raise ValueError(f"unknown button {button!r}")
+        self.machine.press(button)
+
+    def status(self) -> dict:
+        with self._lock:
+            balls = table_state.to_json(self.balls)
+        return {"state": self.state, "balls": balls, "shots_played": self.shots_played,
+                "time_scale": self.time_scale}
+
+    def game(self) -> tuple[str, object]:
+        """(group, game record) for the planner."""
+        return self.game_record.group, None
+
+    def game_json(self) -> dict:
+        return self.game_record.to_json()
+
+    # -- the camera -----------------------------------------------------------------------------
+    def photo(self) -> bytes:
+        """The synthetic camera's photo of the table as it is now, JPEG."""
+        import cv2
+
+        import vision
+
+        with self._lock:
+            balls = self.balls.copy()
+        image = vision.render(balls, self.params, seed=int(self.rng.integers(2**31)))
+        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            raise RuntimeError("the virtual camera could not encode its photo")
+        return buf.tobytes()
+
+    # -- the table ------------------------------------------------------------------------------
+    def break_rack(self) -> None:
+        """Rack the balls and break them with a hard shot at the apex ball."""
+        balls = rack(self.params, self.rng)
+        apex = balls[np.nanargmin(np.where(np.arange(16) > 0, balls[:, 0], np.inf))]
+        aim = apex + np.array([0.0, self.rng.uniform(-BREAK_AIM_SPREAD, BREAK_AIM_SPREAD)])
+        d = aim - balls[0]
+        angle = math.atan2(d[1], d[0]) % (2 * math.pi)
+        with self._lock:
+            self.balls = balls
+            self.game_record = VirtualGame()
+            self.game_record.racks += 1
+        self._play(angle, self.params.power_speed(BREAK_POWER), "break")
+
+    def _on_event(self, kind: str, data: dict) -> None:
+        if kind == "state":
+            self.state = data.get("state", self.state)
+        self.hub.publish("robot", event=kind, **data)
+        if kind == "shot_executed":
+            placed = data.get("placed") or [data["x"], data["y"], data["angle"]]
+            angle = float(placed[2]) if len(placed) > 2 else float(data["angle"])
+            speed = self.params.power_speed(int(data["power"]))
+            threading.Thread(target=self._play, args=(angle, speed, "shot"),
+                             name="play-shot", daemon=True).start()
+
+    def _play(self, angle: float, speed: float, what: str) -> None:
+        """Play one stroke on the table with execution noise, then publish the new table."""
+        import physics
+        from physics import rules
+
+        noise = self.params.noise
+        angle = (angle + math.radians(noise.angle_deg) * self.rng.standard_normal()) % (
+            2 * math.pi)
+        speed = max(0.0, speed * (1 + noise.speed_rel * self.rng.standard_normal()))
+        with self._lock:
+            before = self.balls.copy()
+        out = physics.simulate(before, np.array([angle]), np.array([speed]), self.params)
+        final, pocket = np.asarray(out.final[0]), np.asarray(out.pocket[0])
+        pocketed = [int(b) for b in np.flatnonzero(pocket >= 0)]
+        game_rules = rules.get(self.game_record.rules)
+        present = ~np.isnan(before[:, 0])
+        record = self.game_record
+        verdict = game_rules.judge(out, present, record.group, self.params)
+        foul = bool(verdict.foul[0]) and what != "break"
+        detail = f"{what}: " + (
+            "pocketed " + ", ".join(str(b) for b in pocketed) if pocketed else "nothing dropped")
+        if 0 in pocketed:
+            final[0] = self._free_cue_spot(final)
+            detail += "; cue ball back behind the head string"
+        with self._lock:
+            self.balls = final
+            if what == "shot":
+                record.shots += 1
+                record.fouls += int(foul)
+                record.pots += sum(1 for b in pocketed if b != 0)
+                record.group = game_rules.group_after(record.group, pocketed, foul)
+            record.last = detail
+            self.shots_played += 1
+        self.hub.publish("table", balls=table_state.to_json(final), detail=detail,
+                         pocketed=pocketed, foul=foul, game=record.to_json())
+        with self._played:
+            self._played.notify_all()
+        if 8 in pocketed and what == "shot":
+            self.hub.publish("robot", event="game_over",
+                             detail="the eight ball dropped: a fresh rack is broken")
+            self.break_rack()
+
+    def wait_played(self, count: int, timeout: float) -> bool:
+        """Block until ``shots_played >= count`` (tests, benchmark)."""
+        with self._played:
+            return self._played.wait_for(lambda: self.shots_played >= count, timeout)
+
+    def _free_cue_spot(self, balls: np.ndarray) -> np.ndarray:
+        """A place behind the head string clear of every ball (ball in hand)."""
+        L, W, R = self.params.table.length, self.params.table.width, self.params.ball.radius
+        others = balls[1:][~np.isnan(balls[1:, 0])]
+        for k in range(CUE_SPOTS):
+            spot = np.array([L / 4, W / 2]) if k == 0 else np.array(
+                [self.rng.uniform(2 * R, L / 4), self.rng.uniform(2 * R, W - 2 * R)])
+            if not len(others) or np.linalg.norm(others - spot, axis=1).min() > 2.2 * R:
+                return spot
+        return np.array([L / 8, W / 2])
