@@ -3,9 +3,12 @@
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware import protocol, sim
 from firmware.config import make_config
+from firmware.controller import STATES
 
 MS = 1000
 S = 1_000_000
@@ -338,3 +341,72 @@ def test_config_rejects_bad_values_with_the_key_named():
     ]:
         with pytest.raises(ValueError, match=next(iter(bad)).split("_")[0]):
             make_config(bad)
+
+
+# -- property: any button sequence on a small machine ------------------------------------------
+
+SMALL = {
+    "x_range": (0.0, 0.3),
+    "y_range": (0.0, 0.2),
+    "park_positions": ((0.0, 0.0), (0.3, 0.2)),
+}
+BUTTONS = ["move", "shot", "cancel", "stop1"]
+
+
+class AnsweringPC:
+    """Answers every 55 with 200 and then one shot from ``shots`` (cycling)."""
+
+    def __init__(self, shots, delay_us):
+        self.shots = shots
+        self.delay_us = delay_us
+        self.parser = protocol.Parser(protocol.FROM_MCU)
+        self.sent_shots = []
+
+    def __call__(self, link, data):
+        now = link.clock.now_us()
+        for message in self.parser.feed(data):
+            if message.kind == "request":
+                shot = self.shots[len(self.sent_shots) % len(self.shots)]
+                self.sent_shots.append(shot)
+                link.deliver(b"\xc8", now + self.delay_us)
+                link.deliver(shot.to_bytes(), now + 2 * self.delay_us)
+
+
+shots_strategy = st.lists(
+    st.builds(
+        protocol.Shot,
+        st.floats(-0.1, 0.4),
+        st.floats(-0.1, 0.3),
+        st.floats(-1.0, 7.0),
+        st.integers(0, 4),
+    ),
+    min_size=1,
+    max_size=3,
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(0, 3000), st.sampled_from(BUTTONS)), max_size=6),
+    shots_strategy,
+    st.integers(1, 400),
+)
+def test_any_button_sequence_keeps_the_machine_consistent(presses, shots, delay_ms):
+    pc = AnsweringPC(shots, delay_ms * MS)
+    rig = Rig(config=make_config(SMALL), peer=pc)
+    start = rig.clock.now_us()
+    for t_ms, button in presses:
+        rig.machine.press(button, at_us=start + t_ms * MS)
+    rig.c.run_for(6 * S)
+    assert rig.c.mode in STATES
+    assert rig.machine.crashes() == []  # never driven past an axis end
+    assert tuple(rig.c.machine.steps) == rig.machine.steps()  # stored position is the truth
+    executed = rig.kinds("shot_executed")
+    assert len(rig.machine.strikes()) == len(executed)
+    for event in executed:  # only valid shots the PC sent are ever struck
+        shot = protocol.Shot(event["x"], event["y"], event["angle"], event["power"])
+        assert shot in pc.sent_shots and rig.c.interpreter.validate(shot) is None
+    # every shot frame the µC received was receipted
+    assert rig.link.sent().count(b"\xc8") == len(rig.kinds("received")) - sum(
+        1 for d in rig.kinds("received") if d["message"] == "receipt"
+    )
