@@ -26,6 +26,8 @@ PINS = {
 }
 UART_ID = 0
 BAUDRATE = 115200
+# Receive buffer: during motion the UART is read every 10 ms (comm_period), 115 bytes at most.
+UART_RX_BUFFER = 512
 
 
 def board_pins(machine, numbers=None) -> dict:
@@ -51,7 +53,9 @@ def build(machine=None, config=None, emit=None):
     from firmware.hal import TicksClock, no_events
     from firmware.wiring import build_controller
 
-    uart = machine.UART(UART_ID, baudrate=BAUDRATE, bits=8, parity=None, stop=1)
+    uart = machine.UART(
+        UART_ID, baudrate=BAUDRATE, bits=8, parity=None, stop=1, rxbuf=UART_RX_BUFFER
+    )
     return build_controller(
         config or make_config(),
         TicksClock(),

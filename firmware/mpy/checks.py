@@ -196,8 +196,9 @@ def check_board_binding():
             self.level = v
 
     class FakeUART:
-        def __init__(self, uart_id, baudrate=0, bits=8, parity=None, stop=1):
+        def __init__(self, uart_id, baudrate=0, bits=8, parity=None, stop=1, rxbuf=0):
             self.baudrate = baudrate
+            self.rxbuf = rxbuf
 
         def any(self):
             return 0
@@ -215,7 +216,7 @@ def check_board_binding():
     from firmware import main
 
     controller = main.build(FakeMachine())
-    assert controller.comm.uart.baudrate == 115200
+    assert controller.comm.uart.baudrate == 115200 and controller.comm.uart.rxbuf >= 256
     assert len(controller.monitor.home_pins) == 3
 
 
