@@ -65,15 +65,17 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
-        mask = _polygon_mask(small.shape[:2], corners * scale)
+        mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
         hue = _dominant_hue(hsv, mask > 0)
     else:
-        hue = _dominant_hue(hsv, None)
-        mask = _cloth_mask(hsv, hue)
+        hue, mask = _cloth(hsv)
         quad = _quad(mask)
         lines = [_fit_side(mask, quad[i], quad[(i + 1) % 4]) for i in range(4)]
-        lines = [_refine_side(image_bgr, line, scale, hue) for line in lines]
-        corners = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]) / scale
+        coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
+        lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
+                              coarse.mean(axis=0), scale, hue)
+                 for i in range(4)]
+        corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         corners = _order(corners, params, width, height)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
     cloth_pixels = lab[(mask > 0) & _hue_near(hsv, hue)]
@@ -124,6 +126,42 @@ def _dominant_hue(hsv: np.ndarray, where) -> float:
     return float(np.argmax(smooth))
 
 
+def _cloth(hsv: np.ndarray):
+    """The cloth's hue and filled region: of the strongest hue peaks, the one whose largest
+    region is biggest, weighted by its saturation and brightness (wooden rails and a dark
+    apron can cover as much of a photo as the cloth), preferring a region over the centre."""
+    h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    ok = (s >= MIN_SATURATION) & (v >= 35)
+    if ok.sum() < 0.02 * ok.size:
+        raise BadInput("no coloured table cloth found in the photo", hint=HINT_VISION,
+                       code="no_table")
+    hist = np.bincount(h[ok].ravel(), minlength=180)[:180].astype(float)
+    smooth = np.convolve(np.concatenate([hist[-5:], hist, hist[:5]]), np.ones(11), "valid")
+    peaks = []
+    work = smooth.copy()
+    for _ in range(3):
+        k = int(np.argmax(work))
+        if work[k] <= 0.05 * smooth.max():
+            break
+        peaks.append(k)
+        for d in range(-2 * HUE_TOLERANCE, 2 * HUE_TOLERANCE + 1):
+            work[(k + d) % 180] = 0
+    best = None
+    centre = (hsv.shape[0] // 2, hsv.shape[1] // 2)
+    for hue in peaks:
+        try:
+            mask, raw = _cloth_mask(hsv, float(hue))
+        except BadInput:
+            continue
+        sel = raw > 0
+        score = sel.sum() * s[sel].mean() * v[sel].mean() * (2.0 if mask[centre] else 1.0)
+        if best is None or score > best[0]:
+            best = (score, float(hue), mask)
+    if best is None:
+        raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
+    return best[1], best[2]
+
+
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
     d = np.abs(hsv[..., 0].astype(np.int16) - int(round(hue)))
     d = np.minimum(d, 180 - d)
@@ -147,7 +185,7 @@ def _cloth_mask(hsv: np.ndarray, hue: float) -> np.ndarray:
     contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     filled = np.zeros_like(region)
     cv2.drawContours(filled, contours, -1, 1, thickness=cv2.FILLED)
-    return filled
+    return filled, region
 
 
 def _polygon_mask(shape, corners) -> np.ndarray:
@@ -209,50 +247,67 @@ def _fit_side(mask: np.ndarray, a: np.ndarray, b: np.ndarray):
     return point, direction
 
 
-def _refine_side(image_bgr, line, scale: float, hue: float):
-    """The same rail line, located at full resolution from cloth/rail edge profiles."""
-    point, direction = line
+def _refine_side(image_bgr, line, ends, centre, scale: float, hue: float):
+    """The same rail line, located at full resolution from cloth/rail edge profiles taken
+    between the coarse corners ``ends`` (search-image px); outlying profiles (pockets, balls on
+    the cushion, a cue) are dropped before the final fit."""
+    _, direction = line
     normal = np.array([-direction[1], direction[0]])
-    h, w = image_bgr.shape[:2]
-    # where the line crosses the (small) image, in full-resolution pixels
-    p0, d0 = point / scale, direction
-    ts = _span_in_image(p0, d0, w, h)
-    if ts is None:
-        return line
-    t0, t1 = ts
-    samples = np.linspace(t0 + 0.08 * (t1 - t0), t1 - 0.08 * (t1 - t0), REFINE_SAMPLES)
+    a, b = _to_full(ends[0], scale), _to_full(ends[1], scale)
+    d0 = (b - a) / np.linalg.norm(b - a)
+    if (_to_full(centre, scale) - a) @ normal > 0:
+        normal = -normal  # point from the cloth outwards
+    length = np.linalg.norm(b - a)
+    samples = np.linspace(0.06 * length, 0.94 * length, REFINE_SAMPLES)
     reach = REFINE_REACH / scale
     steps = np.linspace(-reach, reach, max(9, int(2 * reach) + 1))
-    grid = (p0 + samples[:, None] * d0)[:, None, :] + steps[None, :, None] * normal
+    grid = (a + samples[:, None] * d0)[:, None, :] + steps[None, :, None] * normal
     maps = grid.astype(np.float32)
     prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    hsv = cv2.cvtColor(prof, cv2.COLOR_BGR2HSV).astype(np.float32)
-    dh = np.abs(hsv[..., 0] - hue)
-    dh = np.minimum(dh, 180 - dh)
-    cloth = np.clip(1.5 - dh / HUE_TOLERANCE, 0, 1) * np.clip(hsv[..., 1] / MIN_SATURATION - 0.5,
-                                                               0, 1)
+    hsv = cv2.cvtColor(prof, cv2.COLOR_BGR2HSV)
+    is_cloth = _hue_near(hsv, hue)
+    colour = prof.astype(np.float32)
     found = []
     for i in range(len(samples)):
-        c = np.convolve(cloth[i], np.ones(3) / 3, "same")
-        inside, outside = c[:3].mean(), c[-3:].mean()
-        if abs(inside - outside) < 0.5:
+        # the cloth must be inside and absent outside; then locate the edge on the colour
+        # projected onto (inside - outside), which is linear in the mixing of the two
+        if not (is_cloth[i, :3].all() and not is_cloth[i, -3:].any()):
             continue
-        level = (inside + outside) / 2
-        sign = np.sign(inside - outside)
-        above = sign * (c - level) > 0
+        inside, outside = colour[i, :3].mean(axis=0), colour[i, -3:].mean(axis=0)
+        span = inside - outside
+        if span @ span < 100:
+            continue
+        c = (colour[i] - outside) @ span / (span @ span)
+        above = c > 0.5
         cross = np.flatnonzero(above[:-1] & ~above[1:])
         if len(cross) != 1:
             continue
         k = cross[0]
-        frac = (c[k] - level) / (c[k] - c[k + 1] + 1e-9)
+        frac = (c[k] - 0.5) / (c[k] - c[k + 1] + 1e-9)
         off = steps[k] + frac * (steps[k + 1] - steps[k])
-        found.append(p0 + samples[i] * d0 + off * normal)
+        found.append(a + samples[i] * d0 + off * normal)
     if len(found) < 8:
         return line
     pts = np.array(found, np.float32)
-    vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)
-    return np.array([x0[0], y0[0]]) * scale, np.array([vx[0], vy[0]])
+    for _ in range(3):
+        vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)
+        n = np.array([-vy[0], vx[0]])
+        resid = np.abs((pts - [x0[0], y0[0]]) @ n)
+        keep = resid < max(0.6, 2.5 * np.median(resid))
+        if keep.all() or keep.sum() < 8:
+            break
+        pts = pts[keep]
+    return _to_small(np.array([x0[0], y0[0]]), scale), np.array([vx[0], vy[0]])
+
+
+def _to_full(p, scale: float):
+    """Search-image pixel → full-image pixel (pixel centres, as cv2.resize maps them)."""
+    return (np.asarray(p, float) + 0.5) / scale - 0.5
+
+
+def _to_small(p, scale: float):
+    return (np.asarray(p, float) + 0.5) * scale - 0.5
 
 
 def _span_in_image(p, d, w, h):

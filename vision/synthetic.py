@@ -142,7 +142,7 @@ def render_scene(
     cloth_mask = np.zeros((height, width), np.uint8)
     nose = cam.project(_at(_rect(0, 0, L, W), h))
     cv2.fillPoly(cloth_mask, [np.round(nose * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
-    img[cloth_mask > 0] = cloth_col[::-1].astype(np.uint8)
+    fill_convex(img, nose, cloth_col)
     for centre in _pocket_centres(params):
         circle = np.array(
             [[centre[0] + POCKET_RADIUS * math.cos(a), centre[1] + POCKET_RADIUS * math.sin(a), h]
@@ -196,8 +196,36 @@ def _fill(img, cam: Pinhole, polygons, rgb, hull: bool = False) -> None:
     pts = [cam.project(p) for p in polygons]
     if hull:
         pts = [cv2.convexHull(np.concatenate(pts).astype(np.float32)).reshape(-1, 2)]
-    bgr = tuple(float(v) for v in np.asarray(rgb, float)[::-1])
-    cv2.fillPoly(img, [np.round(p * 16).astype(np.int32) for p in pts], bgr, cv2.LINE_AA, 4)
+    for poly in pts:
+        fill_convex(img, poly, rgb)
+
+
+def fill_convex(img, poly: np.ndarray, rgb) -> None:
+    """Fill the convex polygon ``poly`` (N, 2) px with exact anti-aliased edges (the coverage of
+    each edge pixel from its signed distance), so that edges sit where the geometry says."""
+    poly = np.asarray(poly, float)
+    area = np.sum(poly[:, 0] * np.roll(poly[:, 1], -1) - np.roll(poly[:, 0], -1) * poly[:, 1])
+    if area < 0:
+        poly = poly[::-1]
+    bgr = np.asarray(rgb, np.float32)[::-1]
+    h, w = img.shape[:2]
+    inner = np.zeros((h, w), np.uint8)
+    cv2.fillPoly(inner, [np.round(poly * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
+    band = np.zeros((h, w), np.uint8)
+    cv2.polylines(band, [np.round(poly * 16).astype(np.int32)], True, 1, 5, cv2.LINE_8, 4)
+    img[(inner > 0) & (band == 0)] = bgr.astype(np.uint8)
+    ys, xs = np.nonzero(band)
+    if len(xs) == 0:
+        return
+    q = np.stack([xs, ys], axis=1).astype(float)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    d = b - a
+    n = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.linalg.norm(d, axis=1, keepdims=True)
+    # signed distance inside each edge (the polygon is counter-clockwise in x-right, y-down
+    # coordinates after the flip above, so the inner side is +n)
+    sd = ((q[:, None, :] - a[None]) * n[None]).sum(-1).min(axis=1)
+    cover = np.clip(sd + 0.5, 0, 1).astype(np.float32)[:, None]
+    img[ys, xs] = (img[ys, xs].astype(np.float32) * (1 - cover) + bgr * cover).astype(np.uint8)
 
 
 def _diamonds(img, cam: Pinhole, params: Params) -> None:

@@ -1,0 +1,60 @@
+"""``poolbot detect IMAGE -o state.txt [--draw out.png] [--json]``: the vision stage alone."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from app.cli import add_common, load_params
+
+
+def register(sub) -> None:
+    p = sub.add_parser("detect", help="photo → table-state file (the vision stage)")
+    p.add_argument("image", help="photo of the table (JPEG or PNG)")
+    p.add_argument("-o", "--output", metavar="STATE", help="write the 16-line table-state file")
+    p.add_argument("--draw", metavar="PNG", help="write the photo annotated with what was found")
+    p.add_argument("--calibration", metavar="JSON",
+                   help='saved corners {"corners": [[u, v] × 4]} in table order')
+    p.add_argument("--archetypes", metavar="JSON", help="ball colours from a calibration")
+    add_common(p)
+    p.set_defaults(func=main)
+
+
+def main(args) -> int:
+    import cv2
+
+    from physics import table_state
+    from physics.errors import BadInput
+    from vision import archetypes as arch
+    from vision.pipeline import decode_image, detect, draw
+
+    params = load_params(args)
+    path = Path(args.image)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise BadInput(f"cannot read {path}: {exc.strerror}", hint="give an existing photo") from None
+    image = decode_image(data, params.camera.max_image_pixels)
+    calibration = None
+    if args.calibration:
+        try:
+            calibration = json.loads(Path(args.calibration).read_text())
+        except (OSError, ValueError) as exc:
+            raise BadInput(f"calibration file unreadable: {exc}",
+                           hint='write {"corners": [[u, v], …]}') from None
+    table = arch.load(args.archetypes) if args.archetypes else None
+    found = detect(image, params, calibration, table)
+    if args.output:
+        table_state.write(args.output, found.balls)
+    if args.draw:
+        cv2.imwrite(args.draw, draw(image, found))
+    if args.json:
+        print(json.dumps(found.to_json()))
+    else:
+        n = int((found.confidence > 0).sum())
+        print(f"{n} balls found" + (f", state written to {args.output}" if args.output else ""))
+        if not args.output:
+            print(table_state.format_state(found.balls), end="")
+        for w in found.warnings:
+            print(f"warning: {w}")
+    return 0

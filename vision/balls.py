@@ -1,0 +1,227 @@
+"""Ball detection: circles of the known size, found in the photo and fitted as spheres.
+
+Decision (the issue suggests detecting in a rectified top view): balls are found in the photo
+itself, on a working copy of the table region downscaled so the nearest ball is
+``WORK_RADIUS`` px. A sphere photographed is a circle; rectified onto the cloth plane it becomes an
+ellipse stretched ``1/sin(elevation)`` away from the camera (1.7× at 35°), and touching balls lose
+the shading edge between them. In the photo, the expected radius at each place is known from the
+camera pose, so:
+
+1. *Candidates*: gradient Hough circles (OpenCV) in the radius range the pose allows, on a
+   channel that mixes brightness (the dark rims between touching balls) with the colour distance
+   from the cloth (balls as bright as the cloth).
+2. *Sphere fit*: for a candidate centre ``S`` (a point of the plane ``z = R``, the height of
+   every ball centre), the exact silhouette — the projection of the circle where the camera's
+   rays graze the sphere — is predicted; along 64 rays from the projected centre the strongest
+   colour edge near the predicted outline is measured at full resolution, and the centre is
+   moved (robust least squares, Tukey weights) until prediction and edges agree. Rays blocked by
+   a ball in front, a cue or a hand are rejected as outliers. Because the model is the sphere at
+   its true height, the parallax (a centre seen ``R cot(elevation)`` too far) is corrected
+   exactly, not by a rule of thumb.
+3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it;
+   duplicates (fits closer than a radius) keep the better one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from physics.params import Params
+from vision.camera import Pinhole
+from vision.table import TableView
+
+WORK_RADIUS = 13.0  # px, radius of the nearest ball in the working image
+RAYS = 64  # edge rays per ball
+SEARCH = (0.7, 1.35)  # edge search along a ray, fractions of the predicted radius
+STEPS = 28  # samples along each ray
+FIT_ITERATIONS = 5
+MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
+MIN_EDGE = 10.0  # LAB units: weaker edges are noise
+EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
+HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
+OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
+
+
+@dataclass(frozen=True)
+class BallFit:
+    """One detected ball: ``xy`` (2,) m, ``pixel`` (2,) projected centre, ``radius_px`` (mean
+    outline radius), ``outline`` (RAYS, 2) predicted silhouette px, ``support`` (0-1)."""
+
+    xy: np.ndarray
+    pixel: np.ndarray
+    radius_px: float
+    outline: np.ndarray
+    support: float
+    depth: float
+
+
+def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
+    """(n, 2) pixels of the outline of the sphere ``centre`` (3,), radius ``R``."""
+    C = cam.centre
+    v = centre - C
+    d = np.linalg.norm(v)
+    axis = v / d
+    # the circle of grazing points: centre S - axis*R^2/d, radius R*sqrt(1 - R^2/d^2)
+    ring_c = centre - axis * (R * R / d)
+    ring_r = R * math.sqrt(max(1 - R * R / (d * d), 1e-9))
+    a = np.cross(axis, [0, 0, 1.0])
+    if np.linalg.norm(a) < 1e-6:
+        a = np.cross(axis, [1.0, 0, 0])
+    a /= np.linalg.norm(a)
+    b = np.cross(axis, a)
+    ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    pts = ring_c + ring_r * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    out = cam.project(pts)
+    # order the outline by image angle around the projected centre
+    p = cam.project(centre)
+    order = np.argsort(np.arctan2(out[:, 1] - p[1], out[:, 0] - p[0]))
+    return out[order]
+
+
+def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[BallFit]:
+    """Every ball on the cloth, fitted; unordered, not yet identified."""
+    cam = view.camera
+    R = params.ball.radius
+    L, W = params.table.length, params.table.width
+    H_centre = cam.plane_homography(R)
+    H_inv = np.linalg.inv(H_centre)
+    # expected radius over the table
+    grid = np.array([[x, y, R] for x in np.linspace(R, L - R, 5) for y in np.linspace(R, W - R, 3)])
+    radii = cam.f * R / cam.depth(grid)
+    r_min, r_max = float(radii.min()), float(radii.max())
+    region = view.corners
+    x0, y0 = np.floor(region.min(axis=0) - 2 * r_max).astype(int)
+    x1, y1 = np.ceil(region.max(axis=0) + 2 * r_max).astype(int)
+    h, w = image_bgr.shape[:2]
+    x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    crop = image_bgr[y0:y1, x0:x1]
+    k = min(1.0, WORK_RADIUS / r_max)
+    work = cv2.resize(crop, (max(1, round(crop.shape[1] * k)), max(1, round(crop.shape[0] * k))),
+                      interpolation=cv2.INTER_AREA)
+    channel = _candidate_channel(work, view.cloth_lab)
+    seam = (region - [x0, y0]) * k
+    mask = np.zeros(channel.shape, np.uint8)
+    cv2.fillPoly(mask, [np.round(seam).astype(np.int32)], 255)
+    channel = cv2.bitwise_and(channel, mask)
+    circles = cv2.HoughCircles(
+        channel, cv2.HOUGH_GRADIENT, dp=1, minDist=max(2.0, 1.3 * r_min * k),
+        param1=60, param2=HOUGH_VOTES,
+        minRadius=max(2, int(0.8 * r_min * k)), maxRadius=int(math.ceil(1.15 * r_max * k)),
+    )
+    if circles is None:
+        return []
+    ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
+    starts = (circles[0, :, :2] + 0.5) / [kx, ky] - 0.5 + [x0, y0]
+    fits = []
+    for px in starts:
+        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params)
+        if fit is not None:
+            fits.append(fit)
+    fits.sort(key=lambda f: -f.support)
+    kept: list[BallFit] = []
+    for f in fits:
+        if all(np.linalg.norm(f.xy - g.xy) > 1.2 * R for g in kept):
+            kept.append(f)
+    return kept
+
+
+def _to_plane(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
+    p = H_inv @ np.array([px[0], px[1], 1.0])
+    return p[:2] / p[2]
+
+
+def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarray:
+    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+    dist = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    mix = 0.6 * lab[..., 0] + 0.8 * dist
+    return np.clip(mix * (255.0 / max(float(np.percentile(mix, 99.5)), 1.0)), 0, 255).astype(
+        np.uint8
+    )
+
+
+def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFit | None:
+    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree."""
+    R = params.ball.radius
+    L, W = params.table.length, params.table.width
+    H_inv = np.linalg.inv(cam.plane_homography(R))
+    xy = np.asarray(xy0, float).copy()
+    support = 0.0
+    for it in range(FIT_ITERATIONS):
+        if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
+            return None
+        S = np.array([xy[0], xy[1], R])
+        centre_px = cam.project(S)
+        outline = silhouette(cam, S, R)
+        rel = outline - centre_px
+        r_pred = np.linalg.norm(rel, axis=1)
+        u = rel / r_pred[:, None]
+        measured, strength = _edges(image_bgr, centre_px, u, r_pred)
+        ok = strength > MIN_EDGE
+        resid = measured - r_pred
+        c = max(1.0, 0.07 * float(r_pred.mean()))
+        wts = np.where(ok & (np.abs(resid) < 3 * c), (1 - (resid / (3 * c)) ** 2) ** 2, 0.0)
+        inliers = ok & (np.abs(resid) < c)
+        support = float(inliers.mean())
+        if wts.sum() < 6:
+            return None
+        A = (u * wts[:, None]).T @ u
+        bvec = (u * wts[:, None]).T @ resid
+        if np.linalg.cond(A) > 1e3:
+            return None
+        delta = np.linalg.solve(A, bvec)
+        xy = _to_plane(H_inv, centre_px + delta)
+        if np.linalg.norm(delta) < 0.05 and it >= 1:
+            break
+    if support < MIN_SUPPORT:
+        return None
+    angles = np.arctan2(u[inliers, 1], u[inliers, 0])
+    if _max_gap(angles) > math.radians(200):
+        return None
+    if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
+            and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
+        return None
+    xy = np.clip(xy, [R, R], [L - R, W - R])
+    S = np.array([xy[0], xy[1], R])
+    outline = silhouette(cam, S, R)
+    centre_px = cam.project(S)
+    return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
+                   outline, support, float(cam.depth(S)))
+
+
+def _max_gap(angles: np.ndarray) -> float:
+    if len(angles) < 2:
+        return 2 * math.pi
+    a = np.sort(angles)
+    gaps = np.diff(np.concatenate([a, a[:1] + 2 * math.pi]))
+    return float(gaps.max())
+
+
+def _edges(image_bgr, centre_px, u, r_pred):
+    """Strongest colour edge along each ray near the predicted radius: (radius px, strength)."""
+    t = np.linspace(SEARCH[0], SEARCH[1], STEPS)
+    radii = r_pred[:, None] * t[None, :]
+    pts = centre_px + u[:, None, :] * radii[..., None]
+    maps = pts.astype(np.float32)
+    prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32)
+    grad = np.linalg.norm(lab[:, 2:] - lab[:, :-2], axis=-1)  # central difference, (rays, S-2)
+    # prefer the edge nearest the predicted outline (stripes and numbers make inner edges)
+    prior = np.exp(-(((t[1:-1] - 1.0) / EDGE_PRIOR) ** 2))
+    k = np.argmax(grad * prior, axis=1)
+    rows = np.arange(len(k))
+    g0 = grad[rows, np.clip(k - 1, 0, grad.shape[1] - 1)]
+    g1 = grad[rows, k]
+    g2 = grad[rows, np.clip(k + 1, 0, grad.shape[1] - 1)]
+    denom = g0 - 2 * g1 + g2
+    safe = np.where(np.abs(denom) > 1e-6, denom, 1.0)
+    frac = np.where(np.abs(denom) > 1e-6, 0.5 * (g0 - g2) / safe, 0.0)
+    frac = np.clip(frac, -0.5, 0.5)
+    idx = k + 1 + frac  # index into t (central difference is centred at k + 1)
+    step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+    measured = r_pred * (SEARCH[0] + idx * step)
+    return measured, g1

@@ -1,0 +1,170 @@
+"""Ball identification (seed §5.2.1): which detected ball is which number.
+
+Each ball's visible pixels (those not hidden by a ball in front) are sampled from the photo,
+white-balanced against the white parts of the balls (the cue ball, stripe bands, number discs),
+and reduced to two features: the share of white pixels (cue ≈ 1, stripes 0.3–0.85, solids
+≲ 0.2) and the median LAB colour of the rest. The cost of calling ball *i* number *n* combines the
+colour distance to the archetype of ``n``'s colour and how well the white share fits ``n``'s kind;
+every number is used at most once, by an optimal assignment (Hungarian, not greedy).
+
+Archetypes are data (:mod:`vision.archetypes`), re-calibratable from one photo of a known
+layout with :func:`calibrate_archetypes`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from vision.archetypes import ARCHETYPES
+from vision.balls import BallFit
+
+SAMPLE_SHRINK = 0.85  # sample inside this fraction of the outline (edges mix with the cloth)
+MAX_SAMPLES = 1500  # pixels per ball
+WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
+WHITE_LEVEL = 0.5  # ... and brightness above this share of the white reference
+CUE_WHITE = 0.88  # white share of the cue ball, at least
+SOLID_WHITE = 0.22  # white share of a solid, at most
+STRIPE_WHITE = (0.27, 0.9)  # white share of a stripe
+COLOUR_SCALE = 14.0  # LAB units of colour difference that cost 1
+UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is not identified
+
+
+@dataclass(frozen=True)
+class BallLook:
+    """What a ball looks like: ``white`` share (0-1), ``lab`` (3,) median colour of the
+    non-white pixels, ``pixels`` sampled."""
+
+    white: float
+    lab: np.ndarray
+    pixels: int
+
+
+def sample_balls(image_bgr: np.ndarray, fits: list[BallFit]) -> list[np.ndarray]:
+    """Per ball, (N, 3) BGR pixels inside its outline and not behind a nearer ball."""
+    h, w = image_bgr.shape[:2]
+    out = []
+    for i, f in enumerate(fits):
+        poly = f.pixel + SAMPLE_SHRINK * (f.outline - f.pixel)
+        x0, y0 = np.maximum(np.floor(poly.min(0)).astype(int), 0)
+        x1, y1 = np.minimum(np.ceil(poly.max(0)).astype(int) + 1, [w, h])
+        if x1 <= x0 or y1 <= y0:
+            out.append(np.zeros((0, 3), np.uint8))
+            continue
+        mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
+        cv2.fillPoly(mask, [np.round(poly - [x0, y0]).astype(np.int32)], 1)
+        for j, g in enumerate(fits):
+            if j != i and g.depth < f.depth and np.linalg.norm(g.pixel - f.pixel) < (
+                g.radius_px + f.radius_px
+            ):
+                cv2.fillPoly(mask, [np.round(g.outline - [x0, y0]).astype(np.int32)], 0)
+        ys, xs = np.nonzero(mask)
+        if len(xs) > MAX_SAMPLES:
+            step = len(xs) / MAX_SAMPLES
+            keep = (np.arange(MAX_SAMPLES) * step).astype(int)
+            ys, xs = ys[keep], xs[keep]
+        out.append(image_bgr[y0 + ys, x0 + xs])
+    return out
+
+
+def describe(samples: list[np.ndarray]) -> list[BallLook]:
+    """White share and colour of each ball, white-balanced across all balls."""
+    allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
+    hsv = cv2.cvtColor(allpix.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
+    greyish = hsv[:, 1] < WHITE_SATURATION
+    bright = allpix[greyish] if greyish.sum() >= 20 else allpix
+    top = bright[bright.astype(int).sum(1) >= np.percentile(bright.astype(int).sum(1), 75)]
+    mean = top.astype(float).mean(0) + 1e-6
+    gain = mean.mean() / mean
+    white_ref = float(np.percentile(hsv[greyish, 2], 90)) if greyish.sum() >= 20 else 255.0
+    looks = []
+    for s in samples:
+        if len(s) == 0:
+            looks.append(BallLook(0.0, np.array([0.0, 128, 128]), 0))
+            continue
+        bal = np.clip(s.astype(float) * gain, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
+        hsv_b = cv2.cvtColor(bal, cv2.COLOR_BGR2HSV).reshape(-1, 3).astype(float)
+        lab = cv2.cvtColor(bal, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float)
+        white = (hsv_b[:, 1] < WHITE_SATURATION) & (hsv_b[:, 2] > WHITE_LEVEL * white_ref)
+        share = float(white.mean())
+        colour = lab[~white] if (~white).sum() >= 5 else lab
+        # the colour of a ball is that of its lit side: the brighter half of its coloured pixels
+        lit = colour[colour[:, 0] >= np.median(colour[:, 0])]
+        looks.append(BallLook(share, np.median(lit, axis=0), len(s)))
+    return looks
+
+
+def kind_cost(number: int, white: float) -> float:
+    def above(v, lim, width):
+        return max(0.0, (v - lim) / width) ** 2
+
+    if number == 0:
+        return above(CUE_WHITE, white, 0.04)
+    if number <= 8:
+        return above(white, SOLID_WHITE, 0.04)
+    return above(STRIPE_WHITE[0], white, 0.04) + above(white, STRIPE_WHITE[1], 0.03)
+
+
+def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.ndarray:
+    """(balls, 16) cost of calling each ball each number."""
+    arch = archetypes or ARCHETYPES
+    cost = np.zeros((len(looks), 16))
+    for i, look in enumerate(looks):
+        for n in range(16):
+            base = n if n <= 8 else n - 8
+            c = kind_cost(n, look.white)
+            if n != 0:
+                ref = np.asarray(arch[base], float)
+                d = look.lab - ref
+                c += float((d[0] * 0.5) ** 2 + d[1] ** 2 + d[2] ** 2) / COLOUR_SCALE**2
+            cost[i, n] = c
+    return cost
+
+
+def identify(looks: list[BallLook], archetypes: dict | None = None):
+    """Optimal one-to-one numbering: (numbers (n,), confidence (n,), cost (n,))."""
+    cost = cost_matrix(looks, archetypes)
+    if len(looks) == 0:
+        return np.zeros(0, int), np.zeros(0), np.zeros(0)
+    rows, cols = linear_sum_assignment(cost)
+    numbers = np.full(len(looks), -1)
+    numbers[rows] = cols
+    assigned = cost[np.arange(len(looks)), numbers]
+    conf = np.zeros(len(looks))
+    for i in range(len(looks)):
+        others = np.delete(cost[i], numbers[i])
+        margin = max(0.0, float(others.min() - assigned[i])) if len(others) else 10.0
+        conf[i] = (1 - np.exp(-margin / 2)) * np.exp(-assigned[i] / 20)
+    return numbers, conf, assigned
+
+
+def calibrate_archetypes(image_bgr: np.ndarray, known: np.ndarray, params, calibration=None):
+    """Archetype colours measured from one photo of a known layout ``known`` (16, 2) m.
+
+    Each detected ball is matched to the nearest known ball (within a radius); solids and
+    stripes of the same colour are averaged. Returns a table like :data:`ARCHETYPES`.
+    """
+    from physics.errors import BadInput
+    from vision.balls import find_balls
+    from vision.table import find_table
+
+    view = find_table(image_bgr, params, calibration)
+    fits = find_balls(image_bgr, view, params)
+    looks = describe(sample_balls(image_bgr, fits))
+    found: dict[int, list[np.ndarray]] = {}
+    for f, look in zip(fits, looks, strict=True):
+        d = np.linalg.norm(np.asarray(known, float) - f.xy, axis=1)
+        n = int(np.nanargmin(d)) if np.isfinite(d).any() else -1
+        if n > 0 and d[n] < params.ball.radius:
+            found.setdefault(n if n <= 8 else n - 8, []).append(look.lab)
+    table = {k: list(map(float, v)) for k, v in ARCHETYPES.items()}
+    for base, labs in found.items():
+        table[base] = [float(v) for v in np.mean(labs, axis=0)]
+    if not found:
+        raise BadInput("no ball of the known layout was found in the calibration photo",
+                       hint="photograph the known layout with the whole table in view",
+                       code="no_balls")
+    return table

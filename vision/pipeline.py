@@ -1,0 +1,167 @@
+"""The vision stage as one call: photo → table state (seed §3.2.4, batch sequential).
+
+:func:`detect` runs find table → find balls → identify → validate and returns a
+:class:`Detection`; every failure a user can fix is a :class:`BadInput` with the seed's
+troubleshooting hints (§8.2.1), never a guessed table state. :func:`decode_image` turns uploaded
+bytes into an image safely; :func:`draw` annotates a photo with what was found.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from physics import table_state
+from physics.errors import BadInput
+from physics.params import Params
+from physics.table_state import HINT_VISION
+from vision.balls import BallFit, find_balls
+from vision.identify import UNIDENTIFIABLE_COST, describe, identify, sample_balls
+from vision.table import TableView, find_table
+
+LOW_CONFIDENCE = 0.3  # a ball identified with less confidence gets a warning
+
+
+@dataclass
+class Detection:
+    """``balls`` (16, 2) m, NaN for absent; ``confidence`` (16,) 0-1 (0 for absent);
+    ``warnings``; ``corners`` (4, 2) px of the table outline in table order; ``fits`` the
+    detected balls (pixel outlines, for drawing) with ``numbers`` (n,) their ball ids."""
+
+    balls: np.ndarray
+    confidence: np.ndarray
+    warnings: list[str]
+    corners: np.ndarray
+    fits: list[BallFit] = field(default_factory=list)
+    numbers: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    view: TableView | None = None
+
+    def to_json(self) -> dict:
+        return {
+            "balls": table_state.to_json(self.balls),
+            "confidence": [round(float(c), 4) for c in self.confidence],
+            "warnings": list(self.warnings),
+        }
+
+
+def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=None) -> Detection:
+    """Photo (BGR uint8) → :class:`Detection`; raises BadInput when no sound state is found."""
+    image_bgr = _check_image(image_bgr)
+    view = find_table(image_bgr, params, calibration)
+    fits = find_balls(image_bgr, view, params)
+    if not fits:
+        raise BadInput("no balls found on the table", hint=HINT_VISION, code="no_balls")
+    if len(fits) > 16:
+        raise BadInput(
+            f"{len(fits)} balls found on the table, at most 16 can be there",
+            hint=HINT_VISION, code="too_many_balls",
+        )
+    looks = describe(sample_balls(image_bgr, fits))
+    numbers, conf, cost = identify(looks, archetypes)
+    warnings = []
+    for i in np.flatnonzero(cost > UNIDENTIFIABLE_COST):
+        x, y = fits[i].xy
+        raise BadInput(
+            f"the ball at ({x:.3f}, {y:.3f}) m matches no ball's colours",
+            hint="check the lighting (even, white light) and that nothing on the table looks "
+            "like a ball; " + HINT_VISION,
+            code="unidentifiable_ball",
+        )
+    balls = np.full((16, 2), np.nan)
+    confidence = np.zeros(16)
+    for f, n, c in zip(fits, numbers, conf, strict=True):
+        balls[n] = f.xy
+        confidence[n] = c
+        if c < LOW_CONFIDENCE:
+            warnings.append(f"ball {n} identified with low confidence ({c:.2f})")
+    try:
+        table_state.validate(balls, params)
+    except BadInput as exc:
+        raise BadInput(exc.detail, exc.hint, "invalid_table_state") from None
+    return Detection(balls, confidence, warnings, view.corners, fits, numbers, view)
+
+
+def _check_image(image) -> np.ndarray:
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        raise BadInput("the image must be an 8-bit picture", hint="send a JPEG or PNG photo",
+                       code="bad_image")
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.ndim != 3 or image.shape[2] not in (3, 4):
+        raise BadInput("the image must be a colour picture", hint="send a colour photo",
+                       code="bad_image")
+    if image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    if min(image.shape[:2]) < 120:
+        raise BadInput(f"the image is too small ({image.shape[1]}×{image.shape[0]})",
+                       hint="send a photo of at least 640×480 showing the whole table",
+                       code="bad_image")
+    return image
+
+
+def decode_image(data: bytes, max_pixels: int | None = None) -> np.ndarray:
+    """JPEG/PNG bytes → BGR image; the header's size is checked before decoding."""
+    limit = max_pixels or Params().camera.max_image_pixels
+    if not isinstance(data, bytes | bytearray | memoryview) or len(data) == 0:
+        raise BadInput("no image data received", hint="send a JPEG or PNG photo",
+                       code="bad_image")
+    data = bytes(data)
+    size = _header_size(data)
+    if size is None:
+        raise BadInput("the data is not a JPEG or PNG image",
+                       hint="send the photo as JPEG or PNG (not HEIC, not a text file)",
+                       code="bad_image")
+    if size[0] * size[1] > limit:
+        raise BadInput(f"the image is too large ({size[0]}×{size[1]} px)",
+                       hint=f"send at most {limit // 1_000_000} megapixels", code="bad_image")
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if image is None:
+        raise BadInput("the image is damaged and cannot be decoded",
+                       hint="take the photo again", code="bad_image")
+    return image
+
+
+def _header_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG IHDR or a JPEG SOF marker, or None if neither."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) >= 24:
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if data[:2] != b"\xff\xd8":
+        return None
+    i = 2
+    while i + 9 < len(data):
+        if data[i] != 0xFF:
+            i += 1
+            continue
+        marker = data[i + 1]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7 or marker == 0xFF:
+            i += 1 if marker == 0xFF else 2
+            continue
+        length = int.from_bytes(data[i + 2 : i + 4], "big")
+        if marker in (0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE,
+                      0xCF):
+            h = int.from_bytes(data[i + 5 : i + 7], "big")
+            w = int.from_bytes(data[i + 7 : i + 9], "big")
+            return w, h
+        i += 2 + length
+    return None
+
+
+def draw(image_bgr: np.ndarray, detection: Detection) -> np.ndarray:
+    """The photo annotated: table outline, each ball's outline, number and confidence."""
+    out = image_bgr.copy()
+    scale = max(1.0, max(out.shape[:2]) / 1500)
+    thick = max(1, round(2 * scale))
+    cv2.polylines(out, [np.round(detection.corners).astype(np.int32)], True, (0, 255, 255),
+                  thick, cv2.LINE_AA)
+    for f, n in zip(detection.fits, detection.numbers, strict=False):
+        cv2.polylines(out, [np.round(f.outline).astype(np.int32)], True, (0, 0, 255), thick,
+                      cv2.LINE_AA)
+        label = f"{n} {detection.confidence[n]:.2f}"
+        org = (int(f.pixel[0] + f.radius_px), int(f.pixel[1] - f.radius_px))
+        cv2.putText(out, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, (0, 0, 0),
+                    thick + 2, cv2.LINE_AA)
+        cv2.putText(out, label, org, cv2.FONT_HERSHEY_SIMPLEX, 0.6 * scale, (255, 255, 255),
+                    thick, cv2.LINE_AA)
+    return out
