@@ -1,0 +1,97 @@
+"""``poolbot selfplay --racks N --seed S``: racks played in simulation by the planner and, on
+the same breaks, by the straight-in baseline; prints both side by side and the issue's targets."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from app.cli import add_common, load_params
+from physics.errors import BadInput
+
+TARGET_POT_SUCCESS = 0.85
+TARGET_SCRATCH = 0.02
+TARGET_BALLS_RATIO = 2.0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("selfplay", help="play racks in simulation through the planner")
+    p.add_argument("--racks", type=int, default=4, help="racks to play (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of racks, breaks and noise")
+    p.add_argument("--no-baseline", action="store_true", help="play the planner only")
+    p.add_argument("--verbose", action="store_true", help="print every shot on stderr")
+    add_common(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from physics import selfplay
+
+    if args.racks < 1:
+        raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
+    params = load_params(args)
+    players = ("planner",) if args.no_baseline else ("planner", "baseline")
+    log = _log if args.verbose else None
+    stats = selfplay.run(args.racks, args.seed, params, players, log)
+    figures = {name: s.to_json() for name, s in stats.items()}
+    checks = _targets(figures)
+    if args.json:
+        print(json.dumps({"racks": args.racks, "seed": args.seed, "players": figures,
+                          "targets": checks}))  # fmt: skip
+        return 0
+    n = params.noise
+    print(
+        f"selfplay: {args.racks} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
+        f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm"
+    )
+    rows = [
+        ("shots", "shots", "{:d}"),
+        ("pot success", "pot_success", "{:.1%}"),
+        ("fouls per shot", "fouls_per_shot", "{:.1%}"),
+        ("scratches per shot", "scratches_per_shot", "{:.1%}"),
+        ("balls per visit", "balls_per_visit", "{:.2f}"),
+        ("racks cleared in one visit", "cleared_in_one_visit", "{:.0%}"),
+        ("racks won", "won", "{:d}"),
+        ("racks lost", "lost", "{:d}"),
+        ("tables with no shot", "no_shot", "{:d}"),
+        ("median plan time, s", "median_plan_seconds", "{:.3f}"),
+        ("wall time, s", "seconds", "{:.0f}"),
+    ]
+    print(f"{'':28}" + "".join(f"{p:>12}" for p in figures))
+    for label, key, fmt in rows:
+        cells = ["-" if f[key] is None else fmt.format(f[key]) for f in figures.values()]
+        print(f"{label:28}" + "".join(f"{c:>12}" for c in cells))
+    for line in checks.values():
+        print(line)
+    return 0
+
+
+def _targets(figures: dict) -> dict:
+    p = figures["planner"]
+    out = {
+        "pot_success": f"target pot success >= {TARGET_POT_SUCCESS:.0%}: "
+        f"{p['pot_success']:.1%} {'met' if p['pot_success'] >= TARGET_POT_SUCCESS else 'NOT met'}",
+        "scratch": f"target scratches <= {TARGET_SCRATCH:.0%} of shots: "
+        f"{p['scratches_per_shot']:.1%} "
+        f"{'met' if p['scratches_per_shot'] <= TARGET_SCRATCH else 'NOT met'}",
+    }
+    if "baseline" in figures:
+        b = figures["baseline"]["balls_per_visit"]
+        ratio = p["balls_per_visit"] / b if b > 0 else float("inf")
+        out["balls_per_visit"] = (
+            f"target balls per visit >= {TARGET_BALLS_RATIO:.0f}x baseline: {ratio:.2f}x "
+            f"{'met' if ratio >= TARGET_BALLS_RATIO else 'NOT met'}"
+        )
+    return out
+
+
+def _log(player, out, verdict, game) -> None:
+    from physics.rules import eight_ball
+
+    pots = [int(b) for b in (out.pocket[0] >= 0).nonzero()[0]]
+    print(
+        f"{player}: first {int(out.first_contact[0])}, pots {pots}, "
+        f"{eight_ball.REASONS[int(verdict.reason[0])]}, success {bool(verdict.success[0])}, "
+        f"group {game.group}",
+        file=sys.stderr,
+    )

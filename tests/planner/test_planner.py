@@ -1,0 +1,120 @@
+"""The planner end to end on the real simulator, with small candidate counts (fast)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from physics import position, robot
+from physics.errors import BadInput
+from physics.game import GameRecord
+from physics.params import Params
+from physics.planner import plan
+
+# A coarse sweep and few noise samples keep each plan under a few seconds on the CPU; every
+# stage uses one chunk size of the simulator so the suite compiles it once.
+FAST = Params().with_values(
+    {"planner": {"angle_step_deg": 8.0, "robust_top": 8, "robust_samples": 32, "sweep_bucket": 256}}
+)
+R = FAST.ball.radius
+EXACT = 1e-9  # m: the striker placement is plain geometry
+EASY_POT = 0.8  # least success probability of a short straight pot
+
+
+def table(**balls):
+    out = np.full((16, 2), np.nan)
+    for name, xy in balls.items():
+        out[int(name[1:])] = xy
+    return out
+
+
+def straight_in():
+    """Ball 1 on the diagonal to pocket 3, the cue ball behind it on the same line."""
+    aim = position.pocket_aims(FAST)[0][3]
+    d = np.array([1.0, 1.0]) / math.sqrt(2)
+    return table(b0=aim - 0.55 * d, b1=aim - 0.3 * d, b9=(0.3, 0.2), b8=(0.4, 0.7))
+
+
+def test_plans_the_straight_pot_with_high_success():
+    p = plan(straight_in(), "solids", FAST, paths=False)
+    assert p.shot is not None
+    assert p.predicted["first_contact"] == 1
+    assert [1, 3] in p.predicted["pocketed"] and not p.predicted["scratch"]
+    assert p.success_probability >= EASY_POT
+    cue = straight_in()[0]
+    back = R + FAST.machine.standoff
+    assert p.shot.x == pytest.approx(cue[0] - back * math.cos(p.shot.angle), abs=EXACT)
+    assert p.shot.y == pytest.approx(cue[1] - back * math.sin(p.shot.angle), abs=EXACT)
+    assert p.shot.power in (1, 2, 3) and 0 <= p.shot.angle < 2 * math.pi
+
+
+def test_plan_json_is_the_api_plan_object_with_paths():
+    p = plan(straight_in(), "solids", FAST)
+    j = json.loads(json.dumps(p.to_json()))
+    for key in ("shot", "score", "success_probability", "predicted", "paths", "alternatives",
+                "balls", "timings"):  # fmt: skip
+        assert key in j
+    assert set(j["shot"]) == {"x", "y", "angle", "power"}
+    assert {"0", "1"} <= set(j["paths"]["balls"]) and j["paths"]["dt"] > 0
+    assert len(j["balls"]) == 16 and j["balls"][2] is None
+    assert all(set(a) >= {"shot", "score", "success_probability", "predicted"}
+               for a in j["alternatives"])  # fmt: skip
+    assert {"sweep", "robust", "position", "total"} <= set(j["timings"])
+
+
+def test_open_table_never_plays_the_eight_first():
+    balls = table(b0=(0.6, 0.46), b8=(1.2, 0.46), b3=(1.3, 0.75), b12=(0.9, 0.15))
+    p = plan(balls, "open", FAST, paths=False)
+    assert p.shot is not None and p.predicted["first_contact"] in (3, 12)
+
+
+def test_on_the_eight_plays_the_eight():
+    balls = table(b0=(0.6, 0.46), b8=(1.2, 0.46), b12=(0.9, 0.15))
+    p = plan(balls, "solids", FAST, paths=False)
+    assert p.on_eight and p.predicted["first_contact"] == 8
+
+
+def test_game_record_supplies_the_group():
+    balls = straight_in()
+    game = GameRecord(group="stripes")
+    game.observe(balls)
+    p = plan(balls, params=FAST, game=game, paths=False)
+    assert p.group == "stripes" and p.predicted["first_contact"] == 9
+
+
+def test_proposed_shots_are_all_mechanically_possible():
+    balls = table(b0=(0.9, R + 0.001), b1=(0.9, 0.35), b2=(1.2, 0.2), b9=(0.6, 0.6))
+    p = plan(balls, "solids", FAST, paths=False)
+    angles = [p.shot.angle] + [a["shot"]["angle"] for a in p.alternatives]
+    assert robot.feasible(balls, np.array(angles), FAST).all()
+
+
+def test_no_room_for_the_striker_means_no_shot():
+    cue = np.array([0.9, 0.46])
+    ring = {f"b{b}": cue + (2 * R + 0.001) * np.array([math.cos(a), math.sin(a)])
+            for b, a in zip(range(1, 7), np.arange(6) * math.pi / 3, strict=True)}  # fmt: skip
+    p = plan(table(b0=cue, **ring), "solids", FAST)
+    assert p.shot is None and "striker" in p.message and p.hint
+    assert p.to_json()["shot"] is None
+
+
+def test_nothing_to_play_means_no_shot():
+    p = plan(table(b0=(0.9, 0.46)), "open", FAST)
+    assert p.shot is None and p.message
+
+
+def test_plans_are_repeatable():
+    a = plan(straight_in(), "solids", FAST, paths=False)
+    b = plan(straight_in(), "solids", FAST, paths=False)
+    assert a.shot == b.shot and a.success_probability == b.success_probability
+
+
+def test_bad_input_is_refused_with_a_hint():
+    with pytest.raises(BadInput):
+        plan(straight_in(), "spots", FAST)
+    overlapping = straight_in()
+    overlapping[2] = overlapping[1] + 0.01
+    with pytest.raises(BadInput) as e:
+        plan(overlapping, "solids", FAST)
+    assert e.value.hint
