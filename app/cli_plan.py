@@ -42,18 +42,16 @@ def load_balls(source: str, params):
         data = path.read_bytes()
     except FileNotFoundError:
         raise BadInput(f"{path} not found", hint="give a photo or a table-state file") from None
-    except IsADirectoryError:
-        raise BadInput(f"{path} is a folder", hint="give a photo or a table-state file") from None
+    except OSError as exc:
+        raise BadInput(
+            f"cannot read {path}: {exc.strerror}", hint="give a photo or a table-state file"
+        ) from None
     if path.suffix.lower() in IMAGE_SUFFIXES or data.startswith(IMAGE_MAGIC):
         import vision
 
-        found = vision.detect(vision.decode_image(data), params)
-        balls = getattr(found, "balls", found)
-        if isinstance(found, dict):
-            balls = found["balls"]
-        warnings = list(getattr(found, "warnings", []) or [])
-        if not hasattr(balls, "shape"):
-            balls = table_state.from_json(list(balls), params)
+        image = vision.decode_image(data, getattr(params.camera, "max_image_pixels", None))
+        found = vision.detect(image, params)
+        balls, warnings = found.balls, list(found.warnings)
         return table_state.validate(balls, params), warnings
     if path.suffix.lower() == ".json":
         try:

@@ -48,6 +48,9 @@ class Services:
         return self
 
     def _start(self) -> None:
+        from app.stages import enable_compilation_cache
+
+        enable_compilation_cache(self.settings.jax_cache_dir)
         url = self.settings.serial
         if self.settings.virtual:
             from app.virtual_robot import VirtualRobot

@@ -10,7 +10,8 @@ Decisions left open by DESIGN.md:
 - The camera source: ``virtual`` (the virtual robot's synthetic camera) or ``phone`` (capture
   requests go to open camera pages). Default: ``virtual`` with the virtual robot, ``phone`` with
   ``--serial``.
-- The persistent JAX compilation cache lives in ``DATA/jax-cache`` so a restart reuses it.
+- The persistent JAX compilation cache is ``physics.simulator``'s (``~/.cache/poolbot-jax`` or
+  ``POOLBOT_JAX_CACHE``), shared with the command line, so a restart reuses it.
 """
 
 from __future__ import annotations
@@ -51,8 +52,8 @@ class Settings:
         return self.params.serial.upload_limit
 
     @property
-    def jax_cache_dir(self) -> Path:
-        return self.data_dir / "jax-cache"
+    def jax_cache_dir(self) -> None:
+        return None  # physics.simulator's default: one cache for the server and the CLI
 
 
 def is_loopback(host: str) -> bool:

@@ -5,9 +5,10 @@ downscaled photo with the detections drawn on it (the dashboard's "last photo").
 :class:`PlannerStage` — table state → plan object, one plan at a time (a lock: the planner is one
 big batch computation that already uses every core), warmed at start so the first shot is fast.
 
-Warm-up: JAX's persistent compilation cache is pointed at ``DATA/jax-cache`` (so a restarted
-server loads the compiled planner from disk instead of compiling it again) and one plan is made
-on a fresh rack, which compiles or loads every kernel a real plan will use.
+Warm-up: JAX's persistent compilation cache is switched on (``physics.simulator``'s folder,
+``~/.cache/poolbot-jax`` or ``POOLBOT_JAX_CACHE``, shared with ``poolbot plan``), so a restarted
+server loads the compiled planner from disk instead of compiling it again, and one plan is made
+on the table, which compiles or loads every kernel a real plan will use.
 """
 
 from __future__ import annotations
@@ -26,24 +27,11 @@ from physics.params import Params
 PREVIEW_WIDTH = 960  # px, width of the annotated photo sent to the dashboard
 PREVIEW_QUALITY = 80  # JPEG quality of that photo
 
-_cache_lock = threading.Lock()
-_cache_dir: str | None = None
+def enable_compilation_cache(cache_dir: str | Path | None = None) -> None:
+    """JAX's persistent compilation cache (``physics.simulator``'s; None: its default folder)."""
+    from physics.simulator import enable_compilation_cache as enable
 
-
-def enable_compilation_cache(cache_dir: str | Path) -> None:
-    """Point JAX's persistent compilation cache at ``cache_dir`` (once per process)."""
-    global _cache_dir
-    import jax
-
-    with _cache_lock:
-        if _cache_dir is not None:
-            return
-        Path(cache_dir).mkdir(parents=True, exist_ok=True)
-        jax.config.update("jax_compilation_cache_dir", str(cache_dir))
-        # Cache every compiled kernel, even quick ones: the planner is several.
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-        _cache_dir = str(cache_dir)
+    enable(None if cache_dir is None else str(cache_dir))
 
 
 class VisionStage:
@@ -110,8 +98,7 @@ class PlannerStage:
         self.state = "warming"
         t0 = time.perf_counter()
         try:
-            if self.cache_dir is not None:
-                enable_compilation_cache(self.cache_dir)
+            enable_compilation_cache(self.cache_dir)
             self.plan(balls, "open")
         except Exception as exc:
             self.state, self.error = "failed", f"{type(exc).__name__}: {exc}"

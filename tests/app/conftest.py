@@ -82,3 +82,57 @@ def firmware_link(fast_params):
     for link, robot in opened:
         robot.stop()
         link.close()
+
+
+# Planner settings small enough for a 2-core CI machine: a coarse sweep (the exact ghost-ball
+# directions are always added), a robustness stage of one 8-shot batch.
+TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
+                "sweep_bucket": 8, "alternatives": 1}
+
+
+@pytest.fixture(scope="session")
+def test_params() -> Params:
+    return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
+
+
+@pytest.fixture
+def services_factory(tmp_path, test_params):
+    """``start(**settings) -> Services`` on a fresh data folder; all closed after the test."""
+    from app.services import Services
+    from app.settings import make_settings
+
+    started = []
+
+    def start(**kw):
+        kw.setdefault("params", test_params)
+        kw.setdefault("warm_planner", False)
+        kw.setdefault("robot_time_scale", MACHINE_TIME_SCALE)
+        kw.setdefault("seed", 1)
+        services = Services.start(make_settings(data_dir=tmp_path / "data", **kw))
+        started.append(services)
+        return services
+
+    yield start
+    for services in started:
+        services.close()
+
+
+@pytest.fixture
+def client_factory(services_factory):
+    """``client(**settings) -> (TestClient, Services)`` around the real app."""
+    from fastapi.testclient import TestClient
+
+    from app.server import create_app
+
+    clients = []
+
+    def make(**kw):
+        services = services_factory(**kw)
+        client = TestClient(create_app(services=services))
+        client.__enter__()
+        clients.append(client)
+        return client, services
+
+    yield make
+    for client in clients:
+        client.__exit__(None, None, None)
