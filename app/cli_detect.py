@@ -33,7 +33,8 @@ def main(args) -> int:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise BadInput(f"cannot read {path}: {exc.strerror}", hint="give an existing photo") from None
+        raise BadInput(f"cannot read {path}: {exc.strerror}",
+                       hint="give an existing photo") from None
     image = decode_image(data, params.camera.max_image_pixels)
     calibration = None
     if args.calibration:

@@ -10,7 +10,8 @@ from app.cli import add_common, load_params
 def register(sub) -> None:
     p = sub.add_parser("render", help="table-state file → synthetic photo")
     p.add_argument("state", help="table-state file (16 lines x, y)")
-    p.add_argument("-o", "--output", required=True, metavar="IMAGE", help="photo to write (.png/.jpg)")
+    p.add_argument("-o", "--output", required=True, metavar="IMAGE",
+                   help="photo to write (.png/.jpg)")
     p.add_argument("--elevation", type=float, help="camera elevation, degrees (35-90)")
     p.add_argument("--azimuth", type=float, help="camera direction from the table centre, degrees")
     p.add_argument("--cloth", help="cloth colour: green, blue, teal, red or r,g,b")
@@ -41,7 +42,8 @@ def main(args) -> int:
     image = render(balls, params, args.elevation, args.azimuth, args.cloth, args.seed,
                    args.width, args.height, light=args.light, cue_stick=args.cue_stick)
     if not cv2.imwrite(args.output, image):
-        raise BadInput(f"cannot write {args.output}", hint="use a .png or .jpg name in a writable folder")
+        raise BadInput(f"cannot write {args.output}",
+                       hint="use a .png or .jpg name in a writable folder")
     if args.json:
         print(json.dumps({"image": args.output, "width": image.shape[1], "height": image.shape[0]}))
     else:

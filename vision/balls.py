@@ -42,6 +42,9 @@ FIT_ITERATIONS = 5
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
 MIN_EDGE = 10.0  # LAB units: weaker edges are noise
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
+BLOB_COLOUR = 22.0  # LAB distance from the cloth of a blob seed
+SEED_SKIP = 0.6  # seeds this close (radii) to a fitted ball are not fitted again
+OVERLAP_SLACK = 0.002  # m: two fits closer than 2R - this are one ball (the better kept)
 HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
@@ -112,21 +115,38 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         param1=60, param2=HOUGH_VOTES,
         minRadius=max(2, int(0.8 * r_min * k)), maxRadius=int(math.ceil(1.15 * r_max * k)),
     )
-    if circles is None:
+    seeds = [] if circles is None else list(circles[0, :, :2])
+    seeds += _blob_seeds(work, view.cloth_lab, mask, r_min * k)
+    if not seeds:
         return []
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
-    starts = (circles[0, :, :2] + 0.5) / [kx, ky] - 0.5 + [x0, y0]
-    fits = []
+    starts = (np.array(seeds) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
+    fits: list[BallFit] = []
     for px in starts:
+        if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
+            continue  # this ball is already fitted
         fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params)
         if fit is not None:
             fits.append(fit)
     fits.sort(key=lambda f: -f.support)
     kept: list[BallFit] = []
     for f in fits:
-        if all(np.linalg.norm(f.xy - g.xy) > 1.2 * R for g in kept):
+        if all(np.linalg.norm(f.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(f)
     return kept
+
+
+def _blob_seeds(work_bgr, cloth_lab, mask, r_min: float) -> list:
+    """Centres of blobs unlike the cloth (distance-transform peaks): seeds the Hough search
+    misses (low-contrast outlines)."""
+    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+    unlike = (np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1) > BLOB_COLOUR)
+    unlike = (unlike & (mask > 0)).astype(np.uint8)
+    dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
+    size = max(3, int(2 * r_min) | 1)
+    peaks = (dist >= cv2.dilate(dist, np.ones((size, size), np.uint8))) & (dist >= 0.45 * r_min)
+    ys, xs = np.nonzero(peaks)
+    return [np.array([x, y], float) for x, y in zip(xs, ys, strict=True)][:200]
 
 
 def _to_plane(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:

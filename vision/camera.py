@@ -28,7 +28,8 @@ FOCAL_PLAUSIBLE = (0.55, 1.8)  # estimated focal / prior focal accepted range
 
 @dataclass(frozen=True)
 class Pinhole:
-    """A calibrated camera: ``f`` focal (px), ``c`` (2,) principal point, ``R`` (3,3), ``t`` (3,)."""
+    """A calibrated camera: ``f`` focal (px), ``c`` (2,) principal point, ``R`` (3, 3),
+    ``t`` (3,)."""
 
     f: float
     c: np.ndarray

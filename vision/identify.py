@@ -25,6 +25,7 @@ from vision.balls import BallFit
 SAMPLE_SHRINK = 0.85  # sample inside this fraction of the outline (edges mix with the cloth)
 MAX_SAMPLES = 1500  # pixels per ball
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
+VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
 WHITE_LEVEL = 0.5  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
 SOLID_WHITE = 0.22  # white share of a solid, at most
@@ -90,7 +91,11 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
         lab = cv2.cvtColor(bal, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float)
         white = (hsv_b[:, 1] < WHITE_SATURATION) & (hsv_b[:, 2] > WHITE_LEVEL * white_ref)
         share = float(white.mean())
-        colour = lab[~white] if (~white).sum() >= 5 else lab
+        vivid = ~white & (hsv_b[:, 1] >= VIVID_SATURATION)
+        if vivid.sum() >= max(5, 0.25 * (~white).sum()):
+            colour = lab[vivid]  # mixed white/colour edge pixels left out
+        else:
+            colour = lab[~white] if (~white).sum() >= 5 else lab
         # the colour of a ball is that of its lit side: the brighter half of its coloured pixels
         lit = colour[colour[:, 0] >= np.median(colour[:, 0])]
         looks.append(BallLook(share, np.median(lit, axis=0), len(s)))
@@ -120,6 +125,9 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
                 ref = np.asarray(arch[base], float)
                 d = look.lab - ref
                 c += float((d[0] * 0.5) ** 2 + d[1] ** 2 + d[2] ** 2) / COLOUR_SCALE**2
+            else:  # the cue's few non-white pixels are grey shading, not a colour
+                chroma2 = float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2)
+                c += chroma2 / COLOUR_SCALE**2 * min(1.0, 4 * (1 - look.white))
             cost[i, n] = c
     return cost
 

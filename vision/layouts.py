@@ -21,7 +21,8 @@ def rack(params: Params, gap: float = 0.0005) -> np.ndarray:
     k = 0
     for row in range(5):
         for j in range(row + 1):
-            balls[RACK_ORDER[k]] = (0.75 * L + row * d * math.sqrt(3) / 2, W / 2 + (j - row / 2) * d)
+            balls[RACK_ORDER[k]] = (0.75 * L + row * d * math.sqrt(3) / 2,
+                                    W / 2 + (j - row / 2) * d)
             k += 1
     balls[0] = (0.25 * L, W / 2)
     return balls

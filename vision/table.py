@@ -354,8 +354,8 @@ def _order(corners: np.ndarray, params: Params, width: int, height: int) -> np.n
         c = np.roll(corners, -kk, axis=0)
         H = cv2.getPerspectiveTransform(table, c.astype(np.float32))
         cam = pose_from_homography(H, width, height, f0, params.camera.cushion_height)
-        mid = lambda i, j: (c[i] + c[j]) / 2  # noqa: E731
-        lower = (mid(0, 1)[1] - mid(2, 3)[1]) + 0.5 * (mid(3, 0)[1] - mid(1, 2)[1])
+        v = c[:, 1]
+        lower = (v[0] + v[1] - v[2] - v[3]) / 2 + 0.25 * (v[3] + v[0] - v[1] - v[2])
         candidates.append((cam.centre[1] - W / 2, lower, c))
     (y0, low0, c0), (_, low1, c1) = candidates
     if abs(y0) > AMBIGUOUS_CAMERA_Y * W:
