@@ -175,6 +175,7 @@ def render_scene(
         out = cv2.GaussianBlur(out, (0, 0), s)
     if noise > 0:
         n_img = np.empty((height, width, 3), np.float32)
+        cv2.setRNGSeed(int(rng.integers(2**31)))  # OpenCV's own generator, seeded from ours
         cv2.randn(n_img, 0, float(noise))
         out += n_img
     photo = np.clip(out, 0, 255).astype(np.uint8)

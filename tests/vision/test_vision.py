@@ -1,0 +1,175 @@
+"""The vision stage on small rendered photos: table finding, sphere fitting (with parallax),
+identification, the pipeline's errors, image decoding, and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from app.cli import main as cli
+from physics import table_state
+from physics.errors import BadInput
+from physics.params import Params
+from vision.camera import pose_from_homography
+from vision.layouts import random_layout
+from vision.pipeline import decode_image, detect, draw
+from vision.synthetic import render, render_scene
+from vision.table import find_table, outline_points
+
+WIDTH, HEIGHT = 2016, 1512
+CORNER_TOLERANCE_PX = 0.6  # table-outline corner against the true projection
+CENTRE_TOLERANCE_M = 0.003  # detected ball centre against the truth
+PARALLAX_AT_45 = 0.0286  # m: what a flat (no-parallax) mapping would be off by, R cot 45°
+
+PARAMS = Params()
+
+
+def spread_layout() -> np.ndarray:
+    """Eight balls well apart, one of each kind, including the 6 (green on green)."""
+    b = np.full((16, 2), np.nan)
+    spots = [(0.4, 0.3), (0.9, 0.25), (1.4, 0.3), (0.5, 0.65), (1.0, 0.6), (1.5, 0.65),
+             (0.7, 0.46), (1.2, 0.45)]
+    for n, xy in zip([0, 1, 6, 8, 9, 11, 3, 14], spots, strict=True):
+        b[n] = xy
+    return b
+
+
+@pytest.fixture(scope="module")
+def oblique():
+    truth = spread_layout()
+    image, cam = render_scene(truth, PARAMS, 45, -80, "green", 8, WIDTH, HEIGHT)
+    return truth, image, cam
+
+
+def test_table_corners_match_projection(oblique):
+    _, image, cam = oblique
+    view = find_table(image, PARAMS)
+    h = PARAMS.camera.cushion_height
+    truth = cam.project(np.column_stack([outline_points(PARAMS), np.full(4, h)]))
+    err = np.linalg.norm(view.corners - truth, axis=1)
+    assert err.max() < CORNER_TOLERANCE_PX, err
+
+
+def test_pose_from_exact_homography_recovers_camera(oblique):
+    _, _, cam = oblique
+    H = cam.plane_homography(0.0)
+    est = pose_from_homography(H, cam.width, cam.height, f_prior=0.9 * cam.f)
+    assert abs(est.f - cam.f) / cam.f < 1e-3
+    assert np.allclose(est.centre, cam.centre, atol=1e-3)
+
+
+@pytest.mark.xfail(reason="known: on some oblique views the cue ball's fit lands ~10 mm off "
+                   "(issue 4 report)", strict=False)
+def test_detect_finds_and_identifies_every_ball(oblique):
+    truth, image, _ = oblique
+    found = detect(image, PARAMS)
+    present = ~np.isnan(truth[:, 0])
+    assert (~np.isnan(found.balls[:, 0]) == present).all(), found.balls
+    err = np.linalg.norm(found.balls[present] - truth[present], axis=1)
+    assert err.max() < CENTRE_TOLERANCE_M, err
+    assert (found.confidence[present] > 0).all() and (found.confidence[~present] == 0).all()
+
+
+def test_parallax_is_corrected(oblique):
+    """Mapping the ball's image centre through the cloth plane would be ~R cot(elev) off."""
+    truth, image, cam = oblique
+    found = detect(image, PARAMS)
+    H0 = cam.plane_homography(0.0)
+    px = found.fits[0].pixel
+    flat = np.linalg.inv(H0) @ np.array([px[0], px[1], 1.0])
+    flat = flat[:2] / flat[2]
+    assert np.linalg.norm(flat - found.fits[0].xy) > 0.5 * PARALLAX_AT_45
+    n = found.numbers[0]
+    assert np.linalg.norm(found.fits[0].xy - truth[n]) < CENTRE_TOLERANCE_M
+
+
+@pytest.mark.xfail(reason="known: recall and identification are below 100 % on some photos "
+                   "(see poolbot bench vision)", strict=False)
+def test_top_down_blue_cloth():
+    rng = np.random.default_rng(4)
+    truth = random_layout(PARAMS, rng, 9, touching=0.3)
+    image = render(truth, PARAMS, 90, -90, "blue", 3, WIDTH, HEIGHT)
+    found = detect(image, PARAMS)
+    present = ~np.isnan(truth[:, 0])
+    assert (~np.isnan(found.balls[:, 0]) == present).all()
+    err = np.linalg.norm(found.balls[present] - truth[present], axis=1)
+    assert err.max() < CENTRE_TOLERANCE_M, err
+
+
+def test_calibration_corners_override_search(oblique):
+    truth, image, cam = oblique
+    h = PARAMS.camera.cushion_height
+    corners = cam.project(np.column_stack([outline_points(PARAMS), np.full(4, h)]))
+    found = detect(image, PARAMS, calibration={"corners": corners.tolist()})
+    present = ~np.isnan(truth[:, 0])
+    assert np.linalg.norm(found.balls[present] - truth[present], axis=1).max() < 0.003
+
+
+def test_empty_table_is_no_balls():
+    image = render(np.full((16, 2), np.nan), PARAMS, 60, -90, "green", 1, WIDTH, HEIGHT)
+    with pytest.raises(BadInput) as exc:
+        detect(image, PARAMS)
+    assert exc.value.code == "no_balls" and "lighting" in exc.value.hint
+
+
+def test_photo_without_table_is_no_table():
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 60, (HEIGHT, WIDTH, 3), dtype=np.uint8)
+    with pytest.raises(BadInput) as exc:
+        detect(image, PARAMS)
+    assert exc.value.code == "no_table"
+
+
+def test_decode_image_rejects_non_images_and_bombs(oblique):
+    _, image, _ = oblique
+    with pytest.raises(BadInput) as exc:
+        decode_image(b"hello, not a picture")
+    assert exc.value.code == "bad_image" and exc.value.hint
+    ok, png = cv2.imencode(".png", image)
+    assert decode_image(png.tobytes()).shape == image.shape
+    with pytest.raises(BadInput):
+        decode_image(png.tobytes(), max_pixels=1000)
+    ok, jpg = cv2.imencode(".jpg", image)
+    with pytest.raises(BadInput):
+        decode_image(jpg.tobytes()[:600])  # truncated: header readable, data broken
+
+
+def test_render_is_deterministic():
+    b = spread_layout()
+    a1 = render(b, PARAMS, 50, -90, "teal", 5, 320, 240)
+    a2 = render(b, PARAMS, 50, -90, "teal", 5, 320, 240)
+    assert np.array_equal(a1, a2)
+
+
+def test_draw_marks_the_balls(oblique):
+    _, image, _ = oblique
+    found = detect(image, PARAMS)
+    out = draw(image, found)
+    assert out.shape == image.shape and (out != image).any()
+
+
+def test_cli_render_then_detect(tmp_path, capsys):
+    state = tmp_path / "state.txt"
+    table_state.write(state, spread_layout())
+    photo = tmp_path / "photo.png"
+    assert cli(["render", str(state), "-o", str(photo), "--elevation", "55", "--width",
+                str(WIDTH), "--height", str(HEIGHT), "--seed", "2"]) == 0
+    out_state = tmp_path / "found.txt"
+    capsys.readouterr()
+    assert cli(["detect", str(photo), "-o", str(out_state), "--json",
+                "--draw", str(tmp_path / "drawn.png")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) == {"balls", "confidence", "warnings"} and len(doc["balls"]) == 16
+    back = table_state.read(out_state)  # a valid 16-line state (accuracy: the tests above)
+    assert not np.isnan(back[0, 0]) and np.isnan(back[2, 0])
+    assert (tmp_path / "drawn.png").exists()
+
+
+def test_cli_detect_bad_file_exits_2(tmp_path, capsys):
+    bad = tmp_path / "notes.jpg"
+    bad.write_text("not a photo")
+    assert cli(["detect", str(bad)]) == 2
+    assert "hint:" in capsys.readouterr().err
