@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import itertools
 import json
+import logging
 import threading
 import time
 from collections import deque
@@ -25,6 +26,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.jsonable import plain
+
+log = logging.getLogger("poolbot.events")
 
 HISTORY = 200  # events kept for a browser that connects late
 QUEUE_LIMIT = 1000  # events a slow browser may lag behind before it is dropped
@@ -66,7 +69,10 @@ class EventHub:
             except RuntimeError:  # that browser's loop has closed
                 self.unsubscribe(sub)
         for listener in listeners:
-            listener(event)
+            try:
+                listener(event)
+            except Exception:  # a broken listener must not break the publishing thread
+                log.exception("event listener failed on %s", type_)
         return event
 
     def listen(self, callback: Callable[[dict], None]) -> None:

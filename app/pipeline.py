@@ -154,7 +154,7 @@ class Pipeline:
     def _run_request(self) -> None:
         item = self.store.next_item("mcu")
         tl = self._new_timeline(item, "mcu")
-        tl.finish("request")
+        tl.finish("request", attempts=1)
         self._publish_timeline()
         try:
             tl.begin("photo")

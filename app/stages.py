@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from app.jsonable import plain
-from physics import table_state
 from physics.errors import BadInput
 from physics.params import Params
 
@@ -42,32 +41,23 @@ class VisionStage:
         """Encoded photo → BGR image; :class:`BadInput` for bytes that are not an image."""
         import vision
 
-        if not data:
-            raise BadInput("the upload is empty", hint="send a JPEG or PNG photo of the table",
-                           code="not_an_image")
-        return vision.decode_image(data)
+        return vision.decode_image(data, self.params.camera.max_image_pixels)
 
     def detect(self, image) -> tuple[np.ndarray, dict, bytes]:
-        """Image → (validated (16, 2) table state, detection JSON, annotated preview JPEG)."""
+        """Image → (validated (16, 2) table state, detection JSON, annotated preview JPEG).
+
+        A failed detection raises the vision stage's :class:`BadInput` with ``preview`` (the
+        photo as it came) attached, so that the user sees what the camera saw."""
         import vision
 
-        detection = vision.detect(image, self.params)
-        balls = np.asarray(detection.balls, dtype=float)
-        found = {
-            "balls": table_state.to_json(balls),
-            "confidence": plain(getattr(detection, "confidence", None)),
-            "warnings": list(getattr(detection, "warnings", []) or []),
-            "corners": plain(getattr(detection, "corners", None)),
-        }
-        preview = _preview(vision.draw(image, detection))
-        # Validation after drawing: the user sees what was found even when it is impossible.
         try:
-            table_state.validate(balls, self.params)
+            detection = vision.detect(image, self.params)
         except BadInput as exc:
-            exc.preview = preview  # type: ignore[attr-defined]
-            exc.detection = found  # type: ignore[attr-defined]
+            exc.preview = _preview(image)  # type: ignore[attr-defined]
             raise
-        return balls, found, preview
+        found = plain(detection.to_json())
+        found["corners"] = plain(detection.corners)
+        return np.asarray(detection.balls, float), found, _preview(vision.draw(image, detection))
 
 
 def _preview(image) -> bytes:

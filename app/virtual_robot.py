@@ -16,7 +16,9 @@
   and a fresh rack is broken. A new rack is broken by a hard shot from behind the head string at
   the apex, with the same noise.
 
-Decision: the virtual robot plays alone (no opponent), so every shot is the robot's visit.
+Decisions: the virtual robot plays alone (no opponent), so every shot is the robot's visit.
+With ``time_scale`` > 1 the machine moves faster than life but keeps its protocol timeouts in
+real seconds.
 """
 
 from __future__ import annotations
@@ -33,9 +35,26 @@ from physics.params import Params
 
 BUTTONS = ("move", "cancel", "shot", "stop")
 JPEG_QUALITY = 90
+# The virtual camera's frame: a phone's video-frame size, what the camera page sends too; the
+# full 12 MP still of params.camera takes seconds to render on a small PC.
+PHOTO_WIDTH, PHOTO_HEIGHT = 1280, 960
 BREAK_POWER = 3
 BREAK_AIM_SPREAD = 0.01  # m, sideways jitter of the break's aim point on the apex ball
 CUE_SPOTS = 40  # candidate places tried when the cue ball is put back on the table
+
+
+def firmware_config(params: Params, time_scale: float = 1.0):
+    """The firmware's config for a machine running ``time_scale`` × faster than life.
+
+    Motion is sped up, but the protocol's timeouts stay in real seconds — the PC on the other end
+    of the link runs in real time — so they are scaled up by ``time_scale`` in machine time."""
+    from firmware.config import DEFAULTS
+    from firmware.host import config_from_params
+
+    return config_from_params(params, {
+        "receipt_timeout": params.serial.receipt_timeout * time_scale,
+        "shot_timeout": DEFAULTS["shot_timeout"] * time_scale,
+    })
 
 
 class VirtualGame:
@@ -77,11 +96,11 @@ class VirtualRobot:
         return self.link.paths[1]
 
     def start(self) -> None:
-        from firmware.host import HostRobot, PtyLink, config_from_params
+        from firmware.host import HostRobot, PtyLink
 
         self.link = PtyLink()
         self.machine = HostRobot(
-            self.link.paths[0], config_from_params(self.params), self._on_event,
+            self.link.paths[0], firmware_config(self.params, self.time_scale), self._on_event,
             time_scale=self.time_scale, baudrate=self.params.serial.baudrate,
         )
         self.machine.start()
@@ -123,7 +142,8 @@ class VirtualRobot:
 
         with self._lock:
             balls = self.balls.copy()
-        image = vision.render(balls, self.params, seed=int(self.rng.integers(2**31)))
+        image = vision.render(balls, self.params, seed=int(self.rng.integers(2**31)),
+                              width=PHOTO_WIDTH, height=PHOTO_HEIGHT)
         ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         if not ok:
             raise RuntimeError("the virtual camera could not encode its photo")

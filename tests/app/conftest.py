@@ -64,14 +64,15 @@ def fast_params() -> Params:
 def firmware_link(fast_params):
     """``start(fault=None) -> (link, robot, events)``: the firmware on a simulated machine over a
     pty pair (``link.paths[1]`` is the PC end); closed after the test."""
-    from firmware.host import HostRobot, PtyLink, config_from_params
+    from app.virtual_robot import firmware_config
+    from firmware.host import HostRobot, PtyLink
 
     opened = []
 
     def start(fault=None, params=fast_params):
         events = Recorder()
         link = PtyLink(fault)
-        robot = HostRobot(link.paths[0], config_from_params(params), events,
+        robot = HostRobot(link.paths[0], firmware_config(params, MACHINE_TIME_SCALE), events,
                           time_scale=MACHINE_TIME_SCALE)
         robot.start()
         opened.append((link, robot))

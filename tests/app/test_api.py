@@ -52,7 +52,8 @@ def test_token_is_required_off_loopback(client_factory):
     assert_error(client.post("/api/robot/move", headers={"X-Poolbot-Token": "nope"}), 401)
     assert_error(client.post("/api/plan", json={"balls": SPARSE_TABLE}), 401)
     assert_error(client.post("/api/camera/frame", content=b"x"), 401)
-    assert client.post("/api/robot/move", headers={"Authorization": f"Bearer {token}"}).status_code == 200
+    bearer = {"Authorization": f"Bearer {token}"}
+    assert client.post("/api/robot/move", headers=bearer).status_code == 200
     assert client.post(f"/api/robot/move?token={token}").status_code == 200
     assert client.get("/api/status").json()["auth"] is True  # reading needs no token
 
@@ -82,7 +83,7 @@ def test_not_an_image_is_a_4xx_with_a_hint(client_factory):
     assert 400 <= r.status_code < 500
     assert_error(client.post("/api/detect", files={"other": ("x.png", b"x", "image/png")}), 400,
                  "no_image")
-    assert_error(client.post("/api/detect", content=b""), r.status_code if False else 415)
+    assert_error(client.post("/api/detect", content=b""), 415, "bad_image")
 
 
 @pytest.mark.parametrize("body, status, code", [
