@@ -13,7 +13,7 @@ __all__ = ["BadInput", "Params", "simulate", "plan"]
 def __getattr__(name):
     # JAX loads only when the simulator or planner is first used.
     if name == "simulate":
-        from physics.simulate import simulate
+        from physics.simulator import simulate
 
         return simulate
     if name == "plan":

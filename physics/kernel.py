@@ -1,0 +1,434 @@
+"""The event-driven simulation of one shot, written for one table and batched with ``vmap``.
+
+State of a ball: centre ``r``, velocity ``v``, slip velocity ``u`` of its contact point with the
+cloth (``u = v + ω × (−R ẑ)``, which stands for the spin), and a motion mode:
+
+- ``GONE`` (absent or pocketed), ``STILL``;
+- ``ROLLING`` (``u = 0``): ``a = −μ_r g v̂``, at rest after ``|v| / (μ_r g)``;
+- ``SLIDING``: ``a = −μ_s g û`` and ``du/dt = −(7/2) μ_s g û``, rolling after ``2|u| / (7 μ_s g)``.
+
+Between events each centre follows its parabola exactly, so every event time is solved in closed
+form or bracketed to float64 precision (``physics.roots``): mode changes, cushion lines, pocket
+drop lines and jaws (the mouth ends, point cushions), and ball–ball contacts. One loop iteration
+finds the earliest event of the shot, advances every ball to it analytically, applies it, and
+re-solves only what changed: the events of the one or two balls involved (their 15 pairs each,
+their cushions and jaws). Every other cached event time stays valid, because the other parabolas
+did not change. A batch runs in lockstep under ``vmap`` until its last shot is at rest.
+
+Collisions (frictionless between balls, seed eq. 1 on the normal): the normal impulse with
+restitution ``C_Rb``; spin is kept, so ``u`` changes by the same ``Δv`` — a stun ball leaves at 90°,
+a rolling one follows through. Cushions and jaws: the normal component × ``−C_Rw`` (seed eq. 2),
+the parallel one unchanged (seed eq. 3) or reduced by Coulomb friction ``μ_c`` when
+``cushion_friction > 0``. A pocket takes a ball whose centre crosses its drop line (the line between
+the jaws of a corner; the rail line of a side pocket) at most ``v_sink`` fast; a faster one bounces
+back off the pocket's back.
+
+Event codes of a ball's "wall" cache: 0–3 cushion lines (y=R, x=L−R, y=W−R, x=R), 4–9 drop line
+of pocket 0–5, 10–21 jaw ``2 p + j`` of pocket ``p``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from physics.roots import INF, quadratic_first_crossing, quartic_first_contact
+
+jax.config.update("jax_enable_x64", True)
+
+N_BALLS = 16
+GONE, STILL, ROLLING, SLIDING = 0, 1, 2, 3
+N_LINES, N_DROPS, N_JAWS = 4, 6, 12
+KIND_TRANSITION, KIND_WALL, KIND_PAIR = 0, 1, 2
+
+PAIR_I, PAIR_J = np.triu_indices(N_BALLS, 1)  # 120 unordered pairs
+_pair_index = -np.ones((N_BALLS, N_BALLS), np.int64)
+_pair_index[PAIR_I, PAIR_J] = np.arange(len(PAIR_I))
+_pair_index[PAIR_J, PAIR_I] = np.arange(len(PAIR_I))
+PAIRS_OF = np.array([[_pair_index[i, j] for j in range(N_BALLS) if j != i] for i in range(16)])
+
+SPEED_EPS = 1e-9  # m/s: below this a velocity or slip is zero
+# A slip this small ends at once, in the state its sliding phase would end in (a slip of
+# 1e-4 m/s lasts 15 µs and moves the ball 1 nm): it spares thousands of sub-microsecond events
+# when a slowly rolling ball grazes a resting one. Two balls still separate after such a
+# contact (for restitution above 0.4, and always under the elastic repeat rule below).
+U_SNAP = 1e-4  # m/s
+TOUCH_TOL = 1e-9  # m: bodies this close count as touching
+LINE_TOL = 1e-10  # m: a centre this close to a line is on it
+T_MIN = 1e-12  # s: roots closer than this to now are the contact just handled
+# Collisions of a ball again within this time of its last one are elastic (the "TC model" of
+# granular event-driven simulation): it stops inelastic collapse, an endless geometric series of
+# ever closer contacts of balls pressed together by friction, and never adds energy.
+T_COLLAPSE = 1e-3  # s
+# Two rolling balls pressed together (one pushing the other) meet again and again, ever closer
+# in time, in an impulse model. Below V_PRESS of approach speed, the slower ball, if it creeps
+# slower than V_CREEP (it would stop within 2 mm anyway), stops, and the other bounces off it.
+V_PRESS = 5e-3  # m/s
+V_CREEP = 2e-2  # m/s
+
+
+class Consts(NamedTuple):
+    """Numbers of the kernel, traced (a new value never recompiles)."""
+
+    R: jax.Array
+    L: jax.Array
+    W: jax.Array
+    e_ball: jax.Array
+    e_cushion: jax.Array
+    mu_cushion: jax.Array
+    mu_s: jax.Array
+    mu_r: jax.Array
+    g: jax.Array
+    v_sink: jax.Array
+    corner_cut: jax.Array  # rail length removed at a corner pocket, m (0: none)
+    side_half: jax.Array  # half-width of a side mouth, m (0: none)
+    dt: jax.Array  # path sampling step, s
+    max_time: jax.Array  # s: a shot still moving then is stopped (a guard, not physics)
+    line_n: jax.Array  # (4, 2) inward normals of the cushion lines
+    line_o: jax.Array  # (4,) offsets: on the table n·r - o >= 0
+    drop_n: jax.Array  # (6, 2)
+    drop_o: jax.Array  # (6,)
+    drop_on: jax.Array  # (6,) bool
+    pockets: jax.Array  # (6, 2) pocket centres
+    jaws: jax.Array  # (12, 2)
+
+
+def make_consts(params) -> Consts:
+    t, b, ph = params.table, params.ball, params.physics
+    L, W, R = t.length, t.width, b.radius
+    c = t.corner_mouth / np.sqrt(2.0)
+    h = t.side_mouth / 2.0
+    s2 = 1.0 / np.sqrt(2.0)
+    line_n = np.array([[0, 1], [-1, 0], [0, -1], [1, 0]], float)
+    line_o = np.array([R, -(L - R), -(W - R), R])
+    drop_n = np.array([[s2, s2], [0, 1], [-s2, s2], [-s2, -s2], [0, -1], [s2, -s2]])
+    drop_o = np.array([c * s2, 0.0, (c - L) * s2, (c - L - W) * s2, -W, (c - W) * s2])
+    corner, side = t.corner_mouth > 0, t.side_mouth > 0
+    drop_on = np.array([corner, side, corner, corner, side, corner])
+    pockets = np.array([[0, 0], [L / 2, 0], [L, 0], [L, W], [L / 2, W], [0, W]], float)
+    jaws = np.array(
+        [
+            [c, 0], [0, c],
+            [L / 2 - h, 0], [L / 2 + h, 0],
+            [L - c, 0], [L, c],
+            [L, W - c], [L - c, W],
+            [L / 2 + h, W], [L / 2 - h, W],
+            [c, W], [0, W - c],
+        ],
+        float,
+    )  # fmt: skip
+    f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    return Consts(
+        R=f(R), L=f(L), W=f(W),
+        e_ball=f(ph.restitution_ball), e_cushion=f(ph.restitution_cushion),
+        mu_cushion=f(ph.cushion_friction), mu_s=f(ph.sliding_friction),
+        mu_r=f(ph.rolling_friction), g=f(ph.gravity), v_sink=f(ph.sink_speed),
+        corner_cut=f(c), side_half=f(h), dt=f(ph.time_step), max_time=f(120.0),
+        line_n=f(line_n), line_o=f(line_o), drop_n=f(drop_n), drop_o=f(drop_o),
+        drop_on=jnp.asarray(drop_on), pockets=f(pockets), jaws=f(jaws),
+    )  # fmt: skip
+
+
+class State(NamedTuple):
+    t: jax.Array  # () current time, s
+    r: jax.Array  # (16, 2) centres, m
+    v: jax.Array  # (16, 2) velocities, m/s
+    u: jax.Array  # (16, 2) slip velocities, m/s
+    mode: jax.Array  # (16,) int
+    t_trans: jax.Array  # (16,) absolute time of the next mode change
+    t_wall: jax.Array  # (16,) absolute time of the next cushion / pocket / jaw event
+    wall_kind: jax.Array  # (16,) its code
+    t_pair: jax.Array  # (120,) absolute time of the next contact of each pair
+    last_hit: jax.Array  # (16,) time of each ball's last ball-ball collision
+    pocket: jax.Array  # (16,) pocket number, -1
+    first_contact: jax.Array  # () ball first touched by the cue ball, -1
+    cushion_after: jax.Array  # () bool
+    rest_time: jax.Array  # ()
+    events: jax.Array  # () number of events applied
+    truncated: jax.Array  # () bool: stopped by the guard, not at rest
+
+
+def _norm(x):
+    return jnp.sqrt(x[..., 0] ** 2 + x[..., 1] ** 2)
+
+
+def _unit(x):
+    n = _norm(x)[..., None]
+    return jnp.where(n > 0, x / jnp.where(n > 0, n, 1.0), 0.0)
+
+
+def accelerations(k: Consts, v, u, mode):
+    """Centre and slip accelerations of each ball in its mode: ``(a_v, a_u)``, each ``(..., 2)``."""
+    slide = (mode == SLIDING)[..., None]
+    roll = (mode == ROLLING)[..., None]
+    a_slide = -k.mu_s * k.g * _unit(u)
+    a_v = jnp.where(slide, a_slide, jnp.where(roll, -k.mu_r * k.g * _unit(v), 0.0))
+    a_u = jnp.where(slide, 3.5 * a_slide, 0.0)
+    return a_v, a_u
+
+
+def transition_delay(k: Consts, v, u, mode):
+    """Time from now to each ball's next mode change (inf when still or gone)."""
+    slide = 2.0 * _norm(u) / (7.0 * k.mu_s * k.g)
+    roll = _norm(v) / (k.mu_r * k.g)
+    return jnp.where(mode == SLIDING, slide, jnp.where(mode == ROLLING, roll, INF))
+
+
+def settle(v, u):
+    """End a negligible slip now, as its sliding phase would end: rolling, ``Δv = −2/7 u``."""
+    tiny_slip = (_norm(u) < U_SNAP)[..., None]
+    v = jnp.where(tiny_slip, v - (2.0 / 7.0) * u, v)
+    return v, jnp.where(tiny_slip, 0.0, u)
+
+
+def mode_of(v, u, present):
+    moving = _norm(v) > SPEED_EPS
+    slipping = _norm(u) > SPEED_EPS
+    return jnp.where(
+        ~present, GONE, jnp.where(slipping, SLIDING, jnp.where(moving, ROLLING, STILL))
+    )
+
+
+def _rail_in_mouth(k: Consts, line, s):
+    """Whether rail coordinate ``s`` along cushion line ``line`` lies in a pocket mouth."""
+    length = jnp.where(line % 2 == 0, k.L, k.W)
+    corner = (s < k.corner_cut) | (s > length - k.corner_cut)
+    side = (line % 2 == 0) & (jnp.abs(s - 0.5 * k.L) < k.side_half)
+    return corner | side
+
+
+def wall_event(k: Consts, r, v, a, mode, horizon):
+    """Next cushion-line, drop-line or jaw event of one ball: ``(delay, code)``."""
+    moving = (mode == ROLLING) | (mode == SLIDING)
+    # Lines: cushions (0-3) and pocket drop lines (4-9).
+    n = jnp.concatenate([k.line_n, k.drop_n])
+    o = jnp.concatenate([k.line_o, k.drop_o])
+    d0 = n @ r - o
+    dv = n @ v
+    da = n @ a
+    t_line = quadratic_first_crossing(d0, dv, da, horizon, T_MIN)
+    # A centre on a cushion line heading out: a bounce now, unless it is entering a mouth.
+    s0 = jnp.where(jnp.arange(4) % 2 == 0, r[0], r[1])
+    on_line = (jnp.abs(d0[:4]) <= LINE_TOL) & (dv[:4] < 0)
+    bounce_now = on_line & ~_rail_in_mouth(k, jnp.arange(4), s0)
+    t_line = t_line.at[:4].set(jnp.where(bounce_now, 0.0, t_line[:4]))
+    on_drop = (jnp.abs(d0[4:]) <= LINE_TOL) & (dv[4:] < 0)
+    t_line = t_line.at[4:].set(jnp.where(on_drop, 0.0, t_line[4:]))
+    t_line = t_line.at[4:].set(jnp.where(k.drop_on, t_line[4:], INF))
+    # Jaws of the nearest pocket: only a centre inside that mouth can reach them.
+    p = jnp.argmin(_norm(k.pockets - r))
+    jaw_ids = 2 * p + jnp.arange(2)
+    jaw = k.jaws[jaw_ids]
+    t_jaw = quartic_first_contact(
+        r[None] - jaw, jnp.broadcast_to(v, (2, 2)), jnp.broadcast_to(0.5 * a, (2, 2)),
+        k.R, jnp.broadcast_to(horizon, (2,)), TOUCH_TOL,
+    )
+    t_jaw = jnp.where(k.drop_on[p], t_jaw, INF)
+    times = jnp.concatenate([t_line, t_jaw])
+    codes = jnp.concatenate([jnp.arange(N_LINES + N_DROPS), N_LINES + N_DROPS + jaw_ids])
+    best = jnp.argmin(times)
+    delay = jnp.where(moving, times[best], INF)
+    return delay, codes[best]
+
+
+def _pair_delays(k: Consts, s: State, a_v, pidx):
+    """Contact delays of the pairs ``pidx`` (M,) from the current state."""
+    i = jnp.asarray(PAIR_I)[pidx]
+    j = jnp.asarray(PAIR_J)[pidx]
+    p0 = s.r[j] - s.r[i]
+    p1 = s.v[j] - s.v[i]
+    p2 = 0.5 * (a_v[j] - a_v[i])
+    horizon = jnp.minimum(s.t_trans[i], s.t_trans[j]) - s.t
+    moving_i = (s.mode[i] == ROLLING) | (s.mode[i] == SLIDING)
+    moving_j = (s.mode[j] == ROLLING) | (s.mode[j] == SLIDING)
+    valid = (s.mode[i] != GONE) & (s.mode[j] != GONE) & (moving_i | moving_j)
+    t = quartic_first_contact(p0, p1, p2, 2.0 * k.R, horizon, TOUCH_TOL)
+    return jnp.where(valid, t, INF)
+
+
+def _refresh(k: Consts, s: State, balls) -> State:
+    """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs."""
+    a_v, _ = accelerations(k, s.v, s.u, s.mode)
+    t_trans = s.t_trans.at[balls].set(s.t + transition_delay(k, s.v[balls], s.u[balls],
+                                                             s.mode[balls]))
+    s = s._replace(t_trans=t_trans)
+    horizon = s.t_trans[balls] - s.t
+    delay, code = jax.vmap(lambda r, v, a, m, h: wall_event(k, r, v, a, m, h))(
+        s.r[balls], s.v[balls], a_v[balls], s.mode[balls], horizon
+    )
+    s = s._replace(
+        t_wall=s.t_wall.at[balls].set(s.t + delay), wall_kind=s.wall_kind.at[balls].set(code)
+    )
+    pidx = jnp.asarray(PAIRS_OF)[balls].reshape(-1)
+    t_pair = s.t_pair.at[pidx].set(s.t + _pair_delays(k, s, a_v, pidx))
+    return s._replace(t_pair=t_pair)
+
+
+def initial_state(k: Consts, balls, angle, speed) -> State:
+    """A shot: the cue ball (0) launched centre-struck (``u = v``: no spin) at ``speed``."""
+    present = ~jnp.isnan(balls[:, 0])
+    r = jnp.where(present[:, None], balls, 0.0)
+    v = jnp.zeros((N_BALLS, 2)).at[0].set(speed * jnp.stack([jnp.cos(angle), jnp.sin(angle)]))
+    v = jnp.where(present[:, None], v, 0.0)
+    u = v
+    mode = mode_of(v, u, present)
+    s = State(
+        t=jnp.zeros(()), r=r, v=v, u=u, mode=mode,
+        t_trans=jnp.full((N_BALLS,), INF), t_wall=jnp.full((N_BALLS,), INF),
+        wall_kind=jnp.zeros((N_BALLS,), int), t_pair=jnp.full((len(PAIR_I),), INF),
+        last_hit=jnp.full((N_BALLS,), -INF),
+        pocket=jnp.full((N_BALLS,), -1, int), first_contact=jnp.array(-1, int),
+        cushion_after=jnp.array(False), rest_time=jnp.zeros(()), events=jnp.zeros((), int),
+        truncated=jnp.array(False),
+    )  # fmt: skip
+    # Every ball's first events: all moving balls (only the cue ball) against everything.
+    a_v, _ = accelerations(k, s.v, s.u, s.mode)
+    s = s._replace(t_trans=transition_delay(k, s.v, s.u, s.mode))
+    delay, code = jax.vmap(lambda r, v, a, m, h: wall_event(k, r, v, a, m, h))(
+        s.r, s.v, a_v, s.mode, s.t_trans
+    )
+    s = s._replace(t_wall=delay, wall_kind=code)
+    return s._replace(t_pair=_pair_delays(k, s, a_v, jnp.arange(len(PAIR_I))))
+
+
+def next_event(s: State):
+    """``(time, kind, index)`` of the earliest pending event."""
+    cands = jnp.stack([jnp.min(s.t_trans), jnp.min(s.t_wall), jnp.min(s.t_pair)])
+    kind = jnp.argmin(cands)
+    index = jnp.stack([jnp.argmin(s.t_trans), jnp.argmin(s.t_wall), jnp.argmin(s.t_pair)])[kind]
+    return cands[kind], kind, index
+
+
+def advance(k: Consts, s: State, t_new) -> State:
+    """Every ball along its parabola to ``t_new``."""
+    dt = t_new - s.t
+    a_v, a_u = accelerations(k, s.v, s.u, s.mode)
+    r = s.r + s.v * dt + 0.5 * a_v * dt * dt
+    return s._replace(t=t_new, r=r, v=s.v + a_v * dt, u=s.u + a_u * dt)
+
+
+def _bounce(k: Consts, v, u, n):
+    """Cushion or jaw with inward normal ``n``: new ``(v, u)``."""
+    vn = jnp.dot(v, n)
+    vt = v - vn * n
+    dv_n = -(1.0 + k.e_cushion) * jnp.minimum(vn, 0.0) * n
+    vt_len = _norm(vt)
+    friction = jnp.minimum(k.mu_cushion * (1.0 + k.e_cushion) * jnp.maximum(-vn, 0.0), vt_len)
+    dv = dv_n - friction * _unit(vt)
+    return v + dv, u + dv
+
+
+def apply_event(k: Consts, s: State, kind, index) -> State:
+    """Apply the event ``(kind, index)`` at the current time; re-solve what it changed."""
+    a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
+    b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
+    v, u, r = s.v, s.u, s.r
+    present = s.mode != GONE
+
+    # Mode change: slip ends (rolling) or the ball stops.
+    was_sliding = s.mode[a] == SLIDING
+    va_t = jnp.where(was_sliding, v[a], 0.0)
+    v_t, u_t = v.at[a].set(va_t), u.at[a].set(0.0)
+
+    # Ball-ball: normal impulse, spin kept.
+    n = _unit(r[b] - r[a])
+    vn = jnp.dot(v[a] - v[b], n)
+    recent = (s.t - s.last_hit[a] < T_COLLAPSE) | (s.t - s.last_hit[b] < T_COLLAPSE)
+    e = jnp.where(recent, 1.0, k.e_ball)
+    jmp = 0.5 * (1.0 + e) * jnp.maximum(vn, 0.0) * n
+    v_p = v.at[a].add(-jmp).at[b].add(jmp)
+    u_p = u.at[a].add(-jmp).at[b].add(jmp)
+    # Resting contact: a creeping ball pressed by another at walking pace stops, and the other
+    # bounces off it (see V_PRESS).
+    speed_a, speed_b = _norm(v[a]), _norm(v[b])
+    pressed = vn < V_PRESS
+    hold_b = pressed & (speed_b < V_CREEP) & (speed_b <= speed_a)
+    hold_a = pressed & (speed_a < V_CREEP) & (speed_a < speed_b)
+    rebound = (1.0 + e) * jnp.maximum(vn, 0.0) * n
+    v_hb = v.at[a].add(-rebound).at[b].set(0.0)
+    u_hb = u.at[a].add(-rebound).at[b].set(0.0)
+    v_ha = v.at[b].add(rebound).at[a].set(0.0)
+    u_ha = u.at[b].add(rebound).at[a].set(0.0)
+    v_p = jnp.where(hold_b, v_hb, jnp.where(hold_a, v_ha, v_p))
+    u_p = jnp.where(hold_b, u_hb, jnp.where(hold_a, u_ha, u_p))
+
+    # Walls.
+    code = s.wall_kind[a]
+    is_line = code < N_LINES
+    is_drop = (code >= N_LINES) & (code < N_LINES + N_DROPS)
+    is_jaw = code >= N_LINES + N_DROPS
+    line = jnp.clip(code, 0, N_LINES - 1)
+    s_rail = jnp.where(line % 2 == 0, r[a, 0], r[a, 1])
+    mouth = is_line & _rail_in_mouth(k, line, s_rail)
+    drop = jnp.clip(code - N_LINES, 0, N_DROPS - 1)
+    jaw = jnp.clip(code - N_LINES - N_DROPS, 0, N_JAWS - 1)
+    normal = jnp.where(
+        is_line, k.line_n[line], jnp.where(is_drop, k.drop_n[drop], _unit(r[a] - k.jaws[jaw]))
+    )
+    sinks = is_drop & (_norm(v[a]) <= k.v_sink)
+    bounces = (is_line & ~mouth) | is_jaw | (is_drop & ~sinks)
+    vb, ub = _bounce(k, v[a], u[a], normal)
+    vb = jnp.where(bounces, vb, jnp.where(sinks, 0.0, v[a]))
+    ub = jnp.where(bounces, ub, jnp.where(sinks, 0.0, u[a]))
+    v_w, u_w = v.at[a].set(vb), u.at[a].set(ub)
+
+    is_t, is_w, is_p = kind == KIND_TRANSITION, kind == KIND_WALL, kind == KIND_PAIR
+    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, v_p))
+    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, u_p))
+    v, u = settle(v, u)
+    gone = is_w & sinks
+    present = present.at[a].set(present[a] & ~gone)
+    pocket = s.pocket.at[a].set(jnp.where(gone, drop, s.pocket[a]))
+    mode = mode_of(v, u, present)
+
+    last_hit = jnp.where(is_p, s.last_hit.at[a].set(s.t).at[b].set(s.t), s.last_hit)
+    cue_hit = is_p & (a == 0) & (s.first_contact < 0)
+    first = jnp.where(cue_hit, b, s.first_contact)
+    cushion = s.cushion_after | (is_w & (bounces & ~is_drop) & (s.first_contact >= 0))
+    s = s._replace(
+        v=v, u=u, mode=mode, pocket=pocket, first_contact=first, cushion_after=cushion,
+        last_hit=last_hit,
+        events=s.events + 1,
+    )
+    # A pair event touches two balls; a single-ball event re-solves that ball only.
+    s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
+    return _refresh(k, s, jnp.stack([a, b]))
+
+
+def run(k: Consts, s: State, max_events: int, sample_times=None):
+    """Events until rest (or ``max_events``). With ``sample_times`` (T,), also the centres then."""
+    record = sample_times is not None
+
+    def cond(carry):
+        s = carry[0]
+        t_next, _, _ = next_event(s)
+        return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
+
+    def body(carry):
+        s, paths = carry
+        t_next, kind, index = next_event(s)
+        if record:
+            a_v, _ = accelerations(k, s.v, s.u, s.mode)
+            tau = sample_times - s.t
+            take = (tau >= 0) & (sample_times < t_next)
+            pos = s.r[None] + s.v[None] * tau[:, None, None] + (
+                0.5 * a_v[None] * (tau * tau)[:, None, None]
+            )
+            pos = jnp.where((s.mode != GONE)[None, :, None], pos, jnp.nan)
+            paths = jnp.where(take[:, None, None], pos, paths)
+        s = advance(k, s, t_next)
+        s = apply_event(k, s, kind, index)
+        return s._replace(rest_time=t_next), paths
+
+    paths0 = jnp.zeros((0 if not record else sample_times.shape[0], N_BALLS, 2))
+    s, paths = lax.while_loop(cond, body, (s, paths0))
+    t_next, _, _ = next_event(s)
+    s = s._replace(truncated=jnp.isfinite(t_next))
+    if record:
+        final = jnp.where((s.mode != GONE)[None, :, None], s.r[None], jnp.nan)
+        paths = jnp.where((sample_times >= s.rest_time)[:, None, None], final, paths)
+    return s, paths
