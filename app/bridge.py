@@ -80,8 +80,10 @@ class MicroBridge:
         }
 
     # -- sending ----------------------------------------------------------------------------
-    def send_shot(self, x: float, y: float, angle: float, power: int) -> int:
-        """Send one shot frame until the µC receipts it; returns the attempts it took."""
+    def send_shot(self, x: float, y: float, angle: float, power: int,
+                  on_sent: Callable[[int], None] | None = None) -> int:
+        """Send one shot frame until the µC receipts it; returns the attempts it took.
+        ``on_sent(attempt)`` is called as each frame has been written."""
         frame = protocol.encode_shot(x, y, angle, power)
         s = self.params.serial
         for attempt in range(1, s.attempts + 1):
@@ -90,6 +92,8 @@ class MicroBridge:
             self.shots_sent += 1
             self.hub.publish("mcu", message="shot", attempt=attempt,
                              shot={"x": x, "y": y, "angle": angle, "power": power})
+            if on_sent is not None:
+                on_sent(attempt)
             if self._receipt.wait(s.receipt_timeout):
                 return attempt
             self.hub.publish("link", link="mcu", state="retry", attempt=attempt,

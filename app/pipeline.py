@@ -7,6 +7,8 @@ One worker thread runs the jobs, so the system stays batch-sequential (seed §3.
   shot frame through the bridge until receipted.
 - ``frame``: a photo that arrived with no capture request waiting (the phone's upload button, any
   client). It is detected and planned for the dashboard; nothing is sent to the µC.
+- ``chart``: after a plan, the dashboard's score-over-angle chart (``app.sweep``), computed once
+  the shot is on its way, so it never delays the µC.
 
 Rules (DESIGN.md, seed §8):
 - A request arriving while one is in hand (the µC resending, a second press) is receipted by the
@@ -41,7 +43,8 @@ NO_SHOT_HINT = (
     "request, rearrange or check the table state, then press take-shot again"
 )
 
-ShotSender = Callable[[float, float, float, int], int]  # (x, y, angle, power) → attempts
+# (x, y, angle, power, on_sent(attempt)) → attempts until receipted
+ShotSender = Callable[..., int]
 
 
 class Pipeline:
@@ -68,9 +71,11 @@ class Pipeline:
         self.last_plan: dict | None = None
         self.last_detection: dict | None = None
         self.last_photo: str | None = None  # file name of the last annotated photo
+        self.last_sweep: dict | None = None  # the chart of score over angle of the last plan
         self.timeline: Timeline | None = None
         self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
         self.runs_done = 0
+        self._current: str | None = None  # kind of the job running now
 
     # -- control ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -85,6 +90,11 @@ class Pipeline:
     @property
     def busy(self) -> bool:
         return self._busy.locked()
+
+    @property
+    def idle(self) -> bool:
+        """No job running or waiting (the chart of the last plan included)."""
+        return self._current is None and self._jobs.empty() and not self.busy
 
     def shot_request(self) -> bool:
         """A receipted 55 from the µC; False if it joins the request already in hand."""
@@ -125,10 +135,13 @@ class Pipeline:
     def plan_state(self, balls: np.ndarray, item: str, group: str | None = None) -> dict:
         """Table state → plan object; stores it and shows it on the dashboard."""
         default_group, record = self.game()
-        plan = self.planner.plan(balls, group or default_group, record)
+        group = group or default_group
+        plan = self.planner.plan(balls, group, record)
         self.store.save_json(item, "plan", plan)
         self.last_plan = plan
         self.hub.publish("plan", run=item, plan=plan)
+        if plan.get("sweep") is None:
+            self._jobs.put(("chart", (item, balls, plan.get("group") or group)))
         return plan
 
     # -- the worker ---------------------------------------------------------------------------
@@ -138,18 +151,23 @@ class Pipeline:
             if job is None:
                 return
             kind, data = job
+            self._current = kind
             try:
                 if kind == "mcu":
                     self._run_request()
-                else:
+                elif kind == "frame":
                     self._run_frame(data)
+                else:
+                    self._run_chart(*data)
             except Exception as exc:  # a bug must not kill the worker: show it, keep serving
                 self._error(None, "internal", f"{type(exc).__name__}: {exc}",
                             "this is a bug in poolbot; the traceback is in the server log")
                 traceback.print_exc()
             finally:
-                self.runs_done += 1
-                self._busy.release()
+                self._current = None
+                if kind != "chart":
+                    self.runs_done += 1
+                    self._busy.release()
 
     def _run_request(self) -> None:
         item = self.store.next_item("mcu")
@@ -170,10 +188,18 @@ class Pipeline:
                 raise LinkTimeout("mcu", "there is no µC link to send the shot to",
                                   hint="start the server with --serial URL")
             tl.begin("sent")
-            self._publish_timeline()
-            attempts = self.send_shot(shot["x"], shot["y"], shot["angle"], int(shot["power"]))
+
+            def sent(attempt: int) -> None:
+                if attempt == 1:
+                    tl.finish("sent")
+                    tl.begin("receipt")
+                    self._publish_timeline()
+
+            attempts = self.send_shot(shot["x"], shot["y"], shot["angle"], int(shot["power"]),
+                                      on_sent=sent)
             tl.finish("sent", attempts=attempts)
-            tl.finish("receipt")
+            tl.stages["sent"].end = tl.stages["receipt"].start
+            tl.finish("receipt", attempts=attempts)
             tl.outcome = "sent"
         except LinkTimeout as exc:
             stage = "photo" if exc.link == "camera" else "receipt"
@@ -220,6 +246,14 @@ class Pipeline:
         tl.finish("plan")
         self._publish_timeline()
         return shot
+
+    def _run_chart(self, item: str, balls: np.ndarray, group: str) -> None:
+        from app.sweep import chart_sweep
+
+        with self.planner.lock:  # one batch computation at a time
+            self.last_sweep = chart_sweep(balls, group, self.planner.params)
+        self.store.save_json(item, "sweep", self.last_sweep)
+        self.hub.publish("sweep", run=item, sweep=self.last_sweep)
 
     # -- reporting ------------------------------------------------------------------------------
     def _new_timeline(self, item: str, source: str) -> Timeline:

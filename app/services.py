@@ -81,6 +81,10 @@ class Services:
             else:
                 balls = rack(self.params)
             seconds = self.planner.warm(balls)
+            from app.sweep import chart_sweep
+
+            with self.planner.lock:
+                chart_sweep(balls, "open", self.params)  # the chart's batch size, compiled too
         except Exception as exc:
             self.hub.publish("planner", state="failed", detail=str(exc))
             return
@@ -110,6 +114,7 @@ class Services:
             "game": self.robot.game_json() if self.robot else {"group": "open"},
             "last_plan": p.last_plan,
             "last_detection": p.last_detection,
+            "last_sweep": p.last_sweep,
             "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,
             "timeline": p.timeline.to_json() if p.timeline else None,
             "errors": list(p.errors),

@@ -64,11 +64,12 @@ function showPlan(plan) {
     ? "planner: " + Object.entries(t).map(([k, v]) => `${k} ${(v * 1000).toFixed(0)} ms`)
       .join(" · ") : "";
   $("table-caption").textContent = plan ? `planned for ${plan.group || "open"}` : "";
-  showSweep(plan && plan.sweep ? plan.sweep : null);
+  state.sweep = (plan && plan.sweep) || null; // else the server's chart event follows
+  showSweep(state.sweep);
 }
 
 function showSweep(sweep) {
-  if (sweep) state.sweep = sweep;
+  state.sweep = sweep;
   $("chart").setData(state.sweep, state.plan && state.plan.shot);
 }
 
@@ -139,6 +140,7 @@ function hello(status) {
   showErrors();
   if (status.robot && status.robot.balls) $("table").setBalls(status.robot.balls);
   if (status.last_plan) showPlan(status.last_plan);
+  if (status.last_sweep) showSweep(status.last_sweep);
   if (status.timeline) $("timeline").setTimeline(status.timeline);
   if (status.photo) showPhoto(status.photo, status.last_detection);
   $("token-form").hidden = !(status.auth && !token());
