@@ -38,7 +38,10 @@ WORK_RADIUS = 13.0  # px, radius of the nearest ball in the working image
 RAYS = 64  # edge rays per ball
 SEARCH = (0.7, 1.35)  # edge search along a ray, fractions of the predicted radius
 STEPS = 28  # samples along each ray
-FIT_ITERATIONS = 5
+FIT_ITERATIONS = 8
+INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an inlier
+TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
+RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
 MIN_EDGE = 10.0  # LAB units: weaker edges are noise
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
@@ -126,6 +129,8 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
         fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params)
+        if fit is not None and fit.support < RESTART_BELOW:
+            fit = _restart(image_bgr, cam, fit, params)
         if fit is not None:
             fits.append(fit)
     fits.sort(key=lambda f: -f.support)
@@ -134,6 +139,18 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         if all(np.linalg.norm(f.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(f)
     return kept
+
+
+def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params) -> BallFit:
+    """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
+    R = params.ball.radius
+    best = fit
+    for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
+        start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
+        other = fit_ball(image_bgr, cam, start, params)
+        if other is not None and other.support > best.support:
+            best = other
+    return best
 
 
 def _blob_seeds(work_bgr, cloth_lab, mask, r_min: float) -> list:
@@ -182,9 +199,12 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFi
         measured, strength = _edges(image_bgr, centre_px, u, r_pred)
         ok = strength > MIN_EDGE
         resid = measured - r_pred
-        c = max(1.0, 0.07 * float(r_pred.mean()))
+        r_mean = float(r_pred.mean())
+        base = max(1.0, INLIER_BAND * r_mean)
+        # coarse to fine: wide Tukey weights first (a wide basin), then the inlier band
+        c = max(base, TUKEY_SCHEDULE[min(it, len(TUKEY_SCHEDULE) - 1)] * r_mean / 3)
         wts = np.where(ok & (np.abs(resid) < 3 * c), (1 - (resid / (3 * c)) ** 2) ** 2, 0.0)
-        inliers = ok & (np.abs(resid) < c)
+        inliers = ok & (np.abs(resid) < base)
         support = float(inliers.mean())
         if wts.sum() < 6:
             return None
@@ -194,7 +214,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFi
             return None
         delta = np.linalg.solve(A, bvec)
         xy = _to_plane(H_inv, centre_px + delta)
-        if np.linalg.norm(delta) < 0.05 and it >= 1:
+        if np.linalg.norm(delta) < 0.05 and c <= base:
             break
     if support < MIN_SUPPORT:
         return None

@@ -26,6 +26,8 @@ SAMPLE_SHRINK = 0.85  # sample inside this fraction of the outline (edges mix wi
 MAX_SAMPLES = 1500  # pixels per ball
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
 VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
+WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
+PURE_PERCENTILE = 60  # the colour is the median of the pixels above this chroma percentile
 WHITE_LEVEL = 0.3  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
 SOLID_WHITE = 0.22  # white share of a solid, at most
@@ -79,8 +81,9 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
     bright = allpix[greyish] if greyish.sum() >= 20 else allpix
     top = bright[bright.astype(int).sum(1) >= np.percentile(bright.astype(int).sum(1), 75)]
     mean = top.astype(float).mean(0) + 1e-6
-    gain = mean.mean() / mean
-    white_ref = float(np.percentile(hsv[greyish, 2], 90)) if greyish.sum() >= 20 else 255.0
+    # white balance and exposure at once: the balls' white parts become WHITE_TARGET grey
+    gain = WHITE_TARGET / mean
+    white_ref = WHITE_TARGET
     looks = []
     for s in samples:
         if len(s) == 0:
@@ -96,8 +99,10 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
             colour = lab[vivid]  # mixed white/colour edge pixels left out
         else:
             colour = lab[~white] if (~white).sum() >= 5 else lab
-        # the colour of a ball is that of its lit side: the brighter half of its coloured pixels
-        lit = colour[colour[:, 0] >= np.median(colour[:, 0])]
+        # a ball's colour is read where it is purest: its most saturated coloured pixels
+        # (edges mixed with white, shading and JPEG's coarse chroma all lower the chroma)
+        chroma = np.hypot(colour[:, 1] - 128, colour[:, 2] - 128)
+        lit = colour[chroma >= np.percentile(chroma, PURE_PERCENTILE)]
         looks.append(BallLook(share, np.median(lit, axis=0), len(s)))
     return looks
 
