@@ -18,11 +18,10 @@ All functions are element-wise over any leading shape and branch-free (for ``vma
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jax import lax
 
 INF = jnp.inf
-NEWTON_STEPS_CRIT = 10  # critical points only split the interval: modest precision suffices
-NEWTON_STEPS_ROOT = 24  # the contact time itself: to float64 precision
+NEWTON_STEPS_CRIT = 6  # critical points only split the interval: modest precision suffices
+NEWTON_STEPS_ROOT = 12  # the contact time itself: to float64 precision
 
 
 def quadratic_first_crossing(d0, dv, da, horizon, t_min):
@@ -79,8 +78,8 @@ def _bracketed_newton(fn, dfn, lo, hi, steps):
     sign_lo = jnp.sign(f_lo)
     x = 0.5 * (lo + hi)
 
-    def body(_, carry):
-        lo, hi, x = carry
+    # Unrolled: XLA fuses all steps into one element-wise loop, with no arrays in between.
+    for _ in range(steps):
         fx = fn(x)
         same = jnp.sign(fx) == sign_lo
         lo = jnp.where(same, x, lo)
@@ -89,9 +88,7 @@ def _bracketed_newton(fn, dfn, lo, hi, steps):
         xn = x - fx / jnp.where(d != 0, d, 1.0)
         inside = (d != 0) & (xn > jnp.minimum(lo, hi)) & (xn < jnp.maximum(lo, hi))
         x = jnp.where(inside, xn, 0.5 * (lo + hi))
-        return lo, hi, x
-
-    return lax.fori_loop(0, steps, body, (lo, hi, x))
+    return lo, hi, x
 
 
 def quartic_first_contact(p0, p1, p2, dist, horizon, touch_tol):

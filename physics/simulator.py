@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -48,7 +48,7 @@ def _jax():
     return jax
 
 
-@lru_cache(maxsize=None)
+@cache
 def _compiled(n: int, n_samples: int, max_events: int):
     jax = _jax()
     import jax.numpy as jnp
