@@ -73,7 +73,7 @@ function showSweep(sweep) {
   $("chart").setData(state.sweep, state.plan && state.plan.shot);
 }
 
-function showPhoto(url, detection) {
+function showPhoto(url, detection, live = true) {
   if (!url) return;
   const img = $("photo");
   img.src = url;
@@ -82,7 +82,8 @@ function showPhoto(url, detection) {
   const found = detection && detection.balls ? detection.balls.filter(Boolean).length : 0;
   $("photo-caption").textContent = `${found} balls found` +
     (warnings.length ? ` · ${warnings.join("; ")}` : "");
-  if (detection && detection.balls && !state.plan) $("table").setBalls(detection.balls);
+  // A new photo is the table as it is now: the last plan is drawn faded until the next one.
+  if (live && detection && detection.balls) $("table").setBalls(detection.balls);
 }
 
 function showErrors() {
@@ -142,7 +143,7 @@ function hello(status) {
   if (status.last_plan) showPlan(status.last_plan);
   if (status.last_sweep) showSweep(status.last_sweep);
   if (status.timeline) $("timeline").setTimeline(status.timeline);
-  if (status.photo) showPhoto(status.photo, status.last_detection);
+  if (status.photo) showPhoto(status.photo, status.last_detection, false);
   $("token-form").hidden = !(status.auth && !token());
 }
 
@@ -161,8 +162,6 @@ const HANDLERS = {
     $("robot-state").textContent = `virtual robot: ${e.event || ""} ${e.detail || ""}`;
   },
   table: (e) => {
-    $("table").clearPlan();
-    state.plan = null;
     $("table").setBalls(e.balls);
     $("table-caption").textContent = e.detail || "the virtual table after the shot";
     if (e.game) showGame(e.game);

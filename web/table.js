@@ -1,6 +1,7 @@
 // <pool-table>: the table drawn to scale in SVG (table frame, metres; y drawn upwards), its
 // balls in colour with their numbers, and a plan on top: cue line, ghost ball, end-effector,
-// predicted paths of every moving ball, and the runners-up as faint cue lines.
+// predicted paths of every moving ball, and the runners-up as faint cue lines. When new balls
+// arrive after the plan (the shot was played), the plan stays drawn, faded.
 
 import { ballColour, ghostBall, isStripe } from "./balls.js";
 
@@ -117,7 +118,9 @@ class PoolTable extends HTMLElement {
   drawPlan(svg) {
     const plan = this.plan;
     const R = this.geometry.ball_radius;
-    const layer = el("g", { class: "plan" }, svg);
+    // Once the table has moved on (the shot was played), the plan stays, faded, as "last shot".
+    const past = plan.balls && this.balls !== plan.balls;
+    const layer = el("g", { class: past ? "plan past" : "plan" }, svg);
     const balls = plan.balls || this.balls || [];
     const cue = balls[0];
     for (const alt of plan.alternatives || []) {

@@ -1,0 +1,97 @@
+"""Browser-test fixtures: the real server on a free port (uvicorn in a thread) and Debian's
+Chromium driven by Playwright. Chromium must be installed (``make deps-browser``); these tests
+are never skipped — a missing browser is a failure with the command to fix it."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import socket
+import threading
+import time
+
+import pytest
+
+from physics.params import Params
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+    "--disable-component-update", "--no-first-run",
+]
+SERVER_START = 20.0  # s for uvicorn to listen
+FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 3.0}
+TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
+                "sweep_bucket": 8, "alternatives": 1}
+MACHINE_TIME_SCALE = 20.0
+
+
+@pytest.fixture(scope="session")
+def web_params() -> Params:
+    return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def live_server(tmp_path, web_params):
+    """``start(**settings) -> (base_url, services)``: the app served by uvicorn on 127.0.0.1."""
+    import uvicorn
+
+    from app.server import create_app
+    from app.services import Services
+    from app.settings import make_settings
+
+    running = []
+
+    def start(**kw):
+        kw.setdefault("params", web_params)
+        kw.setdefault("warm_planner", False)
+        kw.setdefault("robot_time_scale", MACHINE_TIME_SCALE)
+        kw.setdefault("seed", 3)
+        port = _free_port()
+        services = Services.start(make_settings(data_dir=tmp_path / "data", port=port, **kw))
+        config = uvicorn.Config(create_app(services=services), host="127.0.0.1", port=port,
+                                log_level="warning", timeout_graceful_shutdown=1)
+        server = uvicorn.Server(config)
+        thread = threading.Thread(target=server.run, name="uvicorn", daemon=True)
+        thread.start()
+        running.append((server, thread, services))
+        deadline = time.monotonic() + SERVER_START
+        while not server.started:
+            assert time.monotonic() < deadline, "the server did not start"
+            time.sleep(0.05)
+        return f"http://127.0.0.1:{port}", services
+
+    yield start
+    for server, thread, services in running:
+        services.hub.close()  # ends the open event streams
+        server.should_exit = True
+        thread.join(timeout=10)
+        services.close()
+
+
+@pytest.fixture(scope="session")
+def browser_factory():
+    """``launch(extra_args) -> Browser``: headless Debian Chromium; closed at the end."""
+    assert shutil.which("chromium") or os.path.exists(CHROMIUM), (
+        "Debian's chromium is missing: run 'make deps-browser' (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    pw = sync_playwright().start()
+    browsers = []
+
+    def launch(extra_args=()):
+        browser = pw.chromium.launch(executable_path=CHROMIUM,
+                                     args=CHROMIUM_ARGS + list(extra_args))
+        browsers.append(browser)
+        return browser
+
+    yield launch
+    for b in browsers:
+        b.close()
+    pw.stop()
