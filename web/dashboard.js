@@ -117,7 +117,7 @@ function addError(e) {
 function showRobot(robot, virtual) {
   for (const b of document.querySelectorAll("[data-button]")) b.disabled = !virtual;
   $("robot-state").textContent = virtual
-    ? (robot ? `virtual robot: ${robot.state || ""}` : "")
+    ? (robot ? `machine: ${robot.state || ""}` : "")
     : "real board: use the machine's buttons";
 }
 
@@ -158,15 +158,40 @@ const HANDLERS = {
   link: (e) => {
     if (state.status) refreshLinks();
   },
-  robot: (e) => {
-    $("robot-state").textContent = `virtual robot: ${e.event || ""} ${e.detail || ""}`;
-  },
+  robot: (e) => showMachineEvent(e),
   table: (e) => {
     $("table").setBalls(e.balls);
     $("table-caption").textContent = e.detail || "the virtual table after the shot";
     if (e.game) showGame(e.game);
   },
 };
+
+// Hints for the µC's own errors (firmware.controller codes).
+const MCU_HINTS = {
+  no_receipt: "the PC did not answer the shot request: check the serial link and the server",
+  no_shot: "no shot came from the PC in time: see the errors above; press take shot again",
+  bad_shot: "the shot was not executed; the planner or the link is at fault: see the log",
+  homing_failed: "check the home sensors and that nothing blocks the gantry; press move",
+  link_failed: "the machine's serial port failed: restart the server",
+};
+
+function showMachineEvent(e) {
+  const line = $("robot-state");
+  if (e.event === "position" || e.event === "cancel") {
+    $("table").setGantry(e);
+  } else if (e.event === "state") {
+    line.textContent = `machine: ${e.state}${e.reason ? ` (${e.reason})` : ""}`;
+  } else if (e.event === "shot_executed") {
+    line.textContent = `machine: struck at ${deg(e.angle)}, power ${e.power}`;
+  } else if (e.event === "shot_ignored") {
+    line.textContent = `machine: shot ignored (${e.reason})`;
+  } else if (e.event === "error") {
+    addError({ stage: "µC", error: e.code, detail: e.detail,
+               hint: MCU_HINTS[e.code] || "see the machine's error lamp" });
+  } else if (e.event === "game_over") {
+    line.textContent = e.detail;
+  }
+}
 
 let linkTimer = null;
 function refreshLinks() {

@@ -46,6 +46,28 @@ class PoolTable extends HTMLElement {
     this.render();
   }
 
+  // The machine's striker tip where the µC last reported it (live during motion).
+  setGantry(pose) {
+    this.gantry = pose;
+    let mark = this.querySelector(".gantry");
+    if (!mark) {
+      this.render();
+      return;
+    }
+    mark.setAttribute("transform", this.gantryTransform(pose));
+  }
+
+  gantryTransform(p) {
+    const deg = (-p.angle * 180) / Math.PI;
+    return `translate(${this.px(p.x)} ${this.py(p.y)}) rotate(${deg})`;
+  }
+
+  drawGantry(svg) {
+    const g = el("g", { class: "gantry", transform: this.gantryTransform(this.gantry) }, svg);
+    el("line", { x1: 0, y1: 0, x2: -0.06, y2: 0, class: "gantry-body" }, g);
+    el("circle", { r: 0.006, class: "gantry-tip" }, g);
+  }
+
   clearPlan() {
     this.plan = null;
     this.render();
@@ -71,6 +93,7 @@ class PoolTable extends HTMLElement {
     el("circle", { cx: 3 * L / 4, cy: W / 2, r: 0.006, class: "spot" }, svg);
     if (this.plan) this.drawPlan(svg);
     if (this.balls) this.drawBalls(svg, this.balls, R);
+    if (this.gantry) this.drawGantry(svg);
   }
 
   drawPockets(svg) {
@@ -78,12 +101,12 @@ class PoolTable extends HTMLElement {
     const corners = [[0, 0], [L, 0], [L, W], [0, W]];
     if (wc > 0) {
       for (const [x, y] of corners) {
-        el("circle", { cx: this.px(x), cy: this.py(y), r: wc * 0.6, class: "pocket" }, svg);
+        el("circle", { cx: this.px(x), cy: this.py(y), r: wc * 0.5, class: "pocket" }, svg);
       }
     }
     if (ws > 0) {
       for (const y of [0, W]) {
-        el("circle", { cx: this.px(L / 2), cy: this.py(y), r: ws * 0.5, class: "pocket" }, svg);
+        el("circle", { cx: this.px(L / 2), cy: this.py(y), r: ws * 0.45, class: "pocket" }, svg);
       }
     }
   }
