@@ -47,19 +47,16 @@ def pocket_aims(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.
     return aims, normals, mouths, g.pocket_present
 
 
-def _segment_blocked(start, end, balls, skip, reach) -> np.ndarray:
-    """True where any ball (but the ``skip`` mask) has its centre within ``reach`` of the
-    segment ``start → end``. start, end: ``(..., 2)``; balls ``(M, 16, 2)`` broadcast as
-    ``(M, 1, 1, 16, 2)``; skip ``(..., 16)``."""
-    seg = end - start
-    length2 = np.maximum((seg * seg).sum(-1), 1e-18)
-    p = balls[:, None, None, :, :]  # (M, 1, 1, 16, 2)
-    rel = p - start[..., None, :]
-    t = np.clip((rel * seg[..., None, :]).sum(-1) / length2[..., None], 0.0, 1.0)
-    closest = start[..., None, :] + t[..., None] * seg[..., None, :]
-    dist = np.linalg.norm(p - closest, axis=-1)
-    dist = np.where(np.isnan(dist) | skip, np.inf, dist)
-    return (dist < reach).any(axis=-1)
+def _blocked(sx, sy, ex, ey, px, py, skip, reach) -> np.ndarray:
+    """True where a ball centre ``(px, py)`` (``(n, K)``, NaN absent, ``skip`` ignored) lies
+    within ``reach`` of the segment ``(sx, sy) → (ex, ey)`` (each ``(n,)``)."""
+    dx, dy = (ex - sx)[:, None], (ey - sy)[:, None]
+    rx, ry = px - sx[:, None], py - sy[:, None]
+    length2 = np.maximum(dx * dx + dy * dy, 1e-18)
+    t = np.clip((rx * dx + ry * dy) / length2, 0.0, 1.0)
+    qx, qy = rx - t * dx, ry - t * dy
+    near = (qx * qx + qy * qy) < reach * reach  # NaN compares False: absent balls never block
+    return (near & ~skip).any(axis=1)
 
 
 def pot_chances(
@@ -74,12 +71,17 @@ def pot_chances(
     balls = np.asarray(balls, float)
     targets = np.asarray(targets, bool)
     M = len(balls)
+    chance_out = np.zeros((M, 16, 6))
+    angle_out = np.zeros((M, 16, 6))
+    ids = np.flatnonzero(targets.any(axis=0))
+    if M == 0 or len(ids) == 0:
+        return chance_out, angle_out
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     aims, normals, mouths, present = pocket_aims(params)
     cue = balls[:, 0]  # (M, 2)
-    obj = balls[:, :, None, :]  # (M, 16, 1, 2)
-    to_pocket = aims[None, None] - obj  # (M, 16, 6, 2)
+    obj = balls[:, ids][:, :, None, :]  # (M, T, 1, 2)
+    to_pocket = aims[None, None] - obj  # (M, T, 6, 2)
     d2 = np.linalg.norm(to_pocket, axis=-1)
     u = to_pocket / np.maximum(d2, 1e-12)[..., None]
     ghost = obj - 2 * R * u
@@ -90,34 +92,35 @@ def pot_chances(
     cos_approach = (u * normals[None, None]).sum(-1)
     angle = np.mod(np.arctan2(a[..., 1], a[..., 0]), 2 * math.pi)
 
-    with np.errstate(invalid="ignore"):
-        ok = targets[:, :, None] & present[None, None, :] & ~np.isnan(cos_cut)
-        ok &= ~np.isnan(cue[:, 0])[:, None, None]
-        ok &= cos_cut > math.cos(math.radians(params.planner.max_cut_deg))
-        ok &= (ghost[..., 0] >= R) & (ghost[..., 0] <= L - R)
-        ok &= (ghost[..., 1] >= R) & (ghost[..., 1] <= W - R)
-
-    ids = np.arange(16)
-    skip_cue_path = (ids[None, :, None] == ids[None, None, :]) | (ids == 0)[None, None, :]
-    skip_cue_path = np.broadcast_to(skip_cue_path[:, :, None, :], (1, 16, 6, 16))
-    cue_start = np.broadcast_to(cue[:, None, None, :], ghost.shape)
-    ok &= ~_segment_blocked(cue_start, ghost, balls, skip_cue_path, 2 * R)
-    ok &= ~_segment_blocked(
-        np.broadcast_to(obj, ghost.shape), np.broadcast_to(aims[None, None], ghost.shape),
-        balls, skip_cue_path, 2 * R,
-    )  # fmt: skip
-    ok &= robot.feasible(balls, np.nan_to_num(angle).reshape(M, -1), params).reshape(ok.shape)
-
     noise = params.noise
     sigma_a = math.radians(noise.angle_deg)
     lateral = np.sqrt((d1 * sigma_a) ** 2 + 2 * noise.position**2)
     with np.errstate(divide="ignore", invalid="ignore"):
+        ok = targets[:, ids, None] & present[None, None, :] & ~np.isnan(cos_cut)
+        ok &= cos_cut > math.cos(math.radians(params.planner.max_cut_deg))
+        ok &= (ghost[..., 0] >= R) & (ghost[..., 0] <= L - R)
+        ok &= (ghost[..., 1] >= R) & (ghost[..., 1] <= W - R)
         sigma_phi = lateral / (2 * R * np.maximum(cos_cut, 1e-6))
         half = 0.5 * mouths[None, None] * np.clip(cos_approach, 0, 1)
         half = half - params.planner.pocket_allowance * R
         chance = erf(np.maximum(half, 0) / (math.sqrt(2) * np.maximum(d2, 1e-6) * sigma_phi))
     chance = np.where(ok, np.nan_to_num(chance), 0.0)
-    return chance, angle
+
+    # Blocked paths and the striker only where a pot is possible at all (the costly part).
+    m, t, k = np.nonzero(chance > 1e-4)
+    if len(m):
+        px, py = balls[m, :, 0], balls[m, :, 1]  # (n, 16)
+        ball = ids[t]
+        skip = (np.arange(16)[None] == ball[:, None]) | (np.arange(16)[None] == 0)
+        g = ghost[m, t, k]
+        free = ~_blocked(cue[m, 0], cue[m, 1], g[:, 0], g[:, 1], px, py, skip, 2 * R)
+        o = balls[m, ball]
+        free &= ~_blocked(o[:, 0], o[:, 1], aims[k, 0], aims[k, 1], px, py, skip, 2 * R)
+        free &= robot.feasible(balls[m], angle[m, t, k][:, None], params)[:, 0]
+        chance[m[~free], t[~free], k[~free]] = 0.0
+    chance_out[:, ids] = chance
+    angle_out[:, ids] = angle
+    return chance_out, angle_out
 
 
 def position_value(balls: np.ndarray, targets: np.ndarray, params: Params) -> np.ndarray:

@@ -30,10 +30,14 @@ def table(**balls):
 
 
 def straight_in():
-    """Ball 1 on the diagonal to pocket 3, the cue ball behind it on the same line."""
+    """Ball 1 on the diagonal to pocket 3, the cue ball behind it for a 25° cut (a dead
+    straight shot would follow the object ball into the pocket)."""
     aim = position.pocket_aims(FAST)[0][3]
     d = np.array([1.0, 1.0]) / math.sqrt(2)
-    return table(b0=aim - 0.55 * d, b1=aim - 0.3 * d, b9=(0.3, 0.2), b8=(0.4, 0.7))
+    cut = math.radians(25)
+    back = np.array([[math.cos(cut), -math.sin(cut)], [math.sin(cut), math.cos(cut)]]) @ d
+    obj = aim - 0.3 * d
+    return table(b0=obj - 0.3 * back, b1=obj, b9=(0.3, 0.2), b8=(0.4, 0.7))
 
 
 def test_plans_the_straight_pot_with_high_success():
