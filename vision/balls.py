@@ -41,11 +41,13 @@ STEPS = 28  # samples along each ray
 FIT_ITERATIONS = 8
 INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an inlier
 TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
+GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
 MIN_EDGE = 10.0  # LAB units: weaker edges are noise
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
 BLOB_COLOUR = 22.0  # LAB distance from the cloth of a blob seed
+SEED_SPACING = 0.4  # seeds closer than this (radii) to an earlier seed are dropped
 SEED_SKIP = 0.6  # seeds this close (radii) to a fitted ball are not fitted again
 OVERLAP_SLACK = 0.002  # m: two fits closer than 2R - this are one ball (the better kept)
 HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
@@ -74,11 +76,12 @@ def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.
     # the circle of grazing points: centre S - axis*R^2/d, radius R*sqrt(1 - R^2/d^2)
     ring_c = centre - axis * (R * R / d)
     ring_r = R * math.sqrt(max(1 - R * R / (d * d), 1e-9))
-    a = np.cross(axis, [0, 0, 1.0])
-    if np.linalg.norm(a) < 1e-6:
-        a = np.cross(axis, [1.0, 0, 0])
-    a /= np.linalg.norm(a)
-    b = np.cross(axis, a)
+    a = np.array([axis[1], -axis[0], 0.0])  # axis × z
+    if a @ a < 1e-12:
+        a = np.array([0.0, axis[2], -axis[1]])  # axis × x
+    a /= math.sqrt(a @ a)
+    b = np.array([axis[1] * a[2] - axis[2] * a[1], axis[2] * a[0] - axis[0] * a[2],
+                  axis[0] * a[1] - axis[1] * a[0]])
     ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
     pts = ring_c + ring_r * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
     out = cam.project(pts)
@@ -120,6 +123,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     )
     seeds = [] if circles is None else list(circles[0, :, :2])
     seeds += _blob_seeds(work, view.cloth_lab, mask, r_min * k)
+    seeds = _thin(seeds, SEED_SPACING * r_min * k)
     if not seeds:
         return []
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
@@ -138,6 +142,15 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     for f in fits:
         if all(np.linalg.norm(f.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(f)
+    return kept
+
+
+def _thin(seeds: list, spacing: float) -> list:
+    """Seeds in order, dropping any closer than ``spacing`` to one kept before it."""
+    kept: list = []
+    for q in seeds:
+        if all((q[0] - k[0]) ** 2 + (q[1] - k[1]) ** 2 >= spacing * spacing for k in kept):
+            kept.append(q)
     return kept
 
 
@@ -210,8 +223,11 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFi
             return None
         A = (u * wts[:, None]).T @ u
         bvec = (u * wts[:, None]).T @ resid
-        if np.linalg.cond(A) > 1e3:
+        eig = np.linalg.eigvalsh(A)
+        if eig[0] <= 1e-3 * eig[1]:
             return None
+        if it >= len(TUKEY_SCHEDULE) and support < GIVE_UP_SUPPORT:
+            return None  # not a ball: stop early
         delta = np.linalg.solve(A, bvec)
         xy = _to_plane(H_inv, centre_px + delta)
         if np.linalg.norm(delta) < 0.05 and c <= base:

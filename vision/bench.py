@@ -59,7 +59,7 @@ def rendered(params, photos: int, width: int, height: int, seed: int) -> dict:
     from vision.synthetic import render
 
     rng = np.random.default_rng(seed)
-    errors, times = [], []
+    errors, times, cpu = [], [], []
     n_true = n_found = n_match = id_ok = kind_ok = whole = failed = 0
     for i in range(photos):
         count = int(rng.integers(6, 17))
@@ -72,14 +72,16 @@ def rendered(params, photos: int, width: int, height: int, seed: int) -> dict:
                        cue_stick=bool(rng.random() < 0.2))
         present = np.flatnonzero(~np.isnan(truth[:, 0]))
         n_true += len(present)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             found = detect(image, params)
         except BadInput:
-            times.append(time.perf_counter() - t0)
             failed += 1
-            continue
+            found = None
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+        if found is None:
+            continue
         det = np.array([f.xy for f in found.fits])
         nums = np.asarray(found.numbers)
         n_found += len(det)
@@ -104,6 +106,8 @@ def rendered(params, photos: int, width: int, height: int, seed: int) -> dict:
         "whole_state": whole / max(photos, 1),
         "seconds_per_photo": float(np.median(times)) if times else float("nan"),
         "seconds_per_photo_max": float(np.max(times)) if times else float("nan"),
+        "cpu_seconds_per_photo": float(np.median(cpu)) if cpu else float("nan"),
+        "load_average": os.getloadavg()[0],
     }
 
 
@@ -143,6 +147,9 @@ def main(args) -> int:
         ("time per photo (median)", f"{r['seconds_per_photo']:.3f} s", "<= 0.5 s",
          r["seconds_per_photo"] <= TARGETS["seconds_per_photo"]),
         ("time per photo (max)", f"{r['seconds_per_photo_max']:.3f} s", "", None),
+        ("CPU time per photo (median, all threads)", f"{r['cpu_seconds_per_photo']:.3f} s", "",
+         None),
+        ("machine load average during the run", f"{r['load_average']:.1f}", "", None),
     ]
     f = out["frames"]
     if "missing" in f:

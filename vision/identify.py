@@ -13,7 +13,7 @@ layout with :func:`calibrate_archetypes`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -32,7 +32,9 @@ WHITE_LEVEL = 0.3  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
 SOLID_WHITE = 0.22  # white share of a solid, at most
 STRIPE_WHITE = (0.27, 0.9)  # white share of a stripe
-COLOUR_SCALE = 14.0  # LAB units of colour difference that cost 1
+COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
+CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
+LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
 UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is not identified
 
 
@@ -44,6 +46,19 @@ class BallLook:
     white: float
     lab: np.ndarray
     pixels: int
+    rg: np.ndarray = field(default_factory=lambda: np.full(2, 1 / 3))
+
+
+def chromaticity(bgr: np.ndarray) -> np.ndarray:
+    """(N, 3) BGR → (N, 2) (r, g) shares of r + g + b: unchanged by shading (a product)."""
+    bgr = np.asarray(bgr, float).reshape(-1, 3)
+    total = bgr.sum(axis=1, keepdims=True) + 3.0
+    return np.column_stack([bgr[:, 2], bgr[:, 1]]) / total
+
+
+def _lab_to_rg(lab) -> np.ndarray:
+    px = np.clip(np.round(np.asarray(lab, float)), 0, 255).astype(np.uint8).reshape(1, 1, 3)
+    return chromaticity(cv2.cvtColor(px, cv2.COLOR_LAB2BGR))[0]
 
 
 def sample_balls(image_bgr: np.ndarray, fits: list[BallFit]) -> list[np.ndarray]:
@@ -96,14 +111,18 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
         share = float(white.mean())
         vivid = ~white & (hsv_b[:, 1] >= VIVID_SATURATION)
         if vivid.sum() >= max(5, 0.25 * (~white).sum()):
-            colour = lab[vivid]  # mixed white/colour edge pixels left out
+            pick = vivid  # mixed white/colour edge pixels left out
+        elif (~white).sum() >= 5:
+            pick = ~white
         else:
-            colour = lab[~white] if (~white).sum() >= 5 else lab
+            pick = np.ones(len(lab), bool)
+        colour, rgb = lab[pick], bal.reshape(-1, 3)[pick].astype(float)
         # a ball's colour is read where it is purest: its most saturated coloured pixels
         # (edges mixed with white, shading and JPEG's coarse chroma all lower the chroma)
         chroma = np.hypot(colour[:, 1] - 128, colour[:, 2] - 128)
-        lit = colour[chroma >= np.percentile(chroma, PURE_PERCENTILE)]
-        looks.append(BallLook(share, np.median(lit, axis=0), len(s)))
+        pure = chroma >= np.percentile(chroma, PURE_PERCENTILE)
+        looks.append(BallLook(share, np.median(colour[pure], axis=0), len(s),
+                              np.median(chromaticity(rgb[pure]), axis=0)))
     return looks
 
 
@@ -121,6 +140,7 @@ def kind_cost(number: int, white: float) -> float:
 def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.ndarray:
     """(balls, 16) cost of calling each ball each number."""
     arch = archetypes or ARCHETYPES
+    refs_rg = {k: _lab_to_rg(v) for k, v in arch.items()}
     cost = np.zeros((len(looks), 16))
     for i, look in enumerate(looks):
         for n in range(16):
@@ -128,8 +148,9 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
             c = kind_cost(n, look.white)
             if n != 0:
                 ref = np.asarray(arch[base], float)
-                d = look.lab - ref
-                c += float((d[0] * 0.5) ** 2 + d[1] ** 2 + d[2] ** 2) / COLOUR_SCALE**2
+                d_rg = look.rg - refs_rg[base]
+                c += float(d_rg @ d_rg) / CHROMA_SCALE**2
+                c += float((look.lab[0] - ref[0]) / LIGHTNESS_SCALE) ** 2
             else:  # the cue's few non-white pixels are grey shading, not a colour
                 chroma2 = float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2)
                 c += chroma2 / COLOUR_SCALE**2 * min(1.0, 4 * (1 - look.white))
