@@ -11,10 +11,10 @@
 - **Table**: when the firmware reports ``shot_executed``, the shot the machine actually placed
   (its quantised angle) is played on the table by the physics with execution noise
   (``params.noise``: aim and speed errors, 1 σ), balls that drop leave the table, a pocketed cue
-  ball is put back behind the head string (ball in hand), and the game record moves on
-  (group assignment by the rules' ``group_after``). When the eight ball drops the game is over
-  and a fresh rack is broken. A new rack is broken by a hard shot from behind the head string at
-  the apex, with the same noise.
+  ball is put back behind the head string (ball in hand), and the game record
+  (``physics.game.GameRecord``) observes the new table: groups, the eight, the result. When the
+  eight ball drops the game is over and a fresh rack is broken. A new rack is broken by a hard
+  shot from behind the head string at the apex, with the same noise.
 
 Decisions: the virtual robot plays alone (no opponent), so every shot is the robot's visit.
 With ``time_scale`` > 1 the machine moves faster than life but keeps its protocol timeouts in
@@ -58,20 +58,25 @@ def firmware_config(params: Params, time_scale: float = 1.0):
 
 
 class VirtualGame:
-    """The virtual robot's game record: its group and what its shots did."""
+    """The virtual robot's game: ``physics.game.GameRecord`` (groups, the eight, the result)
+    fed with every table state its shots leave, plus what the dashboard shows."""
 
-    def __init__(self):
-        self.group = "open"
-        self.rules = "eight_ball"
-        self.shots = 0
-        self.racks = 0
+    def __init__(self, racks: int = 0):
+        from physics.game import GameRecord
+
+        self.record = GameRecord()
+        self.racks = racks
         self.pots = 0
         self.fouls = 0
         self.last = ""
 
+    @property
+    def group(self) -> str:
+        return self.record.group
+
     def to_json(self) -> dict:
-        return {"group": self.group, "rules": self.rules, "shots": self.shots,
-                "racks": self.racks, "pots": self.pots, "fouls": self.fouls, "last": self.last}
+        return {**self.record.to_json(), "racks": self.racks, "pots": self.pots,
+                "fouls": self.fouls, "last": self.last}
 
 
 class VirtualRobot:
@@ -128,7 +133,7 @@ class VirtualRobot:
 
     def game(self) -> tuple[str, object]:
         """(group, game record) for the planner."""
-        return self.game_record.group, None
+        return self.game_record.group, self.game_record.record
 
     def game_json(self) -> dict:
         return self.game_record.to_json()
@@ -159,8 +164,8 @@ class VirtualRobot:
         angle = math.atan2(d[1], d[0]) % (2 * math.pi)
         with self._lock:
             self.balls = balls
-            self.game_record = VirtualGame()
-            self.game_record.racks += 1
+            self.game_record = VirtualGame(self.game_record.racks + 1)
+            self.game_record.record.observe(balls, "break")
         self._play(angle, self.params.power_speed(BREAK_POWER), "break")
 
     def _on_event(self, kind: str, data: dict) -> None:
@@ -188,7 +193,7 @@ class VirtualRobot:
         out = physics.simulate(before, np.array([angle]), np.array([speed]), self.params)
         final, pocket = np.asarray(out.final[0]), np.asarray(out.pocket[0])
         pocketed = [int(b) for b in np.flatnonzero(pocket >= 0)]
-        game_rules = rules.get(self.game_record.rules)
+        game_rules = rules.get(self.game_record.record.rules)
         present = ~np.isnan(before[:, 0])
         record = self.game_record
         verdict = game_rules.judge(out, present, record.group, self.params)
@@ -200,21 +205,31 @@ class VirtualRobot:
             detail += "; cue ball back behind the head string"
         with self._lock:
             self.balls = final
-            if what == "shot":
-                record.shots += 1
-                record.fouls += int(foul)
-                record.pots += sum(1 for b in pocketed if b != 0)
-                record.group = game_rules.group_after(record.group, pocketed, foul)
+            record.record.observe(final, "robot" if what == "shot" else "break", foul)
+            record.fouls += int(foul)
+            record.pots += sum(1 for b in pocketed if b != 0) if what == "shot" else 0
             record.last = detail
             self.shots_played += 1
         self.hub.publish("table", balls=table_state.to_json(final), detail=detail,
                          pocketed=pocketed, foul=foul, game=record.to_json())
         with self._played:
             self._played.notify_all()
-        if 8 in pocketed and what == "shot":
+        if 8 in pocketed:
+            result = record.record.result or "over"
             self.hub.publish("robot", event="game_over",
-                             detail="the eight ball dropped: a fresh rack is broken")
+                             detail=f"the eight ball dropped (game {result}): a fresh rack is "
+                             "broken")
             self.break_rack()
+
+    def set_table(self, balls: np.ndarray) -> None:
+        """Lay out the table by hand (a new game from this position)."""
+        balls = table_state.validate(balls, self.params)
+        with self._lock:
+            self.balls = balls.copy()
+            self.game_record = VirtualGame(self.game_record.racks)
+            self.game_record.record.observe(balls, "robot")
+        self.hub.publish("table", balls=table_state.to_json(balls), detail="table laid out",
+                         pocketed=[], foul=False, game=self.game_record.to_json())
 
     def wait_played(self, count: int, timeout: float) -> bool:
         """Block until ``shots_played >= count`` (tests, benchmark)."""

@@ -36,7 +36,7 @@ def sparse_table(robot):
     """Put a few well separated balls on the virtual table (fast to plan, easy to see)."""
     balls = np.full((16, 2), np.nan)
     balls[0], balls[1], balls[9], balls[8] = CUE_ONLY, (1.2, 0.5), (1.4, 0.25), (1.0, 0.72)
-    robot.balls = balls
+    robot.set_table(balls)
     return balls
 
 
@@ -111,7 +111,7 @@ def test_no_shot_found_sends_nothing_and_tells_the_user(services_factory, record
     services = start(services_factory, recorder)
     balls = np.full((16, 2), np.nan)
     balls[0] = CUE_ONLY  # nothing to play
-    services.robot.balls = balls
+    services.robot.set_table(balls)
     services.robot.press("shot")
     tl = final_timeline(recorder)
     assert tl["outcome"] == "no_shot"

@@ -45,7 +45,7 @@ def test_camera_page_sends_the_frame_the_server_plans_from(live_server, browser_
                                                           fake_video):
     video, balls = fake_video
     base, services = live_server(camera="phone")  # photos come from camera pages only
-    services.robot.balls = balls
+    services.robot.set_table(balls)
     browser = browser_factory([
         "--use-fake-device-for-media-stream", "--use-fake-ui-for-media-stream",
         f"--use-file-for-fake-video-capture={video}",

@@ -14,7 +14,7 @@ PHONE = {"width": 390, "height": 844}  # a phone screen, CSS px
 def sparse_table(robot):
     balls = np.full((16, 2), np.nan)
     balls[0], balls[3], balls[11], balls[8] = (0.5, 0.46), (1.2, 0.5), (1.4, 0.25), (1.0, 0.72)
-    robot.balls = balls
+    robot.set_table(balls)
     return balls
 
 
