@@ -30,6 +30,9 @@ from app.cli import load_params
 
 TARGET_S = 2.0  # the target, button → shot frame sent
 RUN_TIMEOUT = 600.0  # s allowed for one run (a cold planner on a slow machine)
+# Machine events that end a run: it struck, it ignored the shot (it came after the µC's shot
+# timeout, or after cancel), or it signalled an error.
+MACHINE_OUTCOMES = ("shot_executed", "shot_ignored", "error")
 
 
 def register(parser) -> None:
@@ -66,7 +69,9 @@ def _one_run(services) -> dict:
     robot, pipeline = services.robot, services.pipeline
     _wait_idle(services)
     marks: dict[str, float] = {}
+    machine: dict[str, str] = {}
     done = threading.Event()
+    settled = threading.Event()  # the machine struck, ignored the shot, or gave up
 
     def listen(event: dict) -> None:
         now = time.perf_counter()
@@ -76,6 +81,13 @@ def _one_run(services) -> dict:
             marks.setdefault("sent", now)
         elif event["type"] == "timeline" and event["timeline"]["outcome"] != "running":
             done.set()
+            if event["timeline"]["outcome"] != "sent":
+                settled.set()
+        elif event["type"] == "robot" and event.get("event") in MACHINE_OUTCOMES:
+            machine.setdefault("outcome", event["event"] + (
+                f" ({event.get('reason') or event.get('code')})"
+                if event["event"] != "shot_executed" else ""))
+            settled.set()
 
     played = robot.shots_played
     services.hub.listen(listen)
@@ -83,6 +95,7 @@ def _one_run(services) -> dict:
         t_press = time.perf_counter()
         robot.press("shot")
         done.wait(RUN_TIMEOUT)
+        settled.wait(RUN_TIMEOUT)
     finally:
         services.hub.unlisten(listen)
     tl = pipeline.timeline
@@ -98,8 +111,9 @@ def _one_run(services) -> dict:
         "total": marks["sent"] - t_press if "sent" in marks else None,
         "planner": (pipeline.last_plan or {}).get("timings", {}),
         "balls_on_table": sum(1 for b in (pipeline.last_plan or {}).get("balls", []) if b),
+        "machine": machine.get("outcome", "no answer"),
     }
-    if run["outcome"] == "sent":
+    if machine.get("outcome") == "shot_executed":
         robot.wait_played(played + 1, RUN_TIMEOUT)
     return run
 
@@ -136,7 +150,8 @@ def _print(f: dict) -> None:
         stages = " ".join(f"{k} {v:.2f}" for k, v in r["planner"].items())
         print(f"{i:3d}  {r['balls_on_table']:5d}  {_fmt(r['button_to_request'])} "
               f"{_fmt(r['photo'])} {_fmt(r['vision'])} {_fmt(r['plan'])} {_fmt(r['send'])} "
-              f"{_fmt(r['total'])} {_fmt(r['receipt'])}  {r['outcome']}  {stages}")
+              f"{_fmt(r['total'])} {_fmt(r['receipt'])}  {r['outcome']}, machine: "
+              f"{r['machine']}  {stages}")
     print(f"median     {_fmt(f['button_to_request_median_s'])} {_fmt(f['photo_median_s'])} "
           f"{_fmt(f['vision_median_s'])} {_fmt(f['plan_median_s'])} {_fmt(f['send_median_s'])} "
           f"{_fmt(f['total_median_s'])} {_fmt(f['receipt_median_s'])}")
