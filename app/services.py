@@ -78,6 +78,11 @@ class Services:
             if self.robot is not None:
                 self.robot.break_rack()  # also compiles the simulator's smallest batch
                 balls = self.robot.balls
+                # The camera and vision too: their first call loads and initialises codecs.
+                try:
+                    self.vision.detect(self.vision.decode(self.robot.photo()))
+                except Exception:  # a photo that cannot be read now is reported when it matters
+                    pass
             else:
                 balls = rack(self.params)
             seconds = self.planner.warm(balls)
