@@ -55,6 +55,7 @@ def main(args) -> int:
                 return 1
             warm_s = time.perf_counter() - t0
             runs = [_one_run(services) for _ in range(max(1, args.runs))]
+            _wait_idle(services)  # the last chart sweep and stroke end before the stack closes
         finally:
             services.close()
     figures = _summary(runs, warm_s)

@@ -38,6 +38,7 @@ from app.timeline import Timeline
 from physics.errors import BadInput
 
 ERRORS_KEPT = 20  # recent errors shown to a dashboard that connects late
+CLOSE_WAIT = 300.0  # s that close() waits for the job running now (a plan on a slow machine)
 NO_SHOT_HINT = (
     "the planner found no legal shot worth taking: press cancel on the machine to stop the "
     "request, rearrange or check the table state, then press take-shot again"
@@ -82,10 +83,19 @@ class Pipeline:
         self._thread = threading.Thread(target=self._work, name="pipeline", daemon=True)
         self._thread.start()
 
-    def close(self) -> None:
+    def close(self, timeout: float = CLOSE_WAIT) -> None:
+        """Drop the jobs still waiting, let the one running finish (a plan or a chart sweep
+        cannot be interrupted: the interpreter must not exit while it runs), then stop."""
+        while True:
+            try:
+                job = self._jobs.get_nowait()
+            except queue.Empty:
+                break
+            if job is not None and job[0] != "chart":
+                self._busy.release()  # a request that will not run
         self._jobs.put(None)
         if self._thread is not None:
-            self._thread.join(timeout=5)
+            self._thread.join(timeout=timeout)
 
     @property
     def busy(self) -> bool:

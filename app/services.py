@@ -21,6 +21,8 @@ from app.settings import Settings
 from app.stages import PlannerStage, VisionStage
 from app.storage import RunStore
 
+CLOSE_WAIT = 300.0  # s that close() waits for the planner warm-up still running
+
 
 class Services:
     def __init__(self, settings: Settings):
@@ -102,10 +104,15 @@ class Services:
         return self.planner.state == "ready"
 
     def close(self) -> None:
-        for part in (self.bridge, self.robot):
-            if part is not None:
-                part.close()
+        """Stop in reverse order. The compute threads (warm-up, pipeline job, strokes on the
+        virtual table) are waited for: the interpreter must not exit while JAX runs in one."""
+        if self.bridge is not None:
+            self.bridge.close()
         self.pipeline.close()
+        if self._warm_thread is not None:
+            self._warm_thread.join(CLOSE_WAIT)
+        if self.robot is not None:
+            self.robot.close()
         self.hub.close()
         self.store.close()
 

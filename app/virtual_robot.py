@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 
@@ -40,6 +41,7 @@ JPEG_QUALITY = 90
 PHOTO_WIDTH, PHOTO_HEIGHT = 1280, 960
 BREAK_POWER = 3
 BREAK_AIM_SPREAD = 0.01  # m, sideways jitter of the break's aim point on the apex ball
+CLOSE_WAIT = 120.0  # s that close() waits for a stroke being played
 CUE_SPOTS = 40  # candidate places tried when the cue ball is put back on the table
 
 
@@ -94,6 +96,8 @@ class VirtualRobot:
         self.state = "off"
         self.shots_played = 0
         self._played = threading.Condition()
+        self._threads: list[threading.Thread] = []  # strokes being played, racks being broken
+        self._closed = False
 
     # -- life cycle --------------------------------------------------------------------------
     @property
@@ -110,16 +114,29 @@ class VirtualRobot:
         )
         self.machine.start()
 
-    def close(self) -> None:
+    def close(self, timeout: float = CLOSE_WAIT) -> None:
+        """Stop the machine, wait for the strokes being played (the physics cannot be
+        interrupted: the interpreter must not exit in the middle of one), close the link."""
+        self._closed = True
         if self.machine is not None:
             self.machine.stop()
+        deadline = time.monotonic() + timeout
+        for thread in list(self._threads):
+            thread.join(max(0.0, deadline - time.monotonic()))
         if self.link is not None:
             self.link.close()
+
+    def _spawn(self, target, *args, name: str) -> None:
+        if self._closed:
+            return
+        thread = threading.Thread(target=target, args=args, name=name, daemon=True)
+        self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        thread.start()
 
     # -- the controls -------------------------------------------------------------------------
     def press(self, button: str) -> None:
         if button == "rack":
-            threading.Thread(target=self.break_rack, name="new-rack", daemon=True).start()
+            self._spawn(self.break_rack, name="new-rack")
             return
         if button not in BUTTONS:
             raise ValueError(f"unknown button {button!r}")
@@ -176,8 +193,7 @@ class VirtualRobot:
             placed = data.get("placed") or [data["x"], data["y"], data["angle"]]
             angle = float(placed[2]) if len(placed) > 2 else float(data["angle"])
             speed = self.params.power_speed(int(data["power"]))
-            threading.Thread(target=self._play, args=(angle, speed, "shot"),
-                             name="play-shot", daemon=True).start()
+            self._spawn(self._play, angle, speed, "shot", name="play-shot")
 
     def _play(self, angle: float, speed: float, what: str) -> None:
         """Play one stroke on the table with execution noise, then publish the new table."""
