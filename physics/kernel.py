@@ -60,6 +60,7 @@ U_SNAP = 1e-4  # m/s
 TOUCH_TOL = 1e-9  # m: bodies this close count as touching
 LINE_TOL = 1e-10  # m: a centre this close to a line is on it
 T_MIN = 1e-12  # s: roots closer than this to now are the contact just handled
+EXACT_CONTACTS = 4  # contacts solved exactly per event; the rest of those possible wait
 # Collisions of a ball again within this time of its last one are elastic (the "TC model" of
 # granular event-driven simulation): it stops inelastic collapse, an endless geometric series of
 # ever closer contacts of balls pressed together by friction, and never adds energy.
@@ -144,6 +145,8 @@ class State(NamedTuple):
     wall_kind: jax.Array  # (16,) its code
     t_pair: jax.Array  # (120,) absolute time of the next contact of each pair
     last_hit: jax.Array  # (16,) time of each ball's last ball-ball collision
+    pair_bound: jax.Array  # (120,) bool: t_pair is a lower bound, to be solved then
+    wall_bound: jax.Array  # (16,) bool: t_wall is a lower bound (a jaw), to be solved then
     pocket: jax.Array  # (16,) pocket number, -1
     first_contact: jax.Array  # () ball first touched by the cue ball, -1
     cushion_after: jax.Array  # () bool
@@ -201,8 +204,23 @@ def _rail_in_mouth(k: Consts, line, s):
     return corner | side
 
 
-def wall_event(k: Consts, r, v, a, mode, horizon):
-    """Next cushion-line, drop-line or jaw event of one ball: ``(delay, code)``."""
+def in_mouth_region(k: Consts, r):
+    """Whether a centre is on or past a cushion line: only then can it reach a jaw."""
+    d0 = k.line_n @ r - k.line_o
+    return jnp.any(d0 < LINE_TOL)
+
+
+def nearest_jaws(k: Consts, r):
+    """Jaw indices (2,) of the pocket nearest to centre ``r``."""
+    return 2 * jnp.argmin(_norm(k.pockets - r)) + jnp.arange(2)
+
+
+def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
+    """Next cushion-line, drop-line or jaw event of one ball: ``(delay, code, bound)``.
+
+    ``t_jaw`` (2,): contact delays with the jaws of the nearest pocket, solved with the pairs
+    (``_contact_delays``); ``jaw_bound`` (2,) marks a delay that is only a lower bound.
+    """
     moving = (mode == ROLLING) | (mode == SLIDING)
     # Lines: cushions (0-3) and pocket drop lines (4-9).
     n = jnp.concatenate([k.line_n, k.drop_n])
@@ -219,53 +237,107 @@ def wall_event(k: Consts, r, v, a, mode, horizon):
     on_drop = (jnp.abs(d0[4:]) <= LINE_TOL) & (dv[4:] < 0)
     t_line = t_line.at[4:].set(jnp.where(on_drop, 0.0, t_line[4:]))
     t_line = t_line.at[4:].set(jnp.where(k.drop_on, t_line[4:], INF))
-    # Jaws of the nearest pocket: only a centre inside that mouth can reach them.
-    p = jnp.argmin(_norm(k.pockets - r))
-    jaw_ids = 2 * p + jnp.arange(2)
-    jaw = k.jaws[jaw_ids]
-    t_jaw = quartic_first_contact(
-        r[None] - jaw, jnp.broadcast_to(v, (2, 2)), jnp.broadcast_to(0.5 * a, (2, 2)),
-        k.R, jnp.broadcast_to(horizon, (2,)), TOUCH_TOL,
-    )
-    t_jaw = jnp.where(k.drop_on[p], t_jaw, INF)
     times = jnp.concatenate([t_line, t_jaw])
-    codes = jnp.concatenate([jnp.arange(N_LINES + N_DROPS), N_LINES + N_DROPS + jaw_ids])
+    codes = jnp.concatenate([jnp.arange(N_LINES + N_DROPS), N_LINES + N_DROPS + nearest_jaws(k, r)])
+    bound = jnp.concatenate([jnp.zeros(N_LINES + N_DROPS, bool), jaw_bound])
     best = jnp.argmin(times)
     delay = jnp.where(moving, times[best], INF)
-    return delay, codes[best]
+    return delay, codes[best], bound[best]
 
 
-def _pair_delays(k: Consts, s: State, a_v, pidx):
-    """Contact delays of the pairs ``pidx`` (M,) from the current state."""
+def _chord_screen(p0, p1, p2, dist, horizon):
+    """Exact "no contact in [0, H]" test and a lower bound on the contact time.
+
+    The relative path ``p0 + p1 t + p2 t²`` stays within ``|p2| H² / 4`` of its chord, so it can
+    only come within ``dist`` of the origin if the chord does within ``dist + |p2| H² / 4``.
+    """
+    h = jnp.where(jnp.isfinite(horizon), horizon, 0.0)
+    end = p0 + p1 * h[..., None] + p2 * (h * h)[..., None]
+    seg = end - p0
+    seg2 = jnp.sum(seg * seg, -1)
+    lam = jnp.clip(-jnp.sum(p0 * seg, -1) / jnp.where(seg2 > 0, seg2, 1.0), 0.0, 1.0)
+    closest = p0 + seg * lam[..., None]
+    reach = dist + _norm(p2) * h * h / 4.0 + TOUCH_TOL
+    possible = jnp.sum(closest * closest, -1) <= reach * reach
+    # Lower bound: the gap closes at most at |p1| + 2|p2| t.
+    gap = jnp.maximum(_norm(p0) - dist, 0.0)
+    b, a = _norm(p1), _norm(p2)
+    t_lb = 2.0 * gap / (b + jnp.sqrt(b * b + 4.0 * a * gap) + 1e-300)
+    return possible, jnp.minimum(t_lb, h)
+
+
+def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball):
+    """Delays of the pair contacts ``pidx`` (M,) and of the jaws of ``balls`` (2,).
+
+    Every candidate is screened exactly (``_chord_screen``); the ``EXACT_CONTACTS`` with the
+    earliest lower bounds are solved exactly, any other candidate that passed keeps its lower
+    bound, marked, and is solved when that time comes (a "recheck" event, no collision).
+    Returns ``(t_pairs (M,), bound_pairs (M,), t_jaws (2, 2), bound_jaws (2, 2))``.
+    """
     i = jnp.asarray(PAIR_I)[pidx]
     j = jnp.asarray(PAIR_J)[pidx]
-    p0 = s.r[j] - s.r[i]
-    p1 = s.v[j] - s.v[i]
-    p2 = 0.5 * (a_v[j] - a_v[i])
-    horizon = jnp.minimum(s.t_trans[i], s.t_trans[j]) - s.t
-    moving_i = (s.mode[i] == ROLLING) | (s.mode[i] == SLIDING)
-    moving_j = (s.mode[j] == ROLLING) | (s.mode[j] == SLIDING)
-    valid = (s.mode[i] != GONE) & (s.mode[j] != GONE) & (moving_i | moving_j)
-    t = quartic_first_contact(p0, p1, p2, 2.0 * k.R, horizon, TOUCH_TOL)
-    return jnp.where(valid, t, INF)
+    moving = (s.mode == ROLLING) | (s.mode == SLIDING)
+    valid_pair = (s.mode[i] != GONE) & (s.mode[j] != GONE) & (moving[i] | moving[j]) & keep_pair
+    jaw_ids = jax.vmap(lambda r: nearest_jaws(k, r))(s.r[balls])  # (2, 2)
+    jaw_pts = k.jaws[jaw_ids].reshape(-1, 2)
+    owner = jnp.repeat(balls, 2)
+    near_mouth = jax.vmap(lambda r: in_mouth_region(k, r))(s.r[owner])
+    valid_jaw = (
+        moving[owner] & near_mouth & jnp.repeat(k.drop_on[jaw_ids[:, 0] // 2] & keep_ball, 2)
+    )
+    p0 = jnp.concatenate([s.r[j] - s.r[i], s.r[owner] - jaw_pts])
+    p1 = jnp.concatenate([s.v[j] - s.v[i], s.v[owner]])
+    p2 = jnp.concatenate([0.5 * (a_v[j] - a_v[i]), 0.5 * a_v[owner]])
+    dist = jnp.concatenate([jnp.full(i.shape, 2.0 * k.R), jnp.full(owner.shape, k.R)])
+    horizon = jnp.concatenate(
+        [jnp.minimum(s.t_trans[i], s.t_trans[j]), s.t_trans[owner]]
+    ) - s.t
+    valid = jnp.concatenate([valid_pair, valid_jaw])
+    possible, t_lb = _chord_screen(p0, p1, p2, dist, horizon)
+    possible = possible & valid & (horizon > 0)
+    _, pick = lax.top_k(jnp.where(possible, -t_lb, -INF), EXACT_CONTACTS)
+    t_exact = quartic_first_contact(
+        p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick], TOUCH_TOL
+    )
+    chosen = jnp.zeros(possible.shape, bool).at[pick].set(possible[pick])
+    t = jnp.where(possible, t_lb, INF).at[pick].set(jnp.where(possible[pick], t_exact, INF))
+    bound = possible & ~chosen
+    m = i.shape[0]
+    return t[:m], bound[:m], t[m:].reshape(2, 2), bound[m:].reshape(2, 2)
 
 
 def _refresh(k: Consts, s: State, balls) -> State:
     """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs."""
     a_v, _ = accelerations(k, s.v, s.u, s.mode)
-    t_trans = s.t_trans.at[balls].set(s.t + transition_delay(k, s.v[balls], s.u[balls],
-                                                             s.mode[balls]))
+    t_trans = s.t_trans.at[balls].set(
+        s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls])
+    )
     s = s._replace(t_trans=t_trans)
-    horizon = s.t_trans[balls] - s.t
-    delay, code = jax.vmap(lambda r, v, a, m, h: wall_event(k, r, v, a, m, h))(
-        s.r[balls], s.v[balls], a_v[balls], s.mode[balls], horizon
-    )
-    s = s._replace(
-        t_wall=s.t_wall.at[balls].set(s.t + delay), wall_kind=s.wall_kind.at[balls].set(code)
-    )
+    # Each candidate once: a single-ball event names its ball twice, and a pair event's pair is
+    # among the pairs of both its balls. Duplicates would waste exact solves and make the scatter
+    # below pick between differing copies.
     pidx = jnp.asarray(PAIRS_OF)[balls].reshape(-1)
-    t_pair = s.t_pair.at[pidx].set(s.t + _pair_delays(k, s, a_v, pidx))
-    return s._replace(t_pair=t_pair)
+    dup = balls[0] == balls[1]
+    ab = jnp.asarray(_pair_index)[balls[0], balls[1]]
+    n_of = N_BALLS - 1
+    keep_pair = jnp.concatenate([jnp.ones(n_of, bool), ~dup & (pidx[n_of:] != ab)])
+    keep_ball = jnp.stack([jnp.array(True), ~dup])
+    t_pairs, bound_pairs, t_jaws, bound_jaws = _contact_delays(
+        k, s, a_v, pidx, balls, keep_pair, keep_ball
+    )
+    horizon = s.t_trans[balls] - s.t
+    delay, code, wall_bound = jax.vmap(
+        lambda r, v, a, m, h, tj, bj: wall_event(k, r, v, a, m, h, tj, bj)
+    )(s.r[balls], s.v[balls], a_v[balls], s.mode[balls], horizon, t_jaws, bound_jaws)
+    prow = jnp.where(keep_pair, pidx, len(PAIR_I))  # out of range: dropped
+    brow = jnp.where(keep_ball, balls, N_BALLS)
+    return s._replace(
+        t_wall=s.t_wall.at[brow].set(s.t + delay, mode="drop"),
+        wall_kind=s.wall_kind.at[brow].set(code, mode="drop"),
+        wall_bound=s.wall_bound.at[brow].set(wall_bound, mode="drop"),
+        t_pair=s.t_pair.at[prow].set(s.t + t_pairs, mode="drop"),
+        pair_bound=s.pair_bound.at[prow].set(bound_pairs, mode="drop"),
+    )
 
 
 def initial_state(k: Consts, balls, angle, speed) -> State:
@@ -280,19 +352,14 @@ def initial_state(k: Consts, balls, angle, speed) -> State:
         t=jnp.zeros(()), r=r, v=v, u=u, mode=mode,
         t_trans=jnp.full((N_BALLS,), INF), t_wall=jnp.full((N_BALLS,), INF),
         wall_kind=jnp.zeros((N_BALLS,), int), t_pair=jnp.full((len(PAIR_I),), INF),
-        last_hit=jnp.full((N_BALLS,), -INF),
+        last_hit=jnp.full((N_BALLS,), -INF), pair_bound=jnp.zeros((len(PAIR_I),), bool),
+        wall_bound=jnp.zeros((N_BALLS,), bool),
         pocket=jnp.full((N_BALLS,), -1, int), first_contact=jnp.array(-1, int),
         cushion_after=jnp.array(False), rest_time=jnp.zeros(()), events=jnp.zeros((), int),
         truncated=jnp.array(False),
     )  # fmt: skip
-    # Every ball's first events: all moving balls (only the cue ball) against everything.
-    a_v, _ = accelerations(k, s.v, s.u, s.mode)
-    s = s._replace(t_trans=transition_delay(k, s.v, s.u, s.mode))
-    delay, code = jax.vmap(lambda r, v, a, m, h: wall_event(k, r, v, a, m, h))(
-        s.r, s.v, a_v, s.mode, s.t_trans
-    )
-    s = s._replace(t_wall=delay, wall_kind=code)
-    return s._replace(t_pair=_pair_delays(k, s, a_v, jnp.arange(len(PAIR_I))))
+    # Only the cue ball moves: its events are every event there is.
+    return _refresh(k, s, jnp.array([0, 0]))
 
 
 def next_event(s: State):
@@ -324,6 +391,8 @@ def _bounce(k: Consts, v, u, n):
 
 def apply_event(k: Consts, s: State, kind, index) -> State:
     """Apply the event ``(kind, index)`` at the current time; re-solve what it changed."""
+    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
+                        (kind == KIND_WALL) & s.wall_bound[index])
     a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
     b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
     v, u, r = s.v, s.u, s.r
@@ -377,8 +446,12 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     v_w, u_w = v.at[a].set(vb), u.at[a].set(ub)
 
     is_t, is_w, is_p = kind == KIND_TRANSITION, kind == KIND_WALL, kind == KIND_PAIR
-    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, v_p))
-    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, u_p))
+    # A recheck changes nothing but the re-solved event times.
+    is_w, is_p = is_w & ~recheck, is_p & ~recheck
+    v_w = jnp.where(recheck, v, v_w)
+    u_w = jnp.where(recheck, u, u_w)
+    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, v)))
+    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, u)))
     v, u = settle(v, u)
     gone = is_w & sinks
     present = present.at[a].set(present[a] & ~gone)
@@ -432,3 +505,81 @@ def run(k: Consts, s: State, max_events: int, sample_times=None):
         final = jnp.where((s.mode != GONE)[None, :, None], s.r[None], jnp.nan)
         paths = jnp.where((sample_times >= s.rest_time)[:, None, None], final, paths)
     return s, paths
+
+
+def _still_running(k: Consts, s: State, max_events: int):
+    t_next, _, _ = next_event(s)
+    return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
+
+
+def _step(k: Consts, s: State, max_events: int) -> State:
+    """One event of one shot, or nothing when the shot is over."""
+    t_next, kind, index = next_event(s)
+    going = _still_running(k, s, max_events)
+    s2 = apply_event(k, advance(k, s, t_next), kind, index)._replace(rest_time=t_next)
+    return jax.tree.map(lambda new, old: jnp.where(going, new, old), s2, s)
+
+
+class Outcome(NamedTuple):
+    final: jax.Array  # (Q, 16, 2)
+    pocket: jax.Array  # (Q, 16)
+    first_contact: jax.Array  # (Q,)
+    cushion_after: jax.Array  # (Q,)
+    rest_time: jax.Array  # (Q,)
+    events: jax.Array  # (Q,)
+    truncated: jax.Array  # (Q,)
+
+
+def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
+              refill_every: int = 4) -> Outcome:
+    """Shots ``0..n-1`` of ``angles, speeds`` ((Q,) each) on ``lanes`` shots at a time.
+
+    A work queue instead of one lockstep batch: a lane whose shot has come to rest takes the next
+    shot of the queue (checked every ``refill_every`` events), so a long break does not keep
+    every finished lane idle. Results are identical to simulating each shot alone.
+    """
+    q = angles.shape[0]
+    step = jax.vmap(lambda s: _step(k, s, max_events))
+    init = jax.vmap(lambda a, v: initial_state(k, balls, a, v))
+    running = jax.vmap(lambda s: _still_running(k, s, max_events))
+
+    def write(out: Outcome, shot, s: State, mask) -> Outcome:
+        row = jnp.where(mask, shot, q)  # row q is a dump for lanes with nothing to write
+        final = jnp.where((s.mode != GONE)[..., None], s.r, jnp.nan)
+        vals = Outcome(final, s.pocket, s.first_contact, s.cushion_after, s.rest_time,
+                       s.events, running(s))
+        return jax.tree.map(lambda o, x: o.at[row].set(x, mode="drop"), out, vals)
+
+    def refill(carry):
+        s, shot, ptr, out = carry
+        done = (shot < 0) | ~running(s)
+        out = write(out, shot, s, done & (shot >= 0))
+        new = ptr + jnp.cumsum(done) - 1
+        take = done & (new < n)
+        idx = jnp.clip(new, 0, q - 1)
+        fresh = init(angles[idx], speeds[idx])
+        s = jax.tree.map(
+            lambda f, o: jnp.where(take.reshape((-1,) + (1,) * (f.ndim - 1)), f, o), fresh, s
+        )
+        shot = jnp.where(take, new, jnp.where(done, -1, shot))
+        return s, shot, ptr + jnp.sum(take), out
+
+    def cond(carry):
+        it, (s, shot, ptr, out) = carry
+        return (ptr < n) | jnp.any((shot >= 0) & running(s))
+
+    def body(carry):
+        it, inner = carry
+        inner = lax.cond(it % refill_every == 0, refill, lambda c: c, inner)
+        s, shot, ptr, out = inner
+        return it + 1, (step(s), shot, ptr, out)
+
+    s0 = init(jnp.zeros(lanes), jnp.zeros(lanes))
+    out0 = Outcome(
+        final=jnp.full((q, N_BALLS, 2), jnp.nan), pocket=jnp.full((q, N_BALLS), -1),
+        first_contact=jnp.full((q,), -1), cushion_after=jnp.zeros((q,), bool),
+        rest_time=jnp.zeros((q,)), events=jnp.zeros((q,), int), truncated=jnp.zeros((q,), bool),
+    )  # fmt: skip
+    carry = (jnp.zeros((), int), (s0, jnp.full((lanes,), -1), jnp.zeros((), int), out0))
+    _, (s, shot, _, out) = lax.while_loop(cond, body, carry)
+    return write(out, shot, s, shot >= 0)

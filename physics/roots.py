@@ -22,6 +22,7 @@ import jax.numpy as jnp
 INF = jnp.inf
 NEWTON_STEPS_CRIT = 6  # critical points only split the interval: modest precision suffices
 NEWTON_STEPS_ROOT = 12  # the contact time itself: to float64 precision
+STEP_TOL = 1e-13  # s (relative beyond 1 s): a Newton step this small has converged
 
 
 def quadratic_first_crossing(d0, dv, da, horizon, t_min):
@@ -87,7 +88,11 @@ def _bracketed_newton(fn, dfn, lo, hi, steps):
         d = dfn(x)
         xn = x - fx / jnp.where(d != 0, d, 1.0)
         inside = (d != 0) & (xn > jnp.minimum(lo, hi)) & (xn < jnp.maximum(lo, hi))
-        x = jnp.where(inside, xn, 0.5 * (lo + hi))
+        # Converged: a step at the level of rounding noise (which may point either way). Bisecting
+        # then would throw the root away for the middle of a bracket that one-sided Newton steps
+        # never narrowed.
+        converged = (d != 0) & (jnp.abs(xn - x) <= STEP_TOL * jnp.maximum(1.0, jnp.abs(x)))
+        x = jnp.where(inside | converged, xn, 0.5 * (lo + hi))
     return lo, hi, x
 
 

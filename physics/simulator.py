@@ -1,9 +1,11 @@
 """``physics.simulate``: every candidate shot of a table in one jit-compiled batch.
 
 Shapes never force a recompile: the table is always padded to 16 balls (NaN rows are absent
-balls) and the batch is cut into chunks of a few fixed sizes (``CHUNK_SIZES``), the last one padded
-by repeating a shot. Parameters are traced values, so a new parameters file does not recompile
-either; only ``max_events`` and the path length are compile-time constants.
+balls); a batch goes into a work queue of one of two fixed capacities (``QUEUES``), simulated a
+fixed number of lanes at a time, a lane taking the next queued shot as soon as its own is at rest
+(``kernel.run_queue``); larger batches run as several queues. The shot count is a traced value,
+so any batch up to a capacity runs on the same compiled code, and so do new parameters. Paths
+(``paths=True``, for a few shots) run in lockstep chunks of ``PATH_CHUNK`` shots.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, partial
 
 import numpy as np
 
@@ -19,7 +21,8 @@ from physics import kernel
 from physics.errors import BadInput
 from physics.params import Params
 
-CHUNK_SIZES = (8, 64, 256, 1024)  # compiled batch sizes; larger batches run as several chunks
+QUEUES = ((64, 16), (4096, 256))  # (capacity, lanes) of the compiled work queues
+PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
 PATH_SECONDS = 40.0  # longest path recorded with paths=True, s
 
@@ -49,19 +52,25 @@ def _jax():
 
 
 @cache
-def _compiled(n: int, n_samples: int, max_events: int):
+def _compiled_paths(n: int, n_samples: int, max_events: int):
     jax = _jax()
     import jax.numpy as jnp
 
     def one(k, balls, angle, speed, sample_times):
         s = kernel.initial_state(k, balls, angle, speed)
-        s, paths = kernel.run(k, s, max_events, sample_times if n_samples else None)
+        s, paths = kernel.run(k, s, max_events, sample_times)
         final = jnp.where((s.mode != kernel.GONE)[:, None], s.r, jnp.nan)
-        return final, s.pocket, s.first_contact, s.cushion_after, s.rest_time, s.events, \
-            s.truncated, paths
+        outcome = kernel.Outcome(
+            final, s.pocket, s.first_contact, s.cushion_after, s.rest_time, s.events, s.truncated
+        )
+        return outcome, paths
 
-    batched = jax.vmap(one, in_axes=(None, None, 0, 0, None))
-    return jax.jit(batched)
+    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, None)))
+
+
+@cache
+def _compiled_queue(capacity: int, lanes: int, max_events: int):
+    return _jax().jit(partial(kernel.run_queue, lanes=lanes, max_events=max_events))
 
 
 def _check(balls, angles, speeds):
@@ -87,14 +96,23 @@ def _check(balls, angles, speeds):
     return balls, angles, speeds
 
 
-def _chunks(n: int):
-    """Chunk sizes covering n shots: full largest chunks, then the smallest size that fits."""
-    big = CHUNK_SIZES[-1]
-    out = [big] * (n // big)
-    rest = n - big * len(out)
-    if rest:
-        out.append(next(c for c in CHUNK_SIZES if c >= rest))
+def _queues(n: int):
+    """(start, count, capacity, lanes) of the queues covering n shots."""
+    big = QUEUES[-1][0]
+    out = []
+    for start in range(0, n, big):
+        count = min(big, n - start)
+        cap, lanes = next((c, w) for c, w in QUEUES if c >= count)
+        out.append((start, count, cap, lanes))
     return out
+
+
+def _padded(a, v, size):
+    pad = size - len(a)
+    if pad:
+        a = np.concatenate([a, np.repeat(a[-1:], pad)])
+        v = np.concatenate([v, np.repeat(v[-1:], pad)])
+    return a, v
 
 
 def simulate(
@@ -116,26 +134,29 @@ def simulate(
     balls, angles, speeds = _check(balls, angles, speeds)
     k = _consts(params)
     dt = params.physics.time_step
-    n_samples = int(math.ceil(PATH_SECONDS / dt)) + 1 if paths else 0
-    sample_times = np.arange(n_samples) * dt
-    outs = []
-    start = 0
-    for size in _chunks(len(angles)):
-        a = angles[start : start + size]
-        v = speeds[start : start + size]
-        pad = size - len(a)
-        if pad:
-            a = np.concatenate([a, np.repeat(a[-1:], pad)])
-            v = np.concatenate([v, np.repeat(v[-1:], pad)])
-        fn = _compiled(size, n_samples, max_events)
-        outs.append((fn(k, balls, a, v, sample_times), size - pad))
-        start += size
-    parts = [[np.asarray(x)[:keep] for x in jax.device_get(o)] for o, keep in outs]
-    cat = [np.concatenate([p[i] for p in parts]) for i in range(8)]
+    if paths:
+        n_samples = int(math.ceil(PATH_SECONDS / dt)) + 1
+        sample_times = np.arange(n_samples) * dt
+        fn = _compiled_paths(PATH_CHUNK, n_samples, max_events)
+        pending = []
+        for start in range(0, len(angles), PATH_CHUNK):
+            stop = start + PATH_CHUNK
+            a, v = _padded(angles[start:stop], speeds[start:stop], PATH_CHUNK)
+            pending.append(fn(k, balls, a, v, sample_times))
+        outs = [jax.device_get(o) for o, _ in pending]
+        path_arr = np.concatenate([jax.device_get(p) for _, p in pending])[: len(angles)]
+    else:
+        pending = []
+        for start, count, cap, lanes in _queues(len(angles)):
+            a, v = _padded(angles[start : start + count], speeds[start : start + count], cap)
+            pending.append(_compiled_queue(cap, lanes, max_events)(k, balls, a, v, count))
+        outs = [jax.device_get(o) for o in pending]
+        path_arr = None
+    cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
     return SimResult(
         final=cat[0], pocket=cat[1].astype(np.int64), first_contact=cat[2].astype(np.int64),
         cushion_after_contact=cat[3].astype(bool), rest_time=cat[4], events=cat[5],
-        truncated=cat[6].astype(bool), paths=cat[7] if paths else None, dt=dt,
+        truncated=cat[6].astype(bool), paths=path_arr, dt=dt,
     )  # fmt: skip
 
 
