@@ -139,3 +139,31 @@ def test_camera_hub_asks_again_then_gives_up():
     frame, attempts = camera.request_frame()
     assert (frame, attempts) == (b"photo", 2) and answered == [True]
     assert camera.submit_frame(b"late") is False  # nobody waiting: unsolicited
+
+
+def test_pipeline_close_waits_for_the_running_job_and_drops_the_waiting(tmp_path):
+    """A plan cannot be interrupted, so close() lets it end (the interpreter must not exit in
+    the middle of a JAX computation) and drops what waits behind it."""
+    from app.pipeline import Pipeline
+
+    hub = EventHub()
+    store = RunStore(tmp_path)
+    pipeline = Pipeline(hub, store, CameraHub(hub, Params()), vision=None, planner=None)
+    started, ran = threading.Event(), []
+
+    def slow_frame(data):
+        started.set()
+        time.sleep(0.3)
+        ran.append(data)
+
+    pipeline._run_frame = slow_frame
+    pipeline._run_chart = lambda *args: ran.append("chart")
+    pipeline.start()
+    assert pipeline.frame(b"first") == "plan"
+    assert started.wait(5)
+    pipeline._jobs.put(("chart", ("item", None, "open")))  # waiting behind the running one
+    pipeline.close()
+    assert ran == [b"first"]
+    assert not pipeline.busy
+    assert not pipeline._thread.is_alive()
+    store.close()
