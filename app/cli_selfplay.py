@@ -16,7 +16,7 @@ TARGET_BALLS_RATIO = 2.0
 
 def register(sub) -> None:
     p = sub.add_parser("selfplay", help="play racks in simulation through the planner")
-    p.add_argument("--racks", type=int, default=4, help="racks to play (default 4)")
+    p.add_argument("--racks", type=int, default=3, help="racks to play (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of racks, breaks and noise")
     p.add_argument("--no-baseline", action="store_true", help="play the planner only")
     p.add_argument("--verbose", action="store_true", help="print every shot on stderr")

@@ -2,8 +2,11 @@
 on seeded mid-game layouts, timed per stage after a warm-up plan that compiles the simulator.
 
 It also measures the cheap position estimate against the full one: for several cue-ball
-positions on one layout, the cheap next-pot chance (``physics.position``) beside the success
-probability of the shot the full planner picks from there (position play off).
+positions on one layout, the cheap next-pot chance (``physics.position``) beside the full value
+of that position, the best success probability (under the noise model, by simulation) of any
+shot the full planner re-simulates from there (position play off). Printed: mean absolute
+difference, correlation, and how often the two order a pair of positions the same way (what
+position play needs).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ def register(parser) -> None:
     parser.add_argument("--layouts", type=int, default=4, help="mid-game layouts to plan")
     parser.add_argument("--seed", type=int, default=0, help="seed of the layouts")
     parser.add_argument(
-        "--position-check", type=int, default=4, metavar="N",
+        "--position-check", type=int, default=8, metavar="N",
         help="cue positions for the cheap-versus-full position estimate (0: skip)",
     )  # fmt: skip
 
@@ -42,7 +45,10 @@ def position_agreement(balls: np.ndarray, n: int, seed: int, params) -> dict:
     from physics.selfplay import random_layout
 
     rng = np.random.default_rng(seed + 1)
-    no_position = params.with_values({"planner": {"weight_position": 0.0}})
+    # Every re-simulated candidate reported, so the full value is the best success of them all.
+    no_position = params.with_values(
+        {"planner": {"weight_position": 0.0, "alternatives": params.planner.robust_top}}
+    )
     cheap, full = [], []
     for _ in range(n):
         state = balls.copy()
@@ -54,7 +60,9 @@ def position_agreement(balls: np.ndarray, n: int, seed: int, params) -> dict:
         mask = np.zeros(16, bool)
         mask[[b for b in range(1, 8) if not np.isnan(state[b, 0])] or [8]] = True
         cheap.append(float(position.position_value(state[None], mask[None], params)[0]))
-        full.append(plan(state, "solids", no_position, paths=False).success_probability)
+        p = plan(state, "solids", no_position, paths=False)
+        full.append(max([p.success_probability] + [a["success_probability"]
+                                                    for a in p.alternatives]))  # fmt: skip
     cheap_a, full_a = np.array(cheap), np.array(full)
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if full_a[i] != full_a[j]]
     agree = [np.sign(cheap_a[i] - cheap_a[j]) == np.sign(full_a[i] - full_a[j]) for i, j in pairs]
@@ -86,7 +94,7 @@ def main(args) -> int:
             "layout": k,
             "balls": int((~np.isnan(balls[:, 0])).sum()),
             "candidates": p.counts.get("candidates", 0),
-            "batch": p.counts.get("batch", 0),
+            "robust_candidates": p.counts.get("robust_candidates", 0),
             "samples": p.counts.get("samples", 0),
             "timings": p.timings,
             "success_probability": p.success_probability,
@@ -115,13 +123,14 @@ def main(args) -> int:
     )
     print(f"warm-up plan (includes compiling): {warmup:.2f} s")
     stages = ["sweep", "robust", "position", "paths", "total"]
-    print(f"{'layout':>6} {'balls':>5} {'cands':>6} {'batch':>6} {'samples':>7} "
+    print(f"{'layout':>6} {'balls':>5} {'cands':>6} {'robust':>6} {'samples':>7} "
           + " ".join(f"{s:>8}" for s in stages) + f" {'success':>8}")  # fmt: skip
     for r in rows:
         t = r["timings"]
         print(
-            f"{r['layout']:>6} {r['balls']:>5} {r['candidates']:>6} {r['batch']:>6} "
-            f"{r['samples']:>7} " + " ".join(f"{t.get(s, 0.0):>7.3f}s" for s in stages)
+            f"{r['layout']:>6} {r['balls']:>5} {r['candidates']:>6} {r['robust_candidates']:>6} "
+            f"{r['samples']:>7} "
+            + " ".join(f"{t.get(s, 0.0):>7.3f}s" for s in stages)
             + f" {r['success_probability']:>8.0%}"
         )
     med = figures["median_total_seconds"]

@@ -4,9 +4,9 @@
 
 1. **Sweep.** Every cue-ball direction at ``planner.angle_step_deg`` (default 0.25°, 1440 angles)
    plus the exact ghost-ball direction of every (legal ball, pocket), each at the three powers.
-   Shots the robot cannot take (``physics.robot``) are dropped before simulating; the batch is
-   padded to a multiple of ``planner.sweep_bucket`` so that its size stays stable. Each shot is
-   judged by the game's rules (``physics.rules``) into a score.
+   Shots the robot cannot take (``physics.robot``) are dropped before simulating (the simulator
+   takes any batch size without recompiling, so the batch is not padded). Each shot is judged
+   by the game's rules (``physics.rules``) into a score.
 2. **Robustness.** The ``robust_top`` best legal candidates (ranked by their score blended with
    the score of their angular neighbourhood, at least ``robust_separation_deg`` apart) are
    re-simulated ``robust_samples`` times each under the execution noise of ``params.noise``,
@@ -209,15 +209,8 @@ def plan(
             balls, group, on_eight, "the robot can take no shot: the striker does not fit "
             "behind the cue ball at any angle", timings, counts,
         )  # fmt: skip
-    bucket = max(1, cfg.sweep_bucket)
-    padded = int(math.ceil(n / bucket)) * bucket
-    pad = padded - n
-    sim_angles = np.concatenate([angles, np.repeat(angles[:1], pad)])
-    sim_speeds = speeds_of[np.concatenate([powers, np.repeat(powers[:1], pad)]) - 1]
-    sweep = _simulate(balls, sim_angles, sim_speeds, params)
-    sweep = _head(sweep, n)
+    sweep = _simulate(balls, angles, speeds_of[powers - 1], params)
     verdict = game_rules.judge(sweep, present, group, params)
-    counts["batch"] = padded
     timings["sweep"] = time.perf_counter() - t0
 
     legal_shot = ~verdict.foul
@@ -237,8 +230,8 @@ def plan(
     prior = 0.5 * verdict.score + 0.5 * smooth[powers - 1, gidx]
     prior = np.where(legal_shot, prior, -np.inf)
     chosen = _pick_separated(prior, angles, powers, cfg.robust_top, cfg.robust_separation_deg)
-    K, S = cfg.robust_top, cfg.robust_samples
-    slots = np.resize(chosen, K)  # repeat to a stable batch of K × S samples
+    K, S = len(chosen), cfg.robust_samples
+    slots = chosen
 
     rng = np.random.default_rng(cfg.seed)
     fc = sweep.first_contact[slots]
@@ -270,9 +263,9 @@ def plan(
                                       rv.foul[goes_on], group)  # fmt: skip
         value[goes_on] = position.position_value(robust.final[goes_on], nxt, params)
     total = (rv.score + cfg.weight_position * value).reshape(K, S)
-    expected = total.mean(axis=1)[: len(chosen)]
-    p_success = rv.success.reshape(K, S).mean(axis=1)[: len(chosen)]
-    p_position = value.reshape(K, S).mean(axis=1)[: len(chosen)]
+    expected = total.mean(axis=1)
+    p_success = rv.success.reshape(K, S).mean(axis=1)
+    p_position = value.reshape(K, S).mean(axis=1)
     order = np.lexsort((-p_success, -expected))
     timings["position"] = time.perf_counter() - t0
 
@@ -313,17 +306,6 @@ def plan(
         counts=counts,
         message=_describe(predicted, float(p_success[best])),
     )
-
-
-def _head(sim, n: int):
-    """The first n shots of a simulator result."""
-    import dataclasses
-
-    fields = {}
-    for f in dataclasses.fields(sim):
-        v = getattr(sim, f.name)
-        fields[f.name] = v[:n] if isinstance(v, np.ndarray) and v.ndim and len(v) >= n else v
-    return dataclasses.replace(sim, **fields)
 
 
 def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.ndarray:
