@@ -47,6 +47,7 @@ def run(args) -> int:
     rows = [
         ("shots", "shots", "{:d}"),
         ("pot success", "pot_success", "{:.1%}"),
+        ("  predicted by the planner", "predicted_pot_success", "{:.1%}"),
         ("fouls per shot", "fouls_per_shot", "{:.1%}"),
         ("scratches per shot", "scratches_per_shot", "{:.1%}"),
         ("balls per visit", "balls_per_visit", "{:.2f}"),

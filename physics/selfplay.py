@@ -7,7 +7,7 @@ played from the same post-break table by each player in turn:
 - ``planner``: :func:`physics.planner.plan` on the table as the robot sees it;
 - ``baseline``: straight-in ghost-ball aiming at the easiest pot
   (:func:`physics.position.easiest_pot`), power 2, no simulation; with no straight pot it
-  strikes the nearest legal ball full.
+  strikes the nearest legal ball its straight path meets first (full, else a cut).
 
 Every shot is executed on the true table with the noise model (aim σ ``noise.angle_deg``, speed
 σ ``noise.speed_rel``); the player sees each ball displaced by σ ``noise.position`` (the table
@@ -155,9 +155,13 @@ def observe(balls: np.ndarray, params: Params, rng: np.random.Generator) -> np.n
         return balls
 
 
+CUT_FRACTIONS = (0.0, 0.3, -0.3, 0.6, -0.6, 0.85, -0.85)  # baseline's fallback contact offsets
+
+
 def baseline_shot(balls: np.ndarray, group: str, params: Params) -> tuple[float, int] | None:
-    """The baseline's shot (angle, power): easiest straight-in pot; else the nearest legal ball
-    full; None when the robot can take neither."""
+    """The baseline's shot (angle, power): easiest straight-in pot; else a safe contact with the
+    nearest legal ball whose straight cue-ball path meets it first (full, then ever thinner
+    cuts, ``CUT_FRACTIONS`` of the widest); None when the robot can take none of these."""
     game_rules = rules.get("eight_ball")
     legal = game_rules.targets(~np.isnan(balls[:, 0]), group)
     if not legal:
@@ -165,26 +169,35 @@ def baseline_shot(balls: np.ndarray, group: str, params: Params) -> tuple[float,
     b, _, angle, _ = position.easiest_pot(balls, legal, params)
     if b >= 0:
         return angle, 2
+    R = params.ball.radius
     ids = sorted(legal, key=lambda i: np.linalg.norm(balls[i] - balls[0]))
-    for i in ids:
-        d = balls[i] - balls[0]
-        angle = math.atan2(d[1], d[0]) % (2 * math.pi)
-        if _path_clear(balls, i, params) and robot.feasible(balls, np.array([angle]), params)[0]:
-            return angle, 2
+    for f in CUT_FRACTIONS:
+        for i in ids:
+            d = balls[i] - balls[0]
+            dist = float(np.linalg.norm(d))
+            angle = (math.atan2(d[1], d[0]) + math.asin(min(1.0, f * 2 * R / dist))) % (2 * math.pi)
+            if (
+                first_hit(balls, angle, params) == i
+                and robot.feasible(balls, np.array([angle]), params)[0]
+            ):
+                return angle, 2
     return None
 
 
-def _path_clear(balls: np.ndarray, target: int, params: Params) -> bool:
-    """No other ball within 2R of the straight cue-ball path to ball ``target``."""
-    start, end = balls[0], balls[target]
-    seg = end - start
-    others = np.delete(balls, [0, target], axis=0)
-    others = others[~np.isnan(others[:, 0])]
-    if len(others) == 0:
-        return True
-    t = np.clip((others - start) @ seg / max(seg @ seg, 1e-18), 0, 1)
-    gap = np.linalg.norm(others - (start + t[:, None] * seg), axis=1)
-    return bool((gap >= 2 * params.ball.radius).all())
+def first_hit(balls: np.ndarray, angle: float, params: Params) -> int:
+    """The ball the cue ball sent straight at ``angle`` touches first (cushions ignored), -1
+    for none."""
+    u = np.array([math.cos(angle), math.sin(angle)])
+    rel = balls[1:] - balls[0]
+    along = rel @ u
+    across2 = (rel * rel).sum(axis=1) - along**2
+    reach2 = (2 * params.ball.radius) ** 2
+    with np.errstate(invalid="ignore"):
+        t = along - np.sqrt(np.maximum(reach2 - across2, 0.0))
+        hit = (across2 < reach2) & (along > 0)
+    t = np.where(hit, t, np.inf)
+    k = int(np.argmin(t))
+    return k + 1 if np.isfinite(t[k]) else -1
 
 
 @dataclass
@@ -205,6 +218,7 @@ class Stats:
     no_shot: int = 0
     seconds: float = 0.0
     plan_seconds: list[float] = field(default_factory=list)
+    predicted: list[float] = field(default_factory=list)  # the planner's success probability
 
     def to_json(self) -> dict:
         n = max(self.shots, 1)
@@ -224,6 +238,7 @@ class Stats:
             "seconds": self.seconds,
             "median_plan_seconds": float(np.median(self.plan_seconds)) if self.plan_seconds
             else None,
+            "predicted_pot_success": float(np.mean(self.predicted)) if self.predicted else None,
         }  # fmt: skip
 
 
@@ -253,6 +268,8 @@ def play_rack(
         if new_visit:
             visits += 1
             new_visit = False
+        if player == "planner" and choice is not None:
+            stats.predicted.append(p.success_probability)
         if choice is None:
             stats.no_shot += 1
             new_visit = True

@@ -57,6 +57,23 @@ def test_baseline_without_a_pot_plays_the_nearest_clear_ball():
     assert angle == pytest.approx(3 * math.pi / 2, abs=ANGLE)  # 3 is nearer but behind the 9
 
 
+def test_baseline_cuts_the_ball_when_the_full_hit_is_blocked():
+    balls = np.full((16, 2), np.nan)
+    closed = P.with_values({"table": {"corner_mouth": 0.0, "side_mouth": 0.0}})
+    balls[0], balls[3], balls[9] = (0.5, 0.46), (0.7, 0.46), (0.6, 0.46 + 1.5 * R)
+    angle, _ = selfplay.baseline_shot(balls, "solids", closed)
+    assert selfplay.first_hit(balls, angle, closed) == 3
+    assert angle == pytest.approx(2 * math.pi - math.asin(0.6 * 2 * R / 0.2), abs=ANGLE)
+
+
+def test_first_hit_is_the_nearest_ball_on_the_path():
+    balls = np.full((16, 2), np.nan)
+    balls[0], balls[4], balls[12] = (0.5, 0.46), (0.9, 0.46 + 1.9 * R), (1.2, 0.46)
+    assert selfplay.first_hit(balls, 0.0, P) == 4
+    assert selfplay.first_hit(balls, math.radians(-3.0), P) == 12
+    assert selfplay.first_hit(balls, math.pi, P) == -1
+
+
 def test_observed_table_is_valid_and_close_to_the_truth():
     balls = selfplay.rack(P, np.random.default_rng(1))
     seen = selfplay.observe(balls, P, np.random.default_rng(2))
