@@ -27,6 +27,7 @@ import threading
 import time
 
 from app.cli import load_params
+from physics.errors import BadInput
 
 TARGET_S = 2.0  # the target, button → shot frame sent
 RUN_TIMEOUT = 600.0  # s allowed for one run (a cold planner on a slow machine)
@@ -44,6 +45,8 @@ def main(args) -> int:
     from app.services import Services
     from app.settings import make_settings
 
+    if args.runs < 1:
+        raise BadInput(f"--runs {args.runs}: at least one run is needed", hint="--runs 3")
     params = load_params(args)
     with tempfile.TemporaryDirectory(prefix="poolbot-bench-") as data:
         settings = make_settings(data_dir=data, params=params, seed=args.seed)
@@ -54,7 +57,7 @@ def main(args) -> int:
                 print(f"poolbot bench pipeline: planner warm-up failed: {services.planner.error}")
                 return 1
             warm_s = time.perf_counter() - t0
-            runs = [_one_run(services) for _ in range(max(1, args.runs))]
+            runs = [_one_run(services) for _ in range(args.runs)]
             _wait_idle(services)  # the last chart sweep and stroke end before the stack closes
         finally:
             services.close()
