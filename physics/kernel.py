@@ -266,6 +266,18 @@ def _chord_screen(p0, p1, p2, dist, horizon):
     return possible, jnp.minimum(t_lb, h)
 
 
+def _smallest(x, count: int):
+    """Indices of the ``count`` smallest entries of ``x`` (1-D), by repeated argmin: on the CPU
+    this is several times faster than ``lax.top_k`` for a few of a few dozen."""
+    ids = jnp.arange(x.shape[-1])
+    picks = []
+    for _ in range(count):
+        i = jnp.argmin(x)
+        picks.append(i)
+        x = jnp.where(ids == i, INF, x)
+    return jnp.stack(picks)
+
+
 def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball):
     """Delays of the pair contacts ``pidx`` (M,) and of the jaws of ``balls`` (2,).
 
@@ -295,7 +307,7 @@ def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball)
     valid = jnp.concatenate([valid_pair, valid_jaw])
     possible, t_lb = _chord_screen(p0, p1, p2, dist, horizon)
     possible = possible & valid & (horizon > 0)
-    _, pick = lax.top_k(jnp.where(possible, -t_lb, -INF), EXACT_CONTACTS)
+    pick = _smallest(jnp.where(possible, t_lb, INF), EXACT_CONTACTS)
     t_exact = quartic_first_contact(
         p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick], TOUCH_TOL
     )
@@ -568,9 +580,14 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
         it, (s, shot, ptr, out) = carry
         return (ptr < n) | jnp.any((shot >= 0) & running(s))
 
+    def any_done(inner):
+        s, shot, ptr, out = inner
+        return jnp.any((shot < 0) | ~running(s))
+
     def body(carry):
         it, inner = carry
-        inner = lax.cond(it % refill_every == 0, refill, lambda c: c, inner)
+        # Refill only when a lane is free: fresh states cost as much as an event.
+        inner = lax.cond((it % refill_every == 0) & any_done(inner), refill, lambda c: c, inner)
         s, shot, ptr, out = inner
         return it + 1, (step(s), shot, ptr, out)
 

@@ -50,8 +50,9 @@ finite = dict(allow_nan=False, allow_infinity=False)
 )
 def test_first_contact_matches_sampling(p0, p1, p2, h):
     p0, p1, p2 = (np.array(x) for x in (p0, p1, p2))
-    if np.hypot(*p0) <= DIST + 1e-6:
-        p0 = p0 + np.array([DIST + 0.01, 0.0])
+    gap = np.hypot(*p0)
+    if gap <= DIST + 1e-6:  # start apart: pushed out along its direction (or +x)
+        p0 = (p0 / gap if gap > 0 else np.array([1.0, 0.0])) * (DIST + 0.01)
     t = float(solve(jnp.asarray(p0)[None], jnp.asarray(p1)[None], jnp.asarray(p2)[None],
                     jnp.asarray([h]))[0])
     want, step = sampled_first_contact(p0, p1, p2, DIST, h, n=200_001)

@@ -1,0 +1,211 @@
+"""``poolbot bench physics``: simulator speed and agreement with the pooltool reference.
+
+Plays the issue's candidate set — 360 angles × launch speeds 1.0, 2.5, 4.0 m/s = 1080 shots — on
+seeded random layouts of 16, 8 and 2 balls, and prints for each: shots per second (warm, best of
+``--repeats``), events per shot, and shots stopped by the event guard; then the compile time of the
+batch (first call minus a warm call, no persistent cache) and the per-shot median (the wall time of
+one shot simulated alone, which is what ``poolbot simulate`` waits for once compiled).
+
+With ``--pooltool PYTHON`` (an interpreter that has pooltool: ``shared/tools/install-pooltool``)
+the same shots of each layout also run through pooltool in the same run (``physics/pooltool_ref.py``
+in that interpreter) with the same table, ball parameters and simple models, and the benchmark
+prints pooltool's shots per second, the speed ratio, and how often the two agree on the first ball
+the cue ball touches and on the balls pocketed (same balls in the same pockets). For the comparison
+poolbot's sink speed is lifted out of the way: pooltool has no rattling out of fast balls.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from physics.errors import BadInput
+from physics.params import Params
+
+ANGLES = 360
+SPEEDS = (1.0, 2.5, 4.0)  # m/s
+LAYOUT_SIZES = (16, 8, 2)
+TARGET_SHOTS_PER_S = 10_000  # 16 balls, the issue's target on the 2-core CPU
+TARGET_COMPILE_S = 20.0
+MARGIN = 0.005  # m: gap kept between random balls and from the cushions
+SINGLE_SHOTS = 15  # shots timed one at a time for the per-shot median
+REF_DRIVER = Path(__file__).with_name("pooltool_ref.py")
+
+
+def register(p) -> None:
+    p.add_argument("--seed", type=int, default=0, help="layout seed (default 0)")
+    p.add_argument("--repeats", type=int, default=3, help="warm runs per layout, best kept")
+    p.add_argument(
+        "--pooltool", metavar="PYTHON", help="interpreter with pooltool: compare speed and outcomes"
+    )
+    p.add_argument(
+        "--pooltool-shots", type=int, default=1080, metavar="N",
+        help="shots of each layout given to pooltool (default all 1080; every 1080/N-th)",
+    )  # fmt: skip
+
+
+def random_layout(n: int, rng: np.random.Generator, params: Params) -> np.ndarray:
+    """``(16, 2)`` centres: ``n`` balls (the cue ball first) at random, not touching; NaN rows."""
+    L, W, R = params.table.length, params.table.width, params.ball.radius
+    lo, hi = np.array([R + MARGIN] * 2), np.array([L - R - MARGIN, W - R - MARGIN])
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        q = rng.uniform(lo, hi)
+        if all(np.hypot(*(q - p)) > 2 * R + MARGIN for p in pts):
+            pts.append(q)
+    balls = np.full((16, 2), np.nan)
+    ids = np.concatenate([[0], rng.permutation(np.arange(1, 16))[: n - 1]])
+    balls[ids] = pts
+    return balls
+
+
+def candidates() -> tuple[np.ndarray, np.ndarray]:
+    angles = np.tile(np.arange(ANGLES) * (2 * math.pi / ANGLES), len(SPEEDS))
+    speeds = np.repeat(np.array(SPEEDS, float), ANGLES)
+    return angles, speeds
+
+
+def _timed(fn):
+    start = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - start
+
+
+def run_pooltool(python: str, balls, angles, speeds, params: Params) -> dict:
+    """The shots through pooltool's own interpreter: its JSON result (see pooltool_ref.py)."""
+    req = {
+        "balls": [None if np.isnan(x) else [float(x), float(y)] for x, y in balls],
+        "angles": [float(a) for a in angles],
+        "speeds": [float(v) for v in speeds],
+        "table": {f: getattr(params.table, f) for f in ("length", "width", "corner_mouth",
+                                                         "side_mouth")},
+        "ball": {"radius": params.ball.radius, "mass": params.ball.mass},
+        "physics": {f: getattr(params.physics, f) for f in (
+            "sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
+            "gravity")},
+    }  # fmt: skip
+    try:
+        proc = subprocess.run(
+            [python, str(REF_DRIVER)], input=json.dumps(req), capture_output=True, text=True,
+            timeout=3600,
+        )  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise BadInput(
+            f"could not run pooltool with {python}: {exc}",
+            hint="make one with shared/tools/install-pooltool DIR and pass DIR/bin/python",
+        ) from exc
+    if proc.returncode != 0:
+        raise BadInput(
+            f"pooltool failed: {proc.stderr.strip()[-500:]}",
+            hint="check that this interpreter imports pooltool (install-pooltool makes one)",
+        )
+    return json.loads(proc.stdout)
+
+
+def compare(ours, ref: dict, pick: np.ndarray) -> dict:
+    """Agreement of poolbot's shots ``pick`` with pooltool's outcomes of the same shots."""
+    first = np.asarray(ref["first_contact"])
+    ok = first != -2  # shots pooltool raised on are left out
+    fc_same = ours.first_contact[pick] == first
+    pot_same = []
+    for row, dropped in zip(ours.pocket[pick], ref["pocketed"], strict=True):
+        mine = {(b, int(row[b])) for b in range(16) if row[b] >= 0}
+        pot_same.append(mine == {(int(b), int(p)) for b, p in dropped})
+    pot_same = np.array(pot_same)
+    return {
+        "shots": int(ok.sum()),
+        "pooltool_errors": int((~ok).sum()),
+        "first_contact_agree": float(fc_same[ok].mean()) if ok.any() else math.nan,
+        "pocketed_agree": float(pot_same[ok].mean()) if ok.any() else math.nan,
+        "both_agree": float((fc_same & pot_same)[ok].mean()) if ok.any() else math.nan,
+    }
+
+
+def main(args) -> int:
+    import physics
+    from app.cli import load_params
+
+    params = load_params(args)
+    if args.pooltool:
+        # pooltool sinks a ball at any speed: take poolbot's rattle-out out of the comparison.
+        params = params.with_values({"physics": {"sink_speed": 1e3}})
+    rng = np.random.default_rng(args.seed)
+    angles, speeds = candidates()
+    say = (lambda *a: None) if args.json else print
+    say(f"poolbot bench physics: {len(angles)} shots ({ANGLES} angles x {SPEEDS} m/s), "
+        f"seed {args.seed}")  # fmt: skip
+    report: dict = {"shots": len(angles), "seed": args.seed, "layouts": {}}
+    compile_s = None
+    layouts = {n: random_layout(n, rng, params) for n in LAYOUT_SIZES}
+    for n, balls in layouts.items():
+        first, t_first = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))
+        best = math.inf
+        for _ in range(max(1, args.repeats)):
+            out, t = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))
+            best = min(best, t)
+        if compile_s is None:
+            compile_s = max(t_first - best, 0.0)
+        entry = {
+            "shots_per_s": len(angles) / best,
+            "seconds": best,
+            "events_median": float(np.median(out.events)),
+            "events_max": int(out.events.max()),
+            "truncated": int(out.truncated.sum()),
+            "pocketed_per_shot": float((out.pocket >= 0).sum() / len(angles)),
+        }
+        report["layouts"][str(n)] = entry
+        say(f"  {n:2d} balls: {entry['shots_per_s']:8.0f} shots/s  ({best:.3f} s), events per "
+            f"shot median {entry['events_median']:.0f} max {entry['events_max']}, "
+            f"stopped by the guard {entry['truncated']}")  # fmt: skip
+        if args.pooltool:
+            step = max(1, len(angles) // max(1, args.pooltool_shots))
+            pick = np.arange(0, len(angles), step)
+            ref = run_pooltool(args.pooltool, balls, angles[pick], speeds[pick], params)
+            agree = compare(out, ref, pick)
+            pt_rate = len(pick) / ref["seconds"]
+            pt_cpu_rate = len(pick) / max(ref["cpu_seconds"], 1e-9)
+            agree.update({
+                "pooltool_version": ref["version"], "pooltool_shots_per_s": pt_rate,
+                "pooltool_cpu_shots_per_s": pt_cpu_rate,
+                "speed_ratio": entry["shots_per_s"] / pt_rate, "models": ref["models"],
+            })  # fmt: skip
+            entry["pooltool"] = agree
+            say(f"      pooltool {ref['version']}: {pt_rate:.0f} shots/s "
+                f"({pt_cpu_rate:.0f} per CPU second) on {len(pick)} shots; poolbot "
+                f"{agree['speed_ratio']:.1f}x; agree on first contact "
+                f"{100 * agree['first_contact_agree']:.1f} %, on balls pocketed "
+                f"{100 * agree['pocketed_agree']:.1f} %, both {100 * agree['both_agree']:.1f} %"
+                + (f" ({agree['pooltool_errors']} shots pooltool failed on)"
+                   if agree["pooltool_errors"] else ""))  # fmt: skip
+    balls16 = layouts[16]
+    single = []
+    physics.simulate(balls16, angles[:1], speeds[:1], params)  # compiles the small queue
+    for i in range(SINGLE_SHOTS):
+        j = (i * 71) % len(angles)
+        _, t = _timed(lambda j=j: physics.simulate(balls16, angles[j : j + 1],
+                                                   speeds[j : j + 1], params))  # fmt: skip
+        single.append(t)
+    report["compile_s"] = compile_s
+    report["per_shot_median_s"] = statistics.median(single)
+    report["targets"] = {
+        "shots_per_s_16": TARGET_SHOTS_PER_S, "compile_s": TARGET_COMPILE_S,
+        "met_speed": report["layouts"]["16"]["shots_per_s"] >= TARGET_SHOTS_PER_S,
+        "met_compile": compile_s <= TARGET_COMPILE_S,
+    }  # fmt: skip
+    say(f"  compile (first batch call, no cache): {compile_s:.1f} s")
+    say(f"  per-shot median (one shot alone, 16 balls): {1e3 * report['per_shot_median_s']:.1f} ms")
+    rate = report["layouts"]["16"]["shots_per_s"]
+    say(f"  target >= {TARGET_SHOTS_PER_S} shots/s for 16 balls: "
+        f"{'met' if rate >= TARGET_SHOTS_PER_S else 'not met'} ({rate:.0f}); compile <= "
+        f"{TARGET_COMPILE_S:.0f} s: {'met' if compile_s <= TARGET_COMPILE_S else 'not met'}")
+    if args.json:
+        json.dump(report, sys.stdout)
+        print()
+    return 0
