@@ -44,6 +44,8 @@ NO_SHOT_HINT = (
     "request, rearrange or check the table state, then press take-shot again"
 )
 
+INTERNAL_HINT = "this is a bug in poolbot; the traceback is in the server log"
+
 # (x, y, angle, power, on_sent(attempt)) → attempts until receipted
 ShotSender = Callable[..., int]
 
@@ -170,8 +172,7 @@ class Pipeline:
                 else:
                     self._run_chart(*data)
             except Exception as exc:  # a bug must not kill the worker: show it, keep serving
-                self._error(None, "internal", f"{type(exc).__name__}: {exc}",
-                            "this is a bug in poolbot; the traceback is in the server log")
+                self._error(None, "internal", f"{type(exc).__name__}: {exc}", INTERNAL_HINT)
                 traceback.print_exc()
             finally:
                 self._current = None
@@ -214,6 +215,8 @@ class Pipeline:
         except LinkTimeout as exc:
             stage = "photo" if exc.link == "camera" else "receipt"
             self._fail(tl, stage, exc.to_json())
+        except Exception as exc:
+            self._internal(tl, exc)
         finally:
             tl.skip(*tl.stages)
             self._publish_timeline()
@@ -226,6 +229,8 @@ class Pipeline:
         try:
             if self._vision_and_plan(tl, item, data) is not None:
                 tl.outcome = "planned"
+        except Exception as exc:
+            self._internal(tl, exc)
         finally:
             tl.skip(*tl.stages)
             self._publish_timeline()
@@ -280,6 +285,13 @@ class Pipeline:
                 tl.finish(s.name, "error", detail=error.get("detail", ""))
         tl.outcome = outcome
         self._error(tl.run, stage, error["detail"], error.get("hint", ""), error.get("error"))
+
+    def _internal(self, tl: Timeline, exc: Exception) -> None:
+        """A bug in a stage: the run ends as an error the user sees, the server keeps serving."""
+        stage = next((s.name for s in tl.stages.values() if s.state == "running"), "plan")
+        self._fail(tl, stage, {"error": "internal", "detail": f"{type(exc).__name__}: {exc}",
+                               "hint": INTERNAL_HINT})
+        traceback.print_exc()
 
     def _error(self, run: str | None, stage: str, detail: str, hint: str,
                code: str | None = None) -> None:

@@ -5,6 +5,7 @@ time, an unsolicited photo, and everything kept on disk."""
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 
@@ -129,3 +130,26 @@ def test_unsolicited_photo_is_planned_for_the_dashboard(services_factory, record
     assert tl["source"] == "frame" and tl["outcome"] == "planned", tl
     assert recorder.wait_for("plan", 1) is not None
     assert services.bridge.shots_sent == 0
+
+
+def test_a_bug_in_a_stage_ends_the_run_as_an_error_the_user_sees(services_factory, recorder,
+                                                                 monkeypatch):
+    services = start(services_factory, recorder)
+    sparse_table(services.robot)
+
+    def broken(image):
+        raise RuntimeError("detector exploded")
+
+    monkeypatch.setattr(services.vision, "detect", broken)
+    services.robot.press("shot")
+    tl = final_timeline(recorder, timeout=60)  # not left "running" forever
+    assert tl["outcome"] == "error"
+    assert stages(tl)["vision"]["state"] == "error"
+    error = recorder.wait_for("error", 1, lambda e: e["error"] == "internal")
+    assert error is not None and "detector exploded" in error["detail"] and error["hint"]
+    assert error["stage"] == "vision" and error["run"] == tl["run"]
+    assert services.bridge.shots_sent == 0
+    deadline = time.monotonic() + 5
+    while services.pipeline.busy and time.monotonic() < deadline:  # the next one is served
+        time.sleep(0.01)
+    assert not services.pipeline.busy
