@@ -1,6 +1,6 @@
 """The shot planner (the seed's InferenceEngine): table state + group → the shot to take, and why.
 
-``plan(balls, group, params, game)`` runs three stages, each one batched call of the simulator:
+``plan(balls, group, params, game)`` runs three stages, each batched through the simulator:
 
 1. **Sweep.** Every cue-ball direction at ``planner.angle_step_deg`` (default 0.25°, 1440 angles)
    plus the exact ghost-ball direction of every (legal ball, pocket), each at the three powers.
@@ -10,9 +10,10 @@
 2. **Robustness.** The ``robust_top`` best legal candidates (ranked by their score blended with
    the score of their angular neighbourhood, at least ``robust_separation_deg`` apart) are
    re-simulated ``robust_samples`` times each under the execution noise of ``params.noise``,
-   all samples in one call. The simulator takes one table state per batch, so the position error
-   (cue ball and object ball, σ_p) is folded into the aim error as ``√(σ_a² + (σ_p / d)²)``, ``d``
-   the gap from the cue ball to the ball it first touches.
+   aim error σ_a and speed error on each. The table state itself is known to σ_p per ball
+   (``noise.position``): the samples are spread over ``ROBUST_TABLES`` table states drawn
+   around the observed one (:func:`perturbed`), one simulator call each, so an object ball, a
+   blocker or a kissed ball a millimetre off is part of the estimate.
 3. **Position play.** Every noisy sample that pots and keeps the visit going adds
    ``weight_position ×`` the cheap next-shot chance from where its cue ball stopped
    (``physics.position``). The shot with the best expected score wins (ties: the higher success
@@ -32,12 +33,15 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 
 from physics import position, robot, rules, table_state
 from physics.errors import BadInput
 from physics.params import Params
+
+ROBUST_TABLES = 4  # table states sampled around the observed one for the robustness stage
 
 NO_SHOT_HINT = (
     "no shot will be sent: move the cue ball or press cancel; check the table state "
@@ -85,6 +89,46 @@ def _simulate(balls, angles, speeds, params, paths=False):
     from physics import simulate
 
     return simulate(balls, angles, speeds, params, paths=paths)
+
+
+def perturbed(balls: np.ndarray, sigma: float, rng, params: Params) -> np.ndarray:
+    """A table state as it may really be, given the observed ``balls``: every ball displaced by
+    σ ``sigma`` per axis and kept on the cloth; a pair the noise pushed into each other (closer
+    than ``2R`` and than they were) keeps its observed centres."""
+    R, L, W = params.ball.radius, params.table.length, params.table.width
+    out = balls + sigma * rng.standard_normal(balls.shape)
+    out[:, 0] = np.clip(out[:, 0], R, L - R)
+    out[:, 1] = np.clip(out[:, 1], R, W - R)
+    seen = np.linalg.norm(balls[:, None] - balls[None], axis=-1)
+    for _ in range(16):
+        d = np.linalg.norm(out[:, None] - out[None], axis=-1)
+        bad = (d < np.minimum(2 * R, seen) - 1e-12) & ~np.eye(16, dtype=bool)
+        bad = bad.any(axis=1)  # NaN rows (absent balls) compare False
+        if not bad.any():
+            break
+        out[bad] = balls[bad]
+    return out
+
+
+def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, params: Params):
+    """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` (one
+    simulator call per table); the outcome fields the rules and position play read, flat
+    ``(K·S, …)`` in sample order."""
+    K, S = angles.shape
+    n = len(tables)
+    order = np.arange(K * S).reshape(K, S)
+    out = {}
+    for t, table in enumerate(tables):
+        idx = order[:, t::n].ravel()
+        if len(idx) == 0:
+            continue
+        sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], params)
+        for name in ("final", "pocket", "first_contact", "cushion_after_contact"):
+            v = np.asarray(getattr(sim, name))
+            if name not in out:
+                out[name] = np.zeros((K * S, *v.shape[1:]), v.dtype)
+            out[name][idx] = v
+    return SimpleNamespace(**out)
 
 
 def _circular_smooth(values: np.ndarray, sigma_steps: float) -> np.ndarray:
@@ -234,24 +278,17 @@ def plan(
     slots = chosen
 
     rng = np.random.default_rng(cfg.seed)
-    fc = sweep.first_contact[slots]
-    gap = np.where(
-        fc >= 0,
-        np.linalg.norm(balls[np.maximum(fc, 0)] - balls[0], axis=-1) - 2 * params.ball.radius,
-        1.0,
-    )
     sigma_a = math.radians(noise.angle_deg)
-    sigma = np.sqrt(sigma_a**2 + (noise.position / np.maximum(gap, 0.01)) ** 2)
-    noisy_angles = angles[slots, None] + sigma[:, None] * rng.standard_normal((K, S))
+    noisy_angles = angles[slots, None] + sigma_a * rng.standard_normal((K, S))
     noisy_speeds = speeds_of[powers[slots] - 1, None] * (
         1 + noise.speed_rel * rng.standard_normal((K, S))
     )
     noisy_speeds = np.maximum(noisy_speeds, 0.0)
-    robust = _simulate(
-        balls, np.mod(noisy_angles.ravel(), 2 * math.pi), noisy_speeds.ravel(), params
-    )
+    n_tables = ROBUST_TABLES if noise.position > 0 else 1
+    tables = [perturbed(balls, noise.position, rng, params) for _ in range(n_tables)]
+    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, params)
     rv = game_rules.judge(robust, present, group, params)
-    counts.update(robust_candidates=len(chosen), samples=K * S)
+    counts.update(robust_candidates=len(chosen), samples=K * S, robust_tables=n_tables)
     timings["robust"] = time.perf_counter() - t0
 
     # --- position play ---------------------------------------------------------------------

@@ -122,3 +122,28 @@ def test_bad_input_is_refused_with_a_hint():
     with pytest.raises(BadInput) as e:
         plan(overlapping, "solids", FAST)
     assert e.value.hint
+
+
+def test_perturbed_tables_stay_valid_and_near_the_observed_one():
+    from physics import table_state
+    from physics.planner import perturbed
+
+    balls = straight_in()
+    balls[2] = balls[1] + (2 * R, 0.0)  # touching: noise must not push them into each other
+    balls[3] = (R, R + 0.3)  # on the cushion: noise must not push it off the cloth
+    rng = np.random.default_rng(0)
+    moved = []
+    for _ in range(50):
+        t = perturbed(balls, FAST.noise.position, rng, FAST)
+        table_state.validate(t, FAST)
+        assert np.array_equal(np.isnan(t), np.isnan(balls))
+        assert np.linalg.norm(t[1] - t[2]) >= 2 * R - 1e-12 and t[3, 0] >= R
+        moved.append(np.nanmax(np.abs(t - balls)))
+    assert 0 < np.median(moved) < 6 * FAST.noise.position
+
+
+def test_robust_stage_samples_several_table_states():
+    p = plan(straight_in(), "solids", FAST, paths=False)
+    assert p.counts["robust_tables"] > 1
+    exact = FAST.with_values({"noise": {"position": 0.0}})
+    assert plan(straight_in(), "solids", exact, paths=False).counts["robust_tables"] == 1
