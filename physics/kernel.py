@@ -60,7 +60,7 @@ U_SNAP = 1e-4  # m/s
 TOUCH_TOL = 1e-9  # m: bodies this close count as touching
 LINE_TOL = 1e-10  # m: a centre this close to a line is on it
 T_MIN = 1e-12  # s: roots closer than this to now are the contact just handled
-EXACT_CONTACTS = 4  # contacts solved exactly per event; the rest of those possible wait
+EXACT_CONTACTS = 2  # contacts solved exactly per event; the rest of those possible wait
 # Collisions of a ball again within this time of its last one are elastic (the "TC model" of
 # granular event-driven simulation): it stops inelastic collapse, an endless geometric series of
 # ever closer contacts of balls pressed together by friction, and never adds energy.
@@ -562,18 +562,20 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
                        s.events, running(s))
         return jax.tree.map(lambda o, x: o.at[row].set(x, mode="drop"), out, vals)
 
+    fills = max(1, lanes // refill_every)  # fresh states made per refill, at most
+
     def refill(carry):
         s, shot, ptr, out = carry
         done = (shot < 0) | ~running(s)
         out = write(out, shot, s, done & (shot >= 0))
-        new = ptr + jnp.cumsum(done) - 1
-        take = done & (new < n)
-        idx = jnp.clip(new, 0, q - 1)
-        fresh = init(angles[idx], speeds[idx])
-        s = jax.tree.map(
-            lambda f, o: jnp.where(take.reshape((-1,) + (1,) * (f.ndim - 1)), f, o), fresh, s
-        )
-        shot = jnp.where(take, new, jnp.where(done, -1, shot))
+        rank = jnp.cumsum(done) - 1  # among the free lanes
+        take = done & (ptr + rank < n) & (rank < fills)
+        # The k-th lane taken gets shot ptr + k; only those lanes get a fresh state computed.
+        slots = jnp.nonzero(take, size=fills, fill_value=lanes)[0]
+        ids = ptr + jnp.arange(fills)
+        fresh = init(angles[jnp.clip(ids, 0, q - 1)], speeds[jnp.clip(ids, 0, q - 1)])
+        s = jax.tree.map(lambda o, f: o.at[slots].set(f, mode="drop"), s, fresh)
+        shot = jnp.where(done, -1, shot).at[slots].set(ids, mode="drop")
         return s, shot, ptr + jnp.sum(take), out
 
     def cond(carry):
