@@ -51,6 +51,15 @@ SEED_SPACING = 0.4  # seeds closer than this (radii) to an earlier seed are drop
 SEED_SKIP = 0.6  # seeds this close (radii) to a fitted ball are not fitted again
 OVERLAP_SLACK = 0.002  # m: two fits closer than 2R - this are one ball (the better kept)
 HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
+RESEED_BLOB = 0.3  # unexplained blob: distance-transform peak of at least this (radii) ...
+RESEED_MAX = 12  # ... the largest few on the playing surface, each fitted from its peak and
+# from RESEED_STARTS points on each ring around it
+RESEED_STARTS = 6
+RESEED_REACH = (0.4, 0.8)  # R: the rings of starts around the peak
+RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on a first look)
+RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond its outline
+RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
+RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
 
@@ -137,12 +146,72 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
             fit = _restart(image_bgr, cam, fit, params)
         if fit is not None:
             fits.append(fit)
-    fits.sort(key=lambda f: -f.support)
+    kept = _dedupe(fits, R)
+    # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
+    # e.g. on a stripe's white cap or between touching balls), fitted from several starts
+    reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
+        work, view.cloth_lab, mask, kept, r_min * k, (kx, ky), (x0, y0))]
+    reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
+    for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
+        best = None
+        for start in _starts_around(xy, R):
+            fit = fit_ball(image_bgr, cam, start, params)
+            if fit is not None and (best is None or fit.support > best.support):
+                best = fit
+            if best is not None and best.support >= RESTART_BELOW:
+                break
+        if best is not None and best.support >= RESEED_SUPPORT and all(
+                np.linalg.norm(best.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
+            kept.append(best)  # a new ball, never one in place of a ball fitted before
+    return kept
+
+
+def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
+    """Fits closer than a ball's diameter are one ball: the best supported is kept."""
     kept: list[BallFit] = []
-    for f in fits:
+    for f in sorted(fits, key=lambda f: -f.support):
         if all(np.linalg.norm(f.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(f)
     return kept
+
+
+def _starts_around(xy: np.ndarray, R: float) -> list[np.ndarray]:
+    """The point, then rings around it (a fit converges from about R/2 off the centre)."""
+    starts = [xy]
+    for reach in RESEED_REACH:
+        starts += [xy + reach * R * np.array([math.cos(a), math.sin(a)])
+                   for a in np.linspace(0, 2 * math.pi, RESEED_STARTS, endpoint=False)]
+    return starts
+
+
+def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) -> list:
+    """Full-resolution pixels of blob peaks (unlike the cloth) outside every fitted ball,
+    largest first."""
+    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+    far = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    # against the local cloth colour (uneven light), a ball coloured like the cloth stands out
+    # by its shading: the cloth's colour here is a blur of the pixels near the cloth's colour
+    cloth = ((far < BLOB_COLOUR) & (mask > 0)).astype(np.float32)
+    sigma = RESEED_LIGHT * r_min
+    size = (2 * int(sigma) + 1,) * 2
+    local = cv2.boxFilter(lab * cloth[..., None], -1, size)
+    local /= cv2.boxFilter(cloth, -1, size)[..., None] + 1e-6
+    unlike = (np.linalg.norm(lab - local, axis=-1) > RESEED_COLOUR) & (mask > 0)
+    unlike = cv2.morphologyEx(unlike.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    kx, ky = scale
+    for f in fits:  # each fitted ball, with its shadow's rim, explains its pixels
+        outline = (f.outline - origin + 0.5) * [kx, ky] - 0.5
+        centre = outline.mean(axis=0)
+        grown = centre + RESEED_GROW * (outline - centre)
+        cv2.fillPoly(unlike, [np.round(grown).astype(np.int32)], 0)
+    dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
+    size = max(3, int(2 * r_min) | 1)
+    peaks = (dist >= cv2.dilate(dist, np.ones((size, size), np.uint8)))
+    peaks &= dist >= RESEED_BLOB * r_min
+    ys, xs = np.nonzero(peaks)
+    order = np.argsort(-dist[ys, xs])
+    seeds = _thin([np.array([xs[i], ys[i]], float) for i in order], r_min)
+    return [(q + 0.5) / [kx, ky] - 0.5 + origin for q in seeds]
 
 
 def _thin(seeds: list, spacing: float) -> list:
