@@ -133,10 +133,8 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     seeds = [] if circles is None else list(circles[0, :, :2])
     seeds += _blob_seeds(work, view.cloth_lab, mask, r_min * k)
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
-    if not seeds:
-        return []
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
-    starts = (np.array(seeds) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
+    starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     fits: list[BallFit] = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):

@@ -33,7 +33,8 @@ SAMPLE_SHRINK = 0.8  # colours are read inside this share of a ball's radius
 POCKET_RING = (1.8, 2.6)  # radii: the ring around a blob looked at for rail beyond the field
 POCKET_OUTSIDE = 0.05  # share of that ring off the field, at least, for a pocket ...
 POCKET_BRIGHT = 0.46  # ... whose brightest tenth is darker than this share of the cue's white
-CUE_WHITENESS = 90.0  # LAB L - 2·chroma (median, 8-bit) a cue ball reaches, at least
+CUE_PERCENTILE = 25  # the cue's whiteness: this percentile of its pixels' L - 2·chroma ...
+CUE_WHITENESS = 90.0  # ... is at least this (8-bit LAB)
 EIGHT_CHROMA = 24.0  # the eight ball: 90th-percentile LAB chroma at most ...
 EIGHT_LIGHTNESS = 75.0  # ... and median LAB L at most
 WHITE_AB = 25.0  # a pixel is the cue's white: within this LAB (a, b) distance of the cue ...
@@ -158,9 +159,10 @@ def _chroma(px: np.ndarray) -> np.ndarray:
 
 
 def _cue(labs: list[np.ndarray]) -> int | None:
-    """The whitest ball (median L − 2·chroma), if it is white enough to be the cue."""
-    scores = [float(np.median(px[:, 0] - 2 * _chroma(px))) if len(px) else -np.inf
-              for px in labs]
+    """The whitest ball, if it is white enough to be the cue: a low percentile of L − 2·chroma
+    (a stripe seen from its white pole still shows its coloured band; the cue nowhere does)."""
+    scores = [float(np.percentile(px[:, 0] - 2 * _chroma(px), CUE_PERCENTILE)) if len(px)
+              else -np.inf for px in labs]
     if not scores:
         return None
     i = int(np.argmax(scores))

@@ -169,3 +169,43 @@ def test_cli_detect_bad_file_exits_2(tmp_path, capsys):
     bad.write_text("not a photo")
     assert cli(["detect", str(bad)]) == 2
     assert "hint:" in capsys.readouterr().err
+
+
+def test_second_pass_finds_balls_the_first_seeds_missed(oblique, monkeypatch):
+    """With no first-pass seeds at all, the blobs no fit explains still yield every ball."""
+    import vision.balls as balls
+
+    truth, image, _ = oblique
+    monkeypatch.setattr(balls, "_blob_seeds", lambda *a: [])
+    monkeypatch.setattr(balls, "HOUGH_VOTES", 10_000)
+    fits = balls.find_balls(image, find_table(image, PARAMS), PARAMS)
+    present = truth[~np.isnan(truth[:, 0])]
+    assert len(fits) == len(present)
+    err = np.linalg.norm(present[:, None] - np.array([f.xy for f in fits])[None], axis=-1)
+    assert err.min(axis=1).max() < CENTRE_TOLERANCE_M
+
+
+@pytest.mark.parametrize("cloth, elevation", [("teal", 50), ("blue", 90)])
+def test_image_space_finds_and_categorises_balls(cloth, elevation):
+    """The detector for unknown tables (broadcast frames): every ball and nothing else (two
+    balls by corner pockets), cue and eight named, solids and stripes told apart (one slip
+    allowed at this small size). Its pocket rejection is measured on the real frames by the
+    bench."""
+    from vision.bench import kind
+    from vision.image_space import find_balls_in_image
+
+    truth = spread_layout()
+    truth[2], truth[12] = (0.12, 0.1), (1.72, 0.82)  # two balls near corner pockets
+    image, cam = render_scene(truth, PARAMS, elevation, -90, cloth, 3, 1024, 576)
+    found = find_balls_in_image(image)
+    present = np.flatnonzero(~np.isnan(truth[:, 0]))
+    assert len(found) == len(present)
+    px = cam.project(np.column_stack([truth[present], np.full(len(present), PARAMS.ball.radius)]))
+    got = np.array([f[0] for f in found])
+    nearest = np.linalg.norm(px[:, None] - got[None], axis=-1).argmin(axis=1)
+    assert len(set(nearest)) == len(present)
+    assert np.linalg.norm(px - got[nearest], axis=1).max() < 0.5 * np.mean([f[1] for f in found])
+    cats = [found[k][2] for k in nearest]
+    want = [kind(int(n)) for n in present]
+    assert cats[list(present).index(0)] == "cue" and cats[list(present).index(8)] == "eight"
+    assert sum(c != w for c, w in zip(cats, want, strict=True)) <= 1, cats
