@@ -36,6 +36,8 @@ from physics.params import Params
 
 BUTTONS = ("move", "cancel", "shot", "stop")
 JPEG_QUALITY = 90
+PRESS_HOLD_S = 0.25  # s of real time a virtual button is held down
+MIN_HOLD_US = 100_000  # µs of machine time, the firmware host's own press
 # The virtual camera's frame: a phone's video-frame size, what the camera page sends too; the
 # full 12 MP still of params.camera takes seconds to render on a small PC.
 PHOTO_WIDTH, PHOTO_HEIGHT = 1280, 960
@@ -57,6 +59,15 @@ def firmware_config(params: Params, time_scale: float = 1.0):
         "receipt_timeout": params.serial.receipt_timeout * time_scale,
         "shot_timeout": DEFAULTS["shot_timeout"] * time_scale,
     })
+
+
+def press_held(host, button: str, time_scale: float = 1.0) -> None:
+    """Press a button of a ``firmware.host.HostRobot`` for a finger's press in real time,
+    however fast its machine runs: the firmware counts a press only once it has read it down
+    for its debounce time, and a press of a few ms of real time (100 ms of machine time at 20×)
+    is missed whenever the firmware's thread is not scheduled in that window."""
+    hold_us = max(MIN_HOLD_US, int(PRESS_HOLD_S * 1e6 * time_scale))
+    host.machine.press(button, hold_us=hold_us)
 
 
 class VirtualGame:
@@ -140,7 +151,7 @@ class VirtualRobot:
             return
         if button not in BUTTONS:
             raise ValueError(f"unknown button {button!r}")
-        self.machine.press(button)
+        press_held(self.machine, button, self.time_scale)
 
     def status(self) -> dict:
         with self._lock:

@@ -64,7 +64,7 @@ def fast_params() -> Params:
 def firmware_link(fast_params):
     """``start(fault=None) -> (link, robot, events)``: the firmware on a simulated machine over a
     pty pair (``link.paths[1]`` is the PC end); closed after the test."""
-    from app.virtual_robot import firmware_config
+    from app.virtual_robot import firmware_config, press_held
     from firmware.host import HostRobot, PtyLink
 
     opened = []
@@ -75,6 +75,7 @@ def firmware_link(fast_params):
         robot = HostRobot(link.paths[0], firmware_config(params, MACHINE_TIME_SCALE), events,
                           time_scale=MACHINE_TIME_SCALE)
         robot.start()
+        robot.press = lambda button: press_held(robot, button, MACHINE_TIME_SCALE)
         opened.append((link, robot))
         assert events.wait_for("state", 5, lambda d: d.get("state") == "idle"), "no homing"
         return link, robot, events

@@ -75,6 +75,20 @@ def live_server(tmp_path, web_params):
         services.close()
 
 
+def _diagnosis(services) -> str:
+    p = services.pipeline
+    recent = [{k: v for k, v in e.items() if k not in ("plan", "sweep", "detection", "status")}
+              for e in services.hub.history()[-25:]]
+    return (f"timeline={p.timeline.to_json() if p.timeline else None} errors={list(p.errors)} "
+            f"robot={services.robot.state if services.robot else None} events={recent}")
+
+
+@pytest.fixture
+def diagnosis():
+    """``diagnosis(services) -> str``: what the server saw, for a failure message."""
+    return _diagnosis
+
+
 @pytest.fixture(scope="session")
 def browser_factory():
     """``launch(extra_args) -> Browser``: headless Debian Chromium; closed at the end."""

@@ -42,7 +42,7 @@ def fake_video(tmp_path, web_params):
 
 
 def test_camera_page_sends_the_frame_the_server_plans_from(live_server, browser_factory,
-                                                          fake_video):
+                                                          fake_video, diagnosis):
     video, balls = fake_video
     base, services = live_server(camera="phone")  # photos come from camera pages only
     services.robot.set_table(balls)
@@ -62,7 +62,12 @@ def test_camera_page_sends_the_frame_the_server_plans_from(live_server, browser_
     recorded = []
     services.hub.listen(recorded.append)
     services.robot.press("shot")  # the machine's button: 55 → capture request → the page
-    page.wait_for_selector("body[data-sent='1']", timeout=PIPELINE_WAIT_MS)
+    try:
+        page.wait_for_selector("body[data-sent='1']", timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        log = page.locator("#camera-log").inner_text()
+        raise AssertionError(f"the page sent no frame; page log: {log!r}; server: "
+                             f"{diagnosis(services)}") from exc
     page.wait_for_function(
         "() => document.querySelector('#camera-log li')?.textContent.includes('capture')",
         timeout=PAGE_WAIT_MS)
@@ -77,7 +82,7 @@ def test_camera_page_sends_the_frame_the_server_plans_from(live_server, browser_
         page.wait_for_timeout(200)
         deadline_ms -= 200
     tl = outcome()
-    assert tl is not None and tl["outcome"] == "sent", tl
+    assert tl is not None and tl["outcome"] == "sent", diagnosis(services)
     assert services.camera.status()["frames"] >= 1
     # The plan was made from the page's frame: a ball was found at every ball of the table
     # (which ball is which is the vision stage's own test).

@@ -41,12 +41,18 @@ def test_dashboard_loads_and_draws_the_table(live_server, browser_factory):
     assert errors == []
 
 
-def test_take_shot_on_the_dashboard_runs_the_pipeline(live_server, browser_factory):
+def test_take_shot_on_the_dashboard_runs_the_pipeline(live_server, browser_factory,
+                                                       diagnosis):
     base, services = live_server()
     sparse_table(services.robot)
     page, errors = open_dashboard(browser_factory(), base, PHONE)
     page.click("#btn-shot")
-    page.wait_for_selector(".timeline-head.outcome-sent", timeout=PIPELINE_WAIT_MS)
+    try:
+        head = page.wait_for_selector(".timeline-head:not(.outcome-running)",
+                                      timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        raise AssertionError(f"no outcome on the dashboard; server: {diagnosis(services)}") from exc
+    assert "outcome-sent" in head.get_attribute("class"), diagnosis(services)
     for stage in ("request", "photo", "vision", "plan", "sent", "receipt"):
         cls = page.locator(f".stage[data-stage='{stage}']").get_attribute("class")
         assert "stage-done" in cls, (stage, cls)
