@@ -162,6 +162,11 @@ def main(args) -> int:
             ("real frames category accuracy", f"{f['category']:.1%}", ">= 90%",
              f["category"] >= TARGETS["frames_category"]),
         ]
+        for cat, row in f.get("confusion", {}).items():
+            n = sum(row.values())
+            wrong = ", ".join(f"{k} {v}" for k, v in sorted(row.items()) if k != cat)
+            rows.append((f"  real {cat}: right (called instead)",
+                         f"{row.get(cat, 0)}/{n}", f"({wrong or 'none'})", None))
     for name, value, target, ok in rows:
         mark = "" if ok is None else ("  met" if ok else "  NOT met")
         print(f"  {name:<44} {value:>10}  {target:<10}{mark}")
