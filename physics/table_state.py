@@ -4,6 +4,10 @@ Reading validates the state against the table (DESIGN.md): wrong line count, tex
 numbers, a centre off the table or inside a pocket mouth, two balls overlapping by more than
 2 mm, no cue ball. Each problem is a :class:`BadInput` naming the line and carrying the seed's
 troubleshooting hints (seed §8.2.1). JSON (``[[x, y] or null × 16]``) goes through the same checks.
+
+Decision (DESIGN.md says a resting centre lies in ``[R, L−R] × [R, W−R]``): a ball may also rest
+hanging in a pocket's mouth — past the cushion line, between the jaws, in front of the drop line,
+touching neither jaw. Real balls stop there, and so do the simulator's; such a state is valid.
 """
 
 from __future__ import annotations
@@ -116,18 +120,20 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
     for n in np.flatnonzero(present):
         x, y = balls[n]
         e = EDGE_TOLERANCE
-        if not (R - e <= x <= L - R + e and R - e <= y <= W - R + e):
-            raise BadInput(
-                f"ball {n} at ({x:.4f}, {y:.4f}) is off the table "
-                f"(centres lie in [{R:.4f}, {L - R:.4f}] × [{R:.4f}, {W - R:.4f}] m)",
-                hint="balls in view but off the table confuse the camera: " + HINT_VISION,
-                code="invalid_table_state",
-            )
         pocket = in_pocket(x, y, params)
         if pocket >= 0:
             raise BadInput(
                 f"ball {n} at ({x:.4f}, {y:.4f}) is inside the mouth of pocket {pocket}",
                 hint="a ball there has fallen in: take it out, or " + HINT_VISION,
+                code="invalid_table_state",
+            )
+        inside = R - e <= x <= L - R + e and R - e <= y <= W - R + e
+        if not inside and not in_mouth(x, y, params, e):
+            raise BadInput(
+                f"ball {n} at ({x:.4f}, {y:.4f}) is off the table "
+                f"(centres lie in [{R:.4f}, {L - R:.4f}] × [{R:.4f}, {W - R:.4f}] m, or hang "
+                "between the jaws of a pocket)",
+                hint="balls in view but off the table confuse the camera: " + HINT_VISION,
                 code="invalid_table_state",
             )
     idx = np.flatnonzero(present)
@@ -161,6 +167,32 @@ def in_pocket(x: float, y: float, params: Params) -> int:
         if abs(x - L / 2) < h and (y < 0 or y > W):
             return 1 if y < 0 else 4
     return -1
+
+
+def in_mouth(x: float, y: float, params: Params, tol: float = EDGE_TOLERANCE) -> bool:
+    """Whether centre (x, y) hangs in a pocket's mouth: between the jaws (touching neither, to
+    ``tol``), in front of the drop line."""
+    t, R = params.table, params.ball.radius
+    L, W = t.length, t.width
+    if in_pocket(x, y, params) >= 0:
+        return False
+    c = t.corner_mouth / math.sqrt(2)
+    h = t.side_mouth / 2
+    mouths = []  # (jaw, jaw, inside the channel)
+    if t.corner_mouth > 0:
+        for px, py in ((0, 0), (L, 0), (L, W), (0, W)):
+            u, w = abs(x - px), abs(y - py)
+            sx, sy = (1 if px == 0 else -1), (1 if py == 0 else -1)
+            jaws = ((px + sx * c, py), (px, py + sy * c))
+            mouths.append((jaws, u <= c + tol and w <= c + tol))
+    if t.side_mouth > 0:
+        for py in (0.0, W):
+            jaws = ((L / 2 - h, py), (L / 2 + h, py))
+            mouths.append((jaws, abs(x - L / 2) < h and -tol <= y <= W + tol))
+    for jaws, channel in mouths:
+        if channel and all(math.hypot(x - jx, y - jy) >= R - tol for jx, jy in jaws):
+            return True
+    return False
 
 
 def format_state(balls: np.ndarray) -> str:
