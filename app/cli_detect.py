@@ -1,4 +1,9 @@
-"""``poolbot detect IMAGE -o state.txt [--draw out.png] [--json]``: the vision stage alone."""
+"""``poolbot detect IMAGE -o state.txt [--draw out.png] [--json]``: the vision stage alone.
+
+``poolbot detect IMAGE --known STATE --save-archetypes colours.json`` instead measures the ball
+colours from a photo of a known layout (e.g. a rack placed by hand) and saves them; later runs
+use them with ``--archetypes colours.json``.
+"""
 
 from __future__ import annotations
 
@@ -16,6 +21,10 @@ def register(sub) -> None:
     p.add_argument("--calibration", metavar="JSON",
                    help='saved corners {"corners": [[u, v] × 4]} in table order')
     p.add_argument("--archetypes", metavar="JSON", help="ball colours from a calibration")
+    p.add_argument("--known", metavar="STATE",
+                   help="the table state in the photo: measure the ball colours from it")
+    p.add_argument("--save-archetypes", metavar="JSON",
+                   help="with --known: where to save the measured ball colours")
     add_common(p)
     p.set_defaults(func=main)
 
@@ -43,6 +52,8 @@ def main(args) -> int:
         except (OSError, ValueError) as exc:
             raise BadInput(f"calibration file unreadable: {exc}",
                            hint='write {"corners": [[u, v], …]}') from None
+    if args.known or args.save_archetypes:
+        return _calibrate(args, params, image, calibration)
     table = arch.load(args.archetypes) if args.archetypes else None
     found = detect(image, params, calibration, table)
     if args.output:
@@ -58,4 +69,27 @@ def main(args) -> int:
             print(table_state.format_state(found.balls), end="")
         for w in found.warnings:
             print(f"warning: {w}")
+    return 0
+
+
+def _calibrate(args, params, image, calibration) -> int:
+    from physics import table_state
+    from physics.errors import BadInput
+    from vision import archetypes as arch
+    from vision.identify import calibrate_archetypes
+
+    if not (args.known and args.save_archetypes):
+        raise BadInput("--known and --save-archetypes go together",
+                       hint="poolbot detect PHOTO --known STATE --save-archetypes colours.json")
+    known = table_state.read(args.known, params)
+    table = calibrate_archetypes(image, known, params, calibration)
+    try:
+        arch.save(table, args.save_archetypes)
+    except OSError as exc:
+        raise BadInput(f"cannot write {args.save_archetypes}: {exc.strerror}",
+                       hint="give a path in a writable folder") from None
+    if args.json:
+        print(json.dumps({"archetypes": {str(k): v for k, v in table.items()}}))
+    else:
+        print(f"ball colours measured from {args.image}, saved to {args.save_archetypes}")
     return 0

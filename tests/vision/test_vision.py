@@ -209,3 +209,31 @@ def test_image_space_finds_and_categorises_balls(cloth, elevation):
     want = [kind(int(n)) for n in present]
     assert cats[list(present).index(0)] == "cue" and cats[list(present).index(8)] == "eight"
     assert sum(c != w for c, w in zip(cats, want, strict=True)) <= 1, cats
+
+
+def test_cli_archetypes_from_a_known_layout(tmp_path, capsys):
+    """Colours measured from one photo of a known layout, saved, then used to detect."""
+    from vision.archetypes import ARCHETYPES, load
+
+    truth = spread_layout()
+    state = tmp_path / "known.txt"
+    table_state.write(state, truth)
+    photo = tmp_path / "rack.png"
+    image = render(truth, PARAMS, 60, -90, "blue", 4, WIDTH, HEIGHT, light=0.8)
+    cv2.imwrite(str(photo), image)
+    colours = tmp_path / "colours.json"
+    assert cli(["detect", str(photo), "--known", str(state), "--save-archetypes",
+                str(colours)]) == 0
+    table = load(colours)
+    measured = {n if n <= 8 else n - 8 for n in np.flatnonzero(~np.isnan(truth[:, 0])) if n}
+    for base in range(1, 9):
+        moved = np.linalg.norm(np.subtract(table[base], ARCHETYPES[base]))
+        assert (moved > 0) == (base in measured) and moved < 30, (base, moved)
+    capsys.readouterr()
+    assert cli(["detect", str(photo), "--archetypes", str(colours), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    balls = np.array([b if b else [np.nan] * 2 for b in doc["balls"]])
+    present = ~np.isnan(truth[:, 0])
+    assert (~np.isnan(balls[:, 0]) == present).all()
+    assert np.linalg.norm(balls[present] - truth[present], axis=1).max() < CENTRE_TOLERANCE_M
+    assert cli(["detect", str(photo), "--known", str(state)]) == 2
