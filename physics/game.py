@@ -86,9 +86,7 @@ class GameRecord:
 
     def _apply(self, game_rules, shooter, pocketed, foul, before, event) -> None:
         if game_rules.EIGHT in pocketed:
-            shooter_group = self.group if shooter == "robot" else game_rules.other_group(
-                self.group
-            )
+            shooter_group = self.group if shooter == "robot" else game_rules.other_group(self.group)
             was_on = (
                 shooter != "break"
                 and shooter_group != "open"
@@ -115,4 +113,3 @@ class GameRecord:
             "result": self.result,
             "shots": len(self.history) - 1 if self.history else 0,
         }
-

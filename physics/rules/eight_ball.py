@@ -88,8 +88,10 @@ def touched_a_ball(first_contact: np.ndarray) -> np.ndarray:
 
 
 def legal_first_contact(first_contact: np.ndarray, legal: frozenset[int]) -> np.ndarray:
-    return np.isin(np.asarray(first_contact), sorted(legal)) if legal else np.zeros(
-        np.shape(first_contact), bool
+    return (
+        np.isin(np.asarray(first_contact), sorted(legal))
+        if legal
+        else np.zeros(np.shape(first_contact), bool)
     )
 
 
