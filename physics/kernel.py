@@ -70,6 +70,7 @@ T_COLLAPSE = 1e-3  # s
 # slower than V_CREEP (it would stop within 2 mm anyway), stops, and the other bounces off it.
 V_PRESS = 5e-3  # m/s
 V_CREEP = 2e-2  # m/s
+V_WEDGE = 5e-2  # m/s: see apply_event (a ball this slow stops within 13 mm anyway)
 
 
 class Consts(NamedTuple):
@@ -260,10 +261,22 @@ def _chord_screen(p0, p1, p2, dist, horizon):
     reach = dist + _norm(p2) * h * h / 4.0 + TOUCH_TOL
     possible = jnp.sum(closest * closest, -1) <= reach * reach
     # Lower bound: the gap closes at most at |p1| + 2|p2| t.
-    gap = jnp.maximum(_norm(p0) - dist, 0.0)
+    d0 = _norm(p0)
+    gap = jnp.maximum(d0 - dist, 0.0)
     b, a = _norm(p1), _norm(p2)
     t_lb = 2.0 * gap / (b + jnp.sqrt(b * b + 4.0 * a * gap) + 1e-300)
-    return possible, jnp.minimum(t_lb, h)
+    # A second exact test and bound: the distance is at least the projection on the first line of
+    # centres, d0 + ṙ t + q t². It matters for bodies touching now and moving apart, which the
+    # bound above puts at 0: they cannot meet before that projection falls back to ``dist``.
+    n0 = p0 / jnp.where(d0 > 0, d0, 1.0)[..., None]
+    rdot = jnp.sum(n0 * p1, -1)
+    q = jnp.sum(n0 * p2, -1)
+    closing_now = (d0 - dist <= TOUCH_TOL) & (rdot <= 0)
+    t_proj = jnp.where(
+        closing_now, 0.0, quadratic_first_crossing(d0 - dist, rdot, 2.0 * q, h, 0.0)
+    )
+    possible = possible & jnp.isfinite(t_proj)
+    return possible, jnp.minimum(jnp.maximum(t_lb, jnp.where(possible, t_proj, 0.0)), h)
 
 
 def _smallest(x, count: int):
@@ -278,7 +291,7 @@ def _smallest(x, count: int):
     return jnp.stack(picks)
 
 
-def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball):
+def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, force):
     """Delays of the pair contacts ``pidx`` (M,) and of the jaws of ``balls`` (2,).
 
     Every candidate is screened exactly (``_chord_screen``); the ``EXACT_CONTACTS`` with the
@@ -307,7 +320,9 @@ def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball)
     valid = jnp.concatenate([valid_pair, valid_jaw])
     possible, t_lb = _chord_screen(p0, p1, p2, dist, horizon)
     possible = possible & valid & (horizon > 0)
-    pick = _smallest(jnp.where(possible, t_lb, INF), EXACT_CONTACTS)
+    # A candidate whose bound has come due (``force``) is solved now, whatever the others' bounds:
+    # among equal bounds it might lose again and again.
+    pick = _smallest(jnp.where(possible, jnp.where(force, -1.0, t_lb), INF), EXACT_CONTACTS)
     t_exact = quartic_first_contact(
         p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick], TOUCH_TOL
     )
@@ -318,8 +333,11 @@ def _contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball)
     return t[:m], bound[:m], t[m:].reshape(2, 2), bound[m:].reshape(2, 2)
 
 
-def _refresh(k: Consts, s: State, balls) -> State:
-    """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs."""
+def _refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False) -> State:
+    """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs.
+
+    ``force_pair`` (a pair index) or ``force_jaws`` (the jaws of ``balls[0]``): a lower bound that
+    has come due, to be solved exactly in this refresh."""
     a_v, _ = accelerations(k, s.v, s.u, s.mode)
     t_trans = s.t_trans.at[balls].set(
         s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls])
@@ -334,8 +352,10 @@ def _refresh(k: Consts, s: State, balls) -> State:
     n_of = N_BALLS - 1
     keep_pair = jnp.concatenate([jnp.ones(n_of, bool), ~dup & (pidx[n_of:] != ab)])
     keep_ball = jnp.stack([jnp.array(True), ~dup])
+    force = jnp.concatenate([pidx == force_pair, jnp.stack([force_jaws, force_jaws]),
+                             jnp.zeros(2, bool)])
     t_pairs, bound_pairs, t_jaws, bound_jaws = _contact_delays(
-        k, s, a_v, pidx, balls, keep_pair, keep_ball
+        k, s, a_v, pidx, balls, keep_pair, keep_ball, force
     )
     horizon = s.t_trans[balls] - s.t
     delay, code, wall_bound = jax.vmap(
@@ -434,8 +454,33 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     u_hb = u.at[a].add(-rebound).at[b].set(0.0)
     v_ha = v.at[b].add(rebound).at[a].set(0.0)
     u_ha = u.at[b].add(rebound).at[a].set(0.0)
+    # Pressed again within T_COLLAPSE with neither creeping (a sliding ball driven by its slip
+    # into one it grazes): the impulse model has nothing to part them, so they part at V_PRESS,
+    # the energy that costs taken from their tangential relative motion (total energy unchanged).
+    # Without enough tangential motion, and after a hold that recurs (a ball sliding along one
+    # that stopped), their slips end at once, as sliding would end them.
+    t_hat = jnp.stack([-n[1], n[0]])
+    vt = jnp.dot(v[a] - v[b], t_hat)
+    dke = 0.25 * (V_PRESS * V_PRESS - vn * vn)  # per unit mass, for equal masses
+    disc = vt * vt - 4.0 * dke
+    jn = 0.5 * (vn + V_PRESS)
+    jt = 0.5 * (vt - jnp.sign(vt) * jnp.sqrt(jnp.maximum(disc, 0.0)))
+    glide = pressed & recent & ~hold_a & ~hold_b & (disc >= 0)
+    dv = jn * n + jt * t_hat
+    v_g, u_g = v.at[a].add(-dv).at[b].add(dv), u.at[a].add(-dv).at[b].add(dv)
     v_p = jnp.where(hold_b, v_hb, jnp.where(hold_a, v_ha, v_p))
     u_p = jnp.where(hold_b, u_hb, jnp.where(hold_a, u_ha, u_p))
+    v_p = jnp.where(glide, v_g, v_p)
+    u_p = jnp.where(glide, u_g, u_p)
+    # Held again within T_COLLAPSE while slower than V_WEDGE: a ball wedged between held ones
+    # (it would bounce to and fro between them, thousands of times in no time) stops too.
+    wedged = (hold_a | hold_b) & recent & (jnp.maximum(speed_a, speed_b) < V_WEDGE)
+    snap = pressed & recent & ~glide
+    pair = jnp.stack([a, b])
+    v_p = jnp.where(snap, v_p.at[pair].add(-(2.0 / 7.0) * u_p[pair]), v_p)
+    u_p = jnp.where(snap, u_p.at[pair].set(0.0), u_p)
+    v_p = jnp.where(wedged, v_p.at[pair].set(0.0), v_p)
+    u_p = jnp.where(wedged, u_p.at[pair].set(0.0), u_p)
 
     # Walls.
     code = s.wall_kind[a]
@@ -464,11 +509,15 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     u_w = jnp.where(recheck, u, u_w)
     v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, v)))
     u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, u)))
-    v, u = settle(v, u)
+    # Only the balls of this event change: settling or re-moding any other ball here would leave
+    # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
+    pair = jnp.stack([a, b])
+    vs, us = settle(v[pair], u[pair])
+    v, u = v.at[pair].set(vs), u.at[pair].set(us)
     gone = is_w & sinks
     present = present.at[a].set(present[a] & ~gone)
     pocket = s.pocket.at[a].set(jnp.where(gone, drop, s.pocket[a]))
-    mode = mode_of(v, u, present)
+    mode = s.mode.at[pair].set(mode_of(v[pair], u[pair], present[pair]))
 
     last_hit = jnp.where(is_p, s.last_hit.at[a].set(s.t).at[b].set(s.t), s.last_hit)
     cue_hit = is_p & (a == 0) & (s.first_contact < 0)
@@ -481,7 +530,9 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     )
     # A pair event touches two balls; a single-ball event re-solves that ball only.
     s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
-    return _refresh(k, s, jnp.stack([a, b]))
+    force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
+    force_jaws = recheck & (kind == KIND_WALL)
+    return _refresh(k, s, jnp.stack([a, b]), force_pair, force_jaws)
 
 
 def run(k: Consts, s: State, max_events: int, sample_times=None):
@@ -554,12 +605,14 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
     step = jax.vmap(lambda s: _step(k, s, max_events))
     init = jax.vmap(lambda a, v: initial_state(k, balls, a, v))
     running = jax.vmap(lambda s: _still_running(k, s, max_events))
+    # Stopped by the guard: events still pending, but too many or too late.
+    unfinished = jax.vmap(lambda s: jnp.isfinite(next_event(s)[0]))
 
     def write(out: Outcome, shot, s: State, mask) -> Outcome:
         row = jnp.where(mask, shot, q)  # row q is a dump for lanes with nothing to write
         final = jnp.where((s.mode != GONE)[..., None], s.r, jnp.nan)
         vals = Outcome(final, s.pocket, s.first_contact, s.cushion_after, s.rest_time,
-                       s.events, running(s))
+                       s.events, unfinished(s))
         return jax.tree.map(lambda o, x: o.at[row].set(x, mode="drop"), out, vals)
 
     fills = max(1, lanes // refill_every)  # fresh states made per refill, at most

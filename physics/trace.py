@@ -48,6 +48,10 @@ def trace(balls, angle: float, speed: float, params: Params | None = None, max_e
     k = kernel.make_consts(params)
     step, init = _step_fn()
     s = init(k, jnp.asarray(np.asarray(balls, float)), float(angle), float(speed))
+    return _events(s, step, k, max_events)
+
+
+def _events(s, step, k, max_events):
     out = []
     names = ("transition", "wall", "pair")
     for _ in range(max_events):
@@ -80,3 +84,19 @@ def energy(event: Event, params: Params | None = None) -> float:
     v2 = (event.v[on] ** 2).sum()
     w2 = ((event.v[on] - event.u[on]) ** 2).sum()  # (R ω)², ω the horizontal spin
     return 0.5 * m * v2 + 0.5 * 0.4 * m * w2
+
+
+def trace_from(r, v, u, mode, params: Params | None = None, max_events=2000):
+    """Events until rest from any mid-shot state (centres, velocities, slips, modes (16,))."""
+    import jax
+    import jax.numpy as jnp
+
+    params = params or Params()
+    k = kernel.make_consts(params)
+    step, init = _step_fn()
+    s = init(k, jnp.asarray(np.asarray(r, float)), 0.0, 0.0)
+    s = s._replace(v=jnp.asarray(v, float), u=jnp.asarray(u, float), mode=jnp.asarray(mode))
+    refresh = jax.jit(lambda k, s, i: kernel._refresh(k, s, jnp.stack([i, i])))
+    for i in range(kernel.N_BALLS):
+        s = refresh(k, s, i)
+    return _events(s, step, k, max_events)

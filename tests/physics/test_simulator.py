@@ -1,6 +1,7 @@
 """The simulator against the analytic results of the physics issue, with named tolerances."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 import physics
 from physics import kernel
 from physics.params import Params
-from physics.trace import energy, trace
+from physics.trace import energy, trace, trace_from
 
 R = 0.0286
 POSITION_TOL = 1e-6  # m: closed-form results agree to float64 precision, well inside this
@@ -54,6 +55,21 @@ def test_slide_then_roll_then_stop_matches_closed_form():
     out = physics.simulate(table((0.5, 1.5)), [0.0], [v0], p)
     assert out.final[0, 0, 0] == pytest.approx(stop.r[0, 0], abs=POSITION_TOL)
     assert out.rest_time[0] == pytest.approx(stop.time, abs=TIME_TOL)
+
+
+def test_object_ball_hit_by_a_rolling_cue_ball_slides_then_rolls_on():
+    # Head-on: the object ball leaves at (1 + e)/2 of the cue ball's speed with no spin, slides,
+    # rolls and stops; its run is closed form. (A regression: it used to stop dead when its
+    # sliding ended at the same moment as the cue ball's.)
+    p = big_table()
+    mu_s, mu_r, g, e = 0.2, 0.01, 9.807, Params().physics.restitution_ball
+    v0, x0, x1 = 1.0, 0.5, 1.0
+    slide = 12 * v0**2 / (49 * mu_s * g)
+    v_contact = math.sqrt((5 / 7 * v0) ** 2 - 2 * mu_r * g * (x1 - x0 - 2 * R - slide))
+    v_obj = (1 + e) / 2 * v_contact
+    run = 12 * v_obj**2 / (49 * mu_s * g) + (5 / 7 * v_obj) ** 2 / (2 * mu_r * g)
+    out = physics.simulate(table((x0, 1.5), (x1, 1.5)), [0.0], [v0], p)
+    assert out.final[0, 1, 0] - x1 == pytest.approx(run, abs=POSITION_TOL)
 
 
 def _first_pair_event(events):
@@ -213,3 +229,25 @@ def test_paths_sampled_every_time_step_and_end_at_rest():
     np.testing.assert_allclose(path[-1, :2], out.final[0, :2], atol=POSITION_TOL)
     step = np.linalg.norm(np.diff(path[:, 0], axis=0), axis=1)
     assert step.max() <= 2.0 * p.physics.time_step + 1e-9  # never faster than the launch speed
+
+
+
+# Pressed contacts: an impulse model repeats them without end (a ball sliding along a held one,
+# one wedged between two, a pair pressed by friction). This state, taken from a shot after a
+# break, is a ball sliding along one that stopped: it took the old kernel 567 events to rest.
+PRESSED_EVENTS_MAX = 200
+DATA = Path(__file__).with_name("data")
+
+
+def test_a_ball_sliding_along_a_held_one_comes_to_rest():
+    d = np.load(DATA / "graze_held_ball.npz")
+    events = trace_from(d["r"], d["v"], d["u"], d["mode"], max_events=PRESSED_EVENTS_MAX + 1)
+    assert len(events) <= PRESSED_EVENTS_MAX
+    e_prev = math.inf
+    for ev in events:
+        pts = ev.r[ev.mode != kernel.GONE]
+        gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts))
+        assert gaps.min() >= 2 * R - OVERLAP_TOL
+        e_now = energy(ev)
+        assert e_now <= e_prev + ENERGY_TOL
+        e_prev = e_now
