@@ -93,10 +93,11 @@ class Planner:
     weight_scratch: float = -1.5
     weight_win: float = 10.0
     weight_loss: float = -10.0
-    weight_position: float = 0.5  # value of the next shot's success probability
+    # Value of the next shot's success probability; 2.0 beat 0.5 in self-play (6 racks: pot
+    # success 67 % vs 59 %, fouls 1.6 % vs 4.3 %).
+    weight_position: float = 2.0
     weight_opponent_pot: float = -0.2  # an opponent's ball pocketed (no foul, but helps them)
     alternatives: int = 3  # runner-up shots reported with a plan
-    sweep_bucket: int = 1024  # sweep batches are padded to a multiple of this (no recompiles)
     robust_separation_deg: float = 0.5  # least angle between two candidates of one power
     seed: int = 0  # seed of the noise samples of the robustness stage (plans are repeatable)
     # Cheap next-shot estimate (position play): cut angles above this count as impossible, and

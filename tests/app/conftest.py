@@ -89,7 +89,7 @@ def firmware_link(fast_params):
 # Planner settings small enough for a 2-core CI machine: a coarse sweep (the exact ghost-ball
 # directions are always added), a robustness stage of one 8-shot batch.
 TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
-                "sweep_bucket": 8, "alternatives": 1}
+                "alternatives": 1}
 
 
 @pytest.fixture(scope="session")

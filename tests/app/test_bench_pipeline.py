@@ -12,7 +12,6 @@ COARSE_PLANNER = """\
 angle_step_deg = 30.0
 robust_top = 2
 robust_samples = 4
-sweep_bucket = 8
 alternatives = 1
 """
 STAGES = ("button_to_request", "photo", "vision", "plan", "send", "total", "receipt")

@@ -14,7 +14,6 @@ FAST_TOML = """[planner]
 angle_step_deg = 8.0
 robust_top = 8
 robust_samples = 32
-sweep_bucket = 256
 """
 
 

@@ -15,7 +15,7 @@ from physics.planner import plan
 # A coarse sweep and few noise samples keep each plan under a few seconds on the CPU; every
 # stage uses one chunk size of the simulator so the suite compiles it once.
 FAST = Params().with_values(
-    {"planner": {"angle_step_deg": 8.0, "robust_top": 8, "robust_samples": 32, "sweep_bucket": 256}}
+    {"planner": {"angle_step_deg": 8.0, "robust_top": 8, "robust_samples": 32}}
 )
 R = FAST.ball.radius
 EXACT = 1e-9  # m: the striker placement is plain geometry

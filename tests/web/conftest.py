@@ -22,7 +22,7 @@ CHROMIUM_ARGS = [
 SERVER_START = 20.0  # s for uvicorn to listen
 FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 3.0}
 TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
-                "sweep_bucket": 8, "alternatives": 1}
+                "alternatives": 1}
 MACHINE_TIME_SCALE = 20.0
 
 
