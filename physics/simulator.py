@@ -21,7 +21,7 @@ from physics import kernel
 from physics.errors import BadInput
 from physics.params import Params
 
-QUEUES = ((64, 16), (4096, 128))  # (capacity, lanes) of the compiled work queues
+QUEUES = ((64, 16), (8192, 128))  # (capacity, lanes) of the compiled work queues
 PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
 PATH_SECONDS = 40.0  # longest path recorded with paths=True, s
