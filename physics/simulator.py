@@ -22,6 +22,9 @@ from physics.errors import BadInput
 from physics.params import Params
 
 QUEUES = ((64, 16), (8192, 128))  # (capacity, lanes) of the compiled work queues
+# With POOLBOT_SIM_DEVICES=D (and D CPU devices: XLA_FLAGS=--xla_force_host_platform_device_count=D)
+# a batch of at least SPLIT_MIN shots runs as D queues, one per device.
+SPLIT_MIN = 256
 PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
 PATH_SECONDS = 40.0  # longest path recorded with paths=True, s
@@ -71,6 +74,31 @@ def _compiled_paths(n: int, n_samples: int, max_events: int):
 @cache
 def _compiled_queue(capacity: int, lanes: int, max_events: int):
     return _jax().jit(partial(kernel.run_queue, lanes=lanes, max_events=max_events))
+
+
+@cache
+def _compiled_split(devices: int, capacity: int, lanes: int, max_events: int):
+    """One queue per device (CPU cores as devices), compiled once: rows of (devices, capacity)."""
+    jax = _jax()
+    from jax.sharding import Mesh
+    from jax.sharding import PartitionSpec as P
+
+    def local(k, balls, angles, speeds, n):
+        out = kernel.run_queue(k, balls, angles[0], speeds[0], n[0], lanes=lanes,
+                               max_events=max_events)  # fmt: skip
+        return jax.tree.map(lambda x: x[None], out)
+
+    mesh = Mesh(np.array(jax.devices()[:devices]), ("d",))
+    split = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P("d"), P("d"), P("d")),
+                          out_specs=P("d"), check_vma=False)  # fmt: skip
+    return jax.jit(split)
+
+
+def _split_devices() -> int:
+    """Devices a large batch is split over: POOLBOT_SIM_DEVICES, else 1 (see SPLIT_MIN)."""
+    jax = _jax()
+    want = int(os.environ.get("POOLBOT_SIM_DEVICES", "1"))
+    return max(1, min(want, len(jax.devices())))
 
 
 def _check(balls, angles, speeds):
@@ -147,12 +175,31 @@ def simulate(
         path_arr = np.concatenate([jax.device_get(p) for _, p in pending])[: len(angles)]
     else:
         pending = []
+        devices = _split_devices()
+        if devices > 1 and len(angles) >= SPLIT_MIN:
+            cap, lanes = QUEUES[-1]
+            per = -(-len(angles) // devices)
+            parts = [(angles[i * per : (i + 1) * per], speeds[i * per : (i + 1) * per])
+                     for i in range(devices)]  # fmt: skip
+            counts = np.array([len(a) for a, _ in parts])
+            padded = [_padded(a, v, cap) if len(a) else (np.zeros(cap), np.zeros(cap))
+                      for a, v in parts]  # fmt: skip
+            fn = _compiled_split(devices, cap, lanes, max_events)
+            out = jax.device_get(fn(k, balls, np.stack([a for a, _ in padded]),
+                                    np.stack([v for _, v in padded]), counts))  # fmt: skip
+            outs = [[np.asarray(x)[d, : counts[d]] for x in out] for d in range(devices)]
+            cat = [np.concatenate([o[i] for o in outs]) for i in range(7)]
+            return _result(cat, None, dt)
         for start, count, cap, lanes in _queues(len(angles)):
             a, v = _padded(angles[start : start + count], speeds[start : start + count], cap)
             pending.append(_compiled_queue(cap, lanes, max_events)(k, balls, a, v, count))
         outs = [jax.device_get(o) for o in pending]
         path_arr = None
     cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
+    return _result(cat, path_arr, dt)
+
+
+def _result(cat, path_arr, dt) -> SimResult:
     return SimResult(
         final=cat[0], pocket=cat[1].astype(np.int64), first_contact=cat[2].astype(np.int64),
         cushion_after_contact=cat[3].astype(bool), rest_time=cat[4], events=cat[5],
