@@ -24,14 +24,15 @@ from vision.balls import BallFit
 
 SAMPLE_SHRINK = 0.85  # sample inside this fraction of the outline (edges mix with the cloth)
 MAX_SAMPLES = 1500  # pixels per ball
+RIM_FROM = 0.7  # the rim: sampled pixels at least this share of the sampled radius out
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
 VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
 WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
 PURE_PERCENTILE = 60  # the colour is the median of the pixels above this chroma percentile
 WHITE_LEVEL = 0.3  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
-SOLID_WHITE = 0.22  # white share of a solid, at most
-STRIPE_WHITE = (0.27, 0.9)  # white share of a stripe
+SOLID_WHITE = 0.27  # stripe evidence (white share, or of the rim if more) of a solid, at most
+STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share at most
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
 CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
 LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
@@ -41,12 +42,14 @@ UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is not identif
 @dataclass(frozen=True)
 class BallLook:
     """What a ball looks like: ``white`` share (0-1), ``lab`` (3,) median colour of the
-    non-white pixels, ``pixels`` sampled."""
+    non-white pixels, ``pixels`` sampled, ``rim`` the white share of its outer ring (where a
+    stripe's white caps always reach, and a solid's number disc only when foreshortened)."""
 
     white: float
     lab: np.ndarray
     pixels: int
     rg: np.ndarray = field(default_factory=lambda: np.full(2, 1 / 3))
+    rim: float = float("nan")  # white share of the outer ring of the sampled disc
 
 
 def chromaticity(bgr: np.ndarray) -> np.ndarray:
@@ -61,8 +64,11 @@ def _lab_to_rg(lab) -> np.ndarray:
     return chromaticity(cv2.cvtColor(px, cv2.COLOR_LAB2BGR))[0]
 
 
-def sample_balls(image_bgr: np.ndarray, fits: list[BallFit]) -> list[np.ndarray]:
-    """Per ball, (N, 3) BGR pixels inside its outline and not behind a nearer ball."""
+def sample_balls(image_bgr: np.ndarray, fits: list[BallFit], offsets: list | None = None
+                 ) -> list[np.ndarray]:
+    """Per ball, (N, 3) BGR pixels inside its outline and not behind a nearer ball. With a list
+    ``offsets``, each ball's (N, 2) pixel positions from its centre, in its radii, are appended
+    to it."""
     h, w = image_bgr.shape[:2]
     out = []
     for i, f in enumerate(fits):
@@ -71,6 +77,8 @@ def sample_balls(image_bgr: np.ndarray, fits: list[BallFit]) -> list[np.ndarray]
         x1, y1 = np.minimum(np.ceil(poly.max(0)).astype(int) + 1, [w, h])
         if x1 <= x0 or y1 <= y0:
             out.append(np.zeros((0, 3), np.uint8))
+            if offsets is not None:
+                offsets.append(np.zeros((0, 2)))
             continue
         mask = np.zeros((y1 - y0, x1 - x0), np.uint8)
         cv2.fillPoly(mask, [np.round(poly - [x0, y0]).astype(np.int32)], 1)
@@ -85,11 +93,14 @@ def sample_balls(image_bgr: np.ndarray, fits: list[BallFit]) -> list[np.ndarray]
             keep = (np.arange(MAX_SAMPLES) * step).astype(int)
             ys, xs = ys[keep], xs[keep]
         out.append(image_bgr[y0 + ys, x0 + xs])
+        if offsets is not None:
+            offsets.append((np.column_stack([x0 + xs, y0 + ys]) - f.pixel) / f.radius_px)
     return out
 
 
-def describe(samples: list[np.ndarray]) -> list[BallLook]:
-    """White share and colour of each ball, white-balanced across all balls."""
+def describe(samples: list[np.ndarray], offsets: list | None = None) -> list[BallLook]:
+    """White share and colour of each ball, white-balanced across all balls; with the pixels'
+    ``offsets`` (from :func:`sample_balls`), the white share of each ball's rim too."""
     allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
     hsv = cv2.cvtColor(allpix.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
     greyish = hsv[:, 1] < WHITE_SATURATION
@@ -100,7 +111,7 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
     gain = WHITE_TARGET / mean
     white_ref = WHITE_TARGET
     looks = []
-    for s in samples:
+    for k, s in enumerate(samples):
         if len(s) == 0:
             looks.append(BallLook(0.0, np.array([0.0, 128, 128]), 0))
             continue
@@ -109,6 +120,10 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
         lab = cv2.cvtColor(bal, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float)
         white = (hsv_b[:, 1] < WHITE_SATURATION) & (hsv_b[:, 2] > WHITE_LEVEL * white_ref)
         share = float(white.mean())
+        rim = float("nan")
+        if offsets is not None:
+            outer = np.linalg.norm(offsets[k], axis=1) >= RIM_FROM * SAMPLE_SHRINK
+            rim = float(white[outer].mean()) if outer.sum() >= 8 else float("nan")
         vivid = ~white & (hsv_b[:, 1] >= VIVID_SATURATION)
         if vivid.sum() >= max(5, 0.25 * (~white).sum()):
             pick = vivid  # mixed white/colour edge pixels left out
@@ -122,19 +137,24 @@ def describe(samples: list[np.ndarray]) -> list[BallLook]:
         chroma = np.hypot(colour[:, 1] - 128, colour[:, 2] - 128)
         pure = chroma >= np.percentile(chroma, PURE_PERCENTILE)
         looks.append(BallLook(share, np.median(colour[pure], axis=0), len(s),
-                              np.median(chromaticity(rgb[pure]), axis=0)))
+                              np.median(chromaticity(rgb[pure]), axis=0), rim))
     return looks
 
 
-def kind_cost(number: int, white: float) -> float:
+def kind_cost(number: int, white: float, rim: float = float("nan")) -> float:
+    """How badly a ball's white share (and rim white share) fits ``number``'s kind. Solids and
+    stripes are told apart by the larger of the two: a solid's number disc facing the camera
+    whitens its middle, never its rim; a stripe's caps always reach the rim."""
+
     def above(v, lim, width):
         return max(0.0, (v - lim) / width) ** 2
 
     if number == 0:
         return above(CUE_WHITE, white, 0.04)
+    stripe_evidence = white if np.isnan(rim) else max(white, rim)
     if number <= 8:
-        return above(white, SOLID_WHITE, 0.04)
-    return above(STRIPE_WHITE[0], white, 0.04) + above(white, STRIPE_WHITE[1], 0.03)
+        return above(stripe_evidence, SOLID_WHITE, 0.04)
+    return above(STRIPE_WHITE[0], stripe_evidence, 0.04) + above(white, STRIPE_WHITE[1], 0.03)
 
 
 def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.ndarray:
@@ -145,7 +165,7 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
     for i, look in enumerate(looks):
         for n in range(16):
             base = n if n <= 8 else n - 8
-            c = kind_cost(n, look.white)
+            c = kind_cost(n, look.white, look.rim)
             if n != 0:
                 ref = np.asarray(arch[base], float)
                 d_rg = look.rg - refs_rg[base]
@@ -187,7 +207,8 @@ def calibrate_archetypes(image_bgr: np.ndarray, known: np.ndarray, params, calib
 
     view = find_table(image_bgr, params, calibration)
     fits = find_balls(image_bgr, view, params)
-    looks = describe(sample_balls(image_bgr, fits))
+    offsets: list = []
+    looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
     found: dict[int, list[np.ndarray]] = {}
     for f, look in zip(fits, looks, strict=True):
         d = np.linalg.norm(np.asarray(known, float) - f.xy, axis=1)

@@ -58,7 +58,8 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
             f"{len(fits)} balls found on the table, at most 16 can be there",
             hint=HINT_VISION, code="too_many_balls",
         )
-    looks = describe(sample_balls(image_bgr, fits))
+    offsets: list = []
+    looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
     numbers, conf, cost = identify(looks, archetypes)
     warnings = []
     for i in np.flatnonzero(cost > UNIDENTIFIABLE_COST):
