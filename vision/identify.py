@@ -2,10 +2,13 @@
 
 Each ball's visible pixels (those not hidden by a ball in front) are sampled from the photo,
 white-balanced against the white parts of the balls (the cue ball, stripe bands, number discs),
-and reduced to two features: the share of white pixels (cue ≈ 1, stripes 0.3–0.85, solids
-≲ 0.2) and the median LAB colour of the rest. The cost of calling ball *i* number *n* combines the
-colour distance to the archetype of ``n``'s colour and how well the white share fits ``n``'s kind;
-every number is used at most once, by an optimal assignment (Hungarian, not greedy).
+and reduced to three features: the share of white pixels (cue ≈ 1, stripes 0.3–0.85, solids
+≲ 0.25), the white share of the sampled disc's rim (a stripe's caps always reach it; a solid's
+number disc, which can whiten a quarter of the ball when it faces the camera, reaches it only
+foreshortened) and the median LAB colour of the rest. The cost of calling ball *i* number *n*
+combines the colour distance to the archetype of ``n``'s colour and how well the white shares fit
+``n``'s kind; every number is used at most once, by an optimal assignment (Hungarian, not
+greedy).
 
 Archetypes are data (:mod:`vision.archetypes`), re-calibratable from one photo of a known
 layout with :func:`calibrate_archetypes`.

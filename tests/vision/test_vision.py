@@ -237,3 +237,13 @@ def test_cli_archetypes_from_a_known_layout(tmp_path, capsys):
     assert (~np.isnan(balls[:, 0]) == present).all()
     assert np.linalg.norm(balls[present] - truth[present], axis=1).max() < CENTRE_TOLERANCE_M
     assert cli(["detect", str(photo), "--known", str(state)]) == 2
+
+
+def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
+    """A quarter of a solid is white when its number disc faces the camera, but its rim is not;
+    a stripe with as much white shows it at the rim."""
+    from vision.identify import kind_cost
+
+    assert kind_cost(6, 0.26, 0.05) < kind_cost(14, 0.26, 0.05)
+    assert kind_cost(14, 0.26, 0.45) < kind_cost(6, 0.26, 0.45)
+    assert kind_cost(14, 0.6) < kind_cost(6, 0.6)  # no rim measured: the white share alone
