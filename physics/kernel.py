@@ -29,9 +29,18 @@ of pocket 0–5, 10–21 jaw ``2 p + j`` of pocket ``p``.
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
-import jax
+# One XLA CPU device per core, so that physics.simulator can run a large batch as one queue per
+# core (jit alone runs a while loop on one core). It takes effect only if JAX has not started yet.
+if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "")
+        + f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    ).strip()
+
+import jax  # noqa: E402
 import jax.numpy as jnp
 import numpy as np
 from jax import lax

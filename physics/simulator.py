@@ -22,9 +22,9 @@ from physics.errors import BadInput
 from physics.params import Params
 
 QUEUES = ((64, 16), (8192, 128))  # (capacity, lanes) of the compiled work queues
-# With POOLBOT_SIM_DEVICES=D (and D CPU devices: XLA_FLAGS=--xla_force_host_platform_device_count=D)
-# a batch of at least SPLIT_MIN shots runs as D queues, one per device.
-SPLIT_MIN = 256
+# On the CPU a batch of at least SPLIT_MIN shots runs as one queue per core (a device each, see
+# physics.kernel), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
+SPLIT_MIN = 128
 PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
 PATH_SECONDS = 40.0  # longest path recorded with paths=True, s
@@ -95,10 +95,14 @@ def _compiled_split(devices: int, capacity: int, lanes: int, max_events: int):
 
 
 def _split_devices() -> int:
-    """Devices a large batch is split over: POOLBOT_SIM_DEVICES, else 1 (see SPLIT_MIN)."""
+    """Devices a large batch is split over: every CPU device (one per core, see physics.kernel),
+    or POOLBOT_SIM_DEVICES (1: never split)."""
     jax = _jax()
-    want = int(os.environ.get("POOLBOT_SIM_DEVICES", "1"))
-    return max(1, min(want, len(jax.devices())))
+    devices = jax.devices()
+    want = os.environ.get("POOLBOT_SIM_DEVICES", "")
+    n = int(want) if want.strip().isdigit() else (len(devices) if devices[0].platform == "cpu"
+                                                   else 1)  # fmt: skip
+    return max(1, min(n, len(devices)))
 
 
 def _check(balls, angles, speeds):
@@ -176,19 +180,22 @@ def simulate(
     else:
         pending = []
         devices = _split_devices()
-        if devices > 1 and len(angles) >= SPLIT_MIN:
+        if devices > 1 and SPLIT_MIN <= len(angles) <= devices * QUEUES[-1][0]:
+            # Shot i on device i % devices: every device gets a like share of soft and hard shots.
             cap, lanes = QUEUES[-1]
-            per = -(-len(angles) // devices)
-            parts = [(angles[i * per : (i + 1) * per], speeds[i * per : (i + 1) * per])
-                     for i in range(devices)]  # fmt: skip
+            parts = [(angles[d::devices], speeds[d::devices]) for d in range(devices)]
             counts = np.array([len(a) for a, _ in parts])
-            padded = [_padded(a, v, cap) if len(a) else (np.zeros(cap), np.zeros(cap))
-                      for a, v in parts]  # fmt: skip
+            padded = [_padded(a, v, cap) for a, v in parts]
             fn = _compiled_split(devices, cap, lanes, max_events)
             out = jax.device_get(fn(k, balls, np.stack([a for a, _ in padded]),
                                     np.stack([v for _, v in padded]), counts))  # fmt: skip
-            outs = [[np.asarray(x)[d, : counts[d]] for x in out] for d in range(devices)]
-            cat = [np.concatenate([o[i] for o in outs]) for i in range(7)]
+            cat = []
+            for x in out:
+                x = np.asarray(x)
+                whole = np.empty((len(angles),) + x.shape[2:], x.dtype)
+                for d in range(devices):
+                    whole[d::devices] = x[d, : counts[d]]
+                cat.append(whole)
             return _result(cat, None, dt)
         for start, count, cap, lanes in _queues(len(angles)):
             a, v = _padded(angles[start : start + count], speeds[start : start + count], cap)

@@ -251,3 +251,20 @@ def test_a_ball_sliding_along_a_held_one_comes_to_rest():
         e_now = energy(ev)
         assert e_now <= e_prev + ENERGY_TOL
         e_prev = e_now
+
+
+def test_a_batch_split_over_cores_equals_one_queue(monkeypatch):
+    from physics import simulator
+
+    monkeypatch.setenv("POOLBOT_SIM_DEVICES", "2")
+    if simulator._split_devices() < 2:
+        pytest.skip("one CPU device: nothing to split over")
+    balls = random_layout(np.random.default_rng(5), 12, Params())
+    angles = np.linspace(0, 2 * math.pi, simulator.SPLIT_MIN + 3, endpoint=False)
+    speeds = np.resize([1.0, 2.5, 4.5], len(angles))
+    split = physics.simulate(balls, angles, speeds, Params())
+    monkeypatch.setenv("POOLBOT_SIM_DEVICES", "1")
+    whole = physics.simulate(balls, angles, speeds, Params())
+    for name in ("final", "pocket", "first_contact", "cushion_after_contact", "rest_time",
+                 "events"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(split, name), getattr(whole, name), err_msg=name)
