@@ -30,10 +30,12 @@ from vision.camera import Pinhole, pose_from_homography
 
 SEARCH_SIZE = 640  # px, longer side of the image the cloth is segmented in
 HUE_TOLERANCE = 8  # OpenCV hue units (of 180) around the cloth's hue
-MIN_SATURATION = 40  # a cloth must be coloured
+MIN_SATURATION = 40  # a cloth must be coloured ...
+MIN_CHROMA = 8  # ... and not a near-black with a tint: HSV chroma S·V/255 at least this
 MIN_TABLE_SHARE = 0.08  # the cloth must cover this share of the picture
 REFINE_SAMPLES = 48  # profiles per side for the full-resolution edge refinement
 REFINE_REACH = 2.5  # search-image pixels either side of the coarse line
+CENTRE_SHARE = 0.3  # share of the picture's central tenth in a hue for that hue to be "central"
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
 
@@ -114,7 +116,7 @@ def _calibration_corners(calibration, width, height) -> np.ndarray:
 
 def _dominant_hue(hsv: np.ndarray, where) -> float:
     h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    ok = (s >= MIN_SATURATION) & (v >= 35)
+    ok = _coloured(s, v)
     if where is not None:
         ok &= where
     if ok.sum() < 0.02 * ok.size:
@@ -131,7 +133,7 @@ def _cloth(hsv: np.ndarray):
     region is biggest, weighted by its saturation and brightness (wooden rails and a dark
     apron can cover as much of a photo as the cloth), preferring a region over the centre."""
     h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    ok = (s >= MIN_SATURATION) & (v >= 35)
+    ok = _coloured(s, v)
     if ok.sum() < 0.02 * ok.size:
         raise BadInput("no coloured table cloth found in the photo", hint=HINT_VISION,
                        code="no_table")
@@ -148,13 +150,19 @@ def _cloth(hsv: np.ndarray):
             work[(k + d) % 180] = 0
     best = None
     centre = (hsv.shape[0] // 2, hsv.shape[1] // 2)
+    reach = (max(1, hsv.shape[0] // 20), max(1, hsv.shape[1] // 20))
     for hue in peaks:
         try:
             mask, raw = _cloth_mask(hsv, float(hue))
         except BadInput:
             continue
         sel = raw > 0
-        score = sel.sum() * s[sel].mean() * v[sel].mean() * (2.0 if mask[centre] else 1.0)
+        # over the centre: the hue's own pixels there, not its filled outline (a rail and an
+        # apron around the cloth, filled, cover the centre too)
+        near = raw[centre[0] - reach[0]:centre[0] + reach[0] + 1,
+                   centre[1] - reach[1]:centre[1] + reach[1] + 1]
+        central = mask[centre] and near.mean() >= CENTRE_SHARE
+        score = sel.sum() * s[sel].mean() * v[sel].mean() * (2.0 if central else 1.0)
         if best is None or score > best[0]:
             best = (score, float(hue), mask)
     if best is None:
@@ -165,7 +173,11 @@ def _cloth(hsv: np.ndarray):
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
     d = np.abs(hsv[..., 0].astype(np.int16) - int(round(hue)))
     d = np.minimum(d, 180 - d)
-    return (d <= HUE_TOLERANCE) & (hsv[..., 1] >= MIN_SATURATION) & (hsv[..., 2] >= 35)
+    return (d <= HUE_TOLERANCE) & _coloured(hsv[..., 1], hsv[..., 2])
+
+
+def _coloured(s: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return (s >= MIN_SATURATION) & (v >= 35) & (s.astype(np.int32) * v >= MIN_CHROMA * 255)
 
 
 def _cloth_mask(hsv: np.ndarray, hue: float) -> np.ndarray:
