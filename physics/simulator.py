@@ -21,7 +21,7 @@ from physics import kernel
 from physics.errors import BadInput
 from physics.params import Params
 
-QUEUES = ((64, 16), (8192, 128))  # (capacity, lanes) of the compiled work queues
+QUEUES = ((64, 16), (8192, 48))  # (capacity, lanes) of the compiled work queues
 # On the CPU a batch of at least SPLIT_MIN shots runs as one queue per core (a device each, see
 # physics.kernel), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
 SPLIT_MIN = 128
