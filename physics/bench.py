@@ -139,16 +139,16 @@ def main(args) -> int:
     rng = np.random.default_rng(args.seed)
     angles, speeds = candidates()
     say = (lambda *a: None) if args.json else print
-    from physics.simulator import _split_devices
+    from physics.simulator import split_devices
 
-    devices = _split_devices()
+    devices = split_devices()
     say(f"poolbot bench physics: {len(angles)} shots ({ANGLES} angles x {SPEEDS} m/s), "
         f"seed {args.seed}, {devices} queue(s) in parallel (one per CPU core)")  # fmt: skip
     report: dict = {"shots": len(angles), "seed": args.seed, "devices": devices, "layouts": {}}
     compile_s = None
     layouts = {n: random_layout(n, rng, params) for n in LAYOUT_SIZES}
     for n, balls in layouts.items():
-        first, t_first = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))
+        _, t_first = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))
         best = math.inf
         for _ in range(max(1, args.repeats)):
             out, t = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))

@@ -432,10 +432,11 @@ def _bounce(k: Consts, v, u, n):
 
 def apply_event(k: Consts, s: State, kind, index) -> State:
     """Apply the event ``(kind, index)`` at the current time; re-solve what it changed."""
-    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
-                        (kind == KIND_WALL) & s.wall_bound[index])
     a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
     b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
+    pair = jnp.stack([a, b])
+    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
+                        (kind == KIND_WALL) & s.wall_bound[a])
     v, u, r = s.v, s.u, s.r
     present = s.mode != GONE
 
@@ -485,7 +486,6 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     # (it would bounce to and fro between them, thousands of times in no time) stops too.
     wedged = (hold_a | hold_b) & recent & (jnp.maximum(speed_a, speed_b) < V_WEDGE)
     snap = pressed & recent & ~glide
-    pair = jnp.stack([a, b])
     v_p = jnp.where(snap, v_p.at[pair].add(-(2.0 / 7.0) * u_p[pair]), v_p)
     u_p = jnp.where(snap, u_p.at[pair].set(0.0), u_p)
     v_p = jnp.where(wedged, v_p.at[pair].set(0.0), v_p)
@@ -520,7 +520,6 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, u)))
     # Only the balls of this event change: settling or re-moding any other ball here would leave
     # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
-    pair = jnp.stack([a, b])
     vs, us = settle(v[pair], u[pair])
     v, u = v.at[pair].set(vs), u.at[pair].set(us)
     gone = is_w & sinks
@@ -541,7 +540,7 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
     force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
     force_jaws = recheck & (kind == KIND_WALL)
-    return _refresh(k, s, jnp.stack([a, b]), force_pair, force_jaws)
+    return _refresh(k, s, pair, force_pair, force_jaws)
 
 
 def run(k: Consts, s: State, max_events: int, sample_times=None):
@@ -549,9 +548,7 @@ def run(k: Consts, s: State, max_events: int, sample_times=None):
     record = sample_times is not None
 
     def cond(carry):
-        s = carry[0]
-        t_next, _, _ = next_event(s)
-        return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
+        return _still_running(k, carry[0], max_events)
 
     def body(carry):
         s, paths = carry

@@ -93,8 +93,8 @@ class Planner:
     weight_scratch: float = -1.5
     weight_win: float = 10.0
     weight_loss: float = -10.0
-    # Value of the next shot's success probability; 2.0 beat 0.5 in self-play (6 racks: pot
-    # success 67 % vs 59 %, fouls 1.6 % vs 4.3 %).
+    # Value of the next shot's success probability. Self-play, 6 racks, seed 1: 2.0 potted 75.4 %,
+    # 0.5 potted 71.4 % (racks of this size vary by about ±10 points between seeds).
     weight_position: float = 2.0
     weight_opponent_pot: float = -0.2  # an opponent's ball pocketed (no foul, but helps them)
     alternatives: int = 3  # runner-up shots reported with a plan

@@ -1,12 +1,12 @@
 """``physics.simulate``: every candidate shot of a table in one jit-compiled batch.
 
 Shapes never force a recompile: the table is always padded to 16 balls (NaN rows are absent
-balls); a batch goes into a work queue of one of two fixed capacities (``QUEUES``), simulated a
-fixed number of lanes at a time, a lane taking the next queued shot as soon as its own is at rest
-(``kernel.run_queue``); larger batches run as several queues. The shot count is a traced value,
-so any batch up to a capacity runs on the same compiled code, and so do new parameters. Paths
-(``paths=True``, for a few shots) run in lockstep chunks of ``PATH_CHUNK`` shots.
-"""
+balls); a batch goes into a work queue of a fixed capacity (``QUEUES``: a small one for a few
+shots, a large one for the rest), simulated a fixed number of lanes at a time, a lane taking the
+next queued shot as soon as its own is at rest (``kernel.run_queue``). On the CPU a large batch
+runs as one such queue per core, all in one compiled program (``split_devices``). The shot count
+is a traced value, so any batch up to a capacity runs on the same compiled code, and so do new
+parameters. Paths (``paths=True``, for a few shots) run in lockstep chunks of ``PATH_CHUNK``."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def _jax():
 
 
 @cache
-def _compiled_paths(n: int, n_samples: int, max_events: int):
+def _compiled_paths(max_events: int):
     jax = _jax()
     import jax.numpy as jnp
 
@@ -72,12 +72,12 @@ def _compiled_paths(n: int, n_samples: int, max_events: int):
 
 
 @cache
-def _compiled_queue(capacity: int, lanes: int, max_events: int):
+def _compiled_queue(lanes: int, max_events: int):
     return _jax().jit(partial(kernel.run_queue, lanes=lanes, max_events=max_events))
 
 
 @cache
-def _compiled_split(devices: int, capacity: int, lanes: int, max_events: int):
+def _compiled_split(devices: int, lanes: int, max_events: int):
     """One queue per device (CPU cores as devices), compiled once: rows of (devices, capacity)."""
     jax = _jax()
     from jax.sharding import Mesh
@@ -94,7 +94,7 @@ def _compiled_split(devices: int, capacity: int, lanes: int, max_events: int):
     return jax.jit(split)
 
 
-def _split_devices() -> int:
+def split_devices() -> int:
     """Devices a large batch is split over: every CPU device (one per core, see physics.kernel),
     or POOLBOT_SIM_DEVICES (1: never split)."""
     jax = _jax()
@@ -169,7 +169,7 @@ def simulate(
     if paths:
         n_samples = int(math.ceil(PATH_SECONDS / dt)) + 1
         sample_times = np.arange(n_samples) * dt
-        fn = _compiled_paths(PATH_CHUNK, n_samples, max_events)
+        fn = _compiled_paths(max_events)
         pending = []
         for start in range(0, len(angles), PATH_CHUNK):
             stop = start + PATH_CHUNK
@@ -178,15 +178,14 @@ def simulate(
         outs = [jax.device_get(o) for o, _ in pending]
         path_arr = np.concatenate([jax.device_get(p) for _, p in pending])[: len(angles)]
     else:
-        pending = []
-        devices = _split_devices()
+        devices = split_devices()
         if devices > 1 and SPLIT_MIN <= len(angles) <= devices * QUEUES[-1][0]:
             # Shot i on device i % devices: every device gets a like share of soft and hard shots.
             cap, lanes = QUEUES[-1]
             parts = [(angles[d::devices], speeds[d::devices]) for d in range(devices)]
             counts = np.array([len(a) for a, _ in parts])
             padded = [_padded(a, v, cap) for a, v in parts]
-            fn = _compiled_split(devices, cap, lanes, max_events)
+            fn = _compiled_split(devices, lanes, max_events)
             out = jax.device_get(fn(k, balls, np.stack([a for a, _ in padded]),
                                     np.stack([v for _, v in padded]), counts))  # fmt: skip
             cat = []
@@ -197,9 +196,10 @@ def simulate(
                     whole[d::devices] = x[d, : counts[d]]
                 cat.append(whole)
             return _result(cat, None, dt)
+        pending = []
         for start, count, cap, lanes in _queues(len(angles)):
             a, v = _padded(angles[start : start + count], speeds[start : start + count], cap)
-            pending.append(_compiled_queue(cap, lanes, max_events)(k, balls, a, v, count))
+            pending.append(_compiled_queue(lanes, max_events)(k, balls, a, v, count))
         outs = [jax.device_get(o) for o in pending]
         path_arr = None
     cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]

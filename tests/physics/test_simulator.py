@@ -8,6 +8,7 @@ import pytest
 
 import physics
 from physics import kernel
+from physics.bench import random_layout
 from physics.params import Params
 from physics.trace import energy, trace, trace_from
 
@@ -174,21 +175,11 @@ def test_side_pocket_and_its_jaw():
     assert events[-1].pocket[0] == -1
 
 
-def random_layout(rng, n, p):
-    L, W = p.table.length, p.table.width
-    pts = []
-    while len(pts) < n:
-        q = rng.uniform([R + 0.08, R + 0.08], [L - R - 0.08, W - R - 0.08])
-        if all(np.hypot(*(q - r)) > 2 * R + 0.001 for r in pts):
-            pts.append(q)
-    return table(*pts)
-
-
 @pytest.mark.parametrize("seed", [0, 1])
 def test_no_overlap_no_tunnelling_energy_never_rises(seed):
     p = Params()
     rng = np.random.default_rng(seed)
-    balls = random_layout(rng, 16, p)
+    balls = random_layout(16, rng, p)
     L, W = p.table.length, p.table.width
     for angle, speed in [(rng.uniform(0, 2 * math.pi), 8.0), (rng.uniform(0, 2 * math.pi), 4.0)]:
         events = trace(balls, angle, speed, p)
@@ -209,7 +200,7 @@ def test_no_overlap_no_tunnelling_energy_never_rises(seed):
 
 def test_batch_equals_one_at_a_time():
     p = Params()
-    balls = random_layout(np.random.default_rng(3), 8, p)
+    balls = random_layout(8, np.random.default_rng(3), p)
     angles = np.linspace(0, 2 * math.pi, 5, endpoint=False)
     speeds = np.array([1.0, 2.5, 4.0, 6.0, 2.0])
     batch = physics.simulate(balls, angles, speeds, p)
@@ -257,9 +248,9 @@ def test_a_batch_split_over_cores_equals_one_queue(monkeypatch):
     from physics import simulator
 
     monkeypatch.setenv("POOLBOT_SIM_DEVICES", "2")
-    if simulator._split_devices() < 2:
+    if simulator.split_devices() < 2:
         pytest.skip("one CPU device: nothing to split over")
-    balls = random_layout(np.random.default_rng(5), 12, Params())
+    balls = random_layout(12, np.random.default_rng(5), Params())
     angles = np.linspace(0, 2 * math.pi, simulator.SPLIT_MIN + 3, endpoint=False)
     speeds = np.resize([1.0, 2.5, 4.5], len(angles))
     split = physics.simulate(balls, angles, speeds, Params())
