@@ -10,7 +10,9 @@ eight / solid / stripe, over matched balls), the share of photos whose whole sta
 
 Part 2, real broadcast frames (``--frames``, default ``../shared/data/broadcast-frames`` from the
 repository, or ``$POOLBOT_FRAMES``): recall, precision and category accuracy of
-:mod:`vision.image_space` against the labelled boxes. The frames are never copied into the repo.
+:mod:`vision.image_space` against the labelled boxes. The category accuracy that counts is held
+out: each clip scored at the model setting best on the other nine. The frames are never copied
+into the repo.
 """
 
 from __future__ import annotations
@@ -159,8 +161,10 @@ def main(args) -> int:
             (f"real frames ({f['frames']}, {f['labels']} balls) recall", f"{f['recall']:.1%}",
              ">= 95%", f["recall"] >= TARGETS["frames_recall"]),
             ("real frames precision", f"{f['precision']:.1%}", "", None),
-            ("real frames category accuracy", f"{f['category']:.1%}", ">= 90%",
-             f["category"] >= TARGETS["frames_category"]),
+            ("real frames category, held out (1 clip out)", f"{f['category_held_out']:.1%}",
+             ">= 90%", f["category_held_out"] >= TARGETS["frames_category"]),
+            ("real frames category at the default setting", f"{f['category']:.1%}",
+             "(setting chosen on all frames)", None),
         ]
         for cat, row in f.get("confusion", {}).items():
             n = sum(row.values())

@@ -6,14 +6,18 @@ cloth are balls where they are round and of the typical ball size, which is esti
 blobs themselves. Pockets — dark holes on the field's edge, with rail beyond them and no lit
 white — are left out. Each ball is put in one of four categories — cue, eight, solid, stripe —
 jointly over the photo, white-balanced against the cue ball: the cue is the whitest ball, the
-eight the darkest grey one (each at most once), and of the rest a ball is a stripe where enough
-of it has the cue ball's colour (the white band), a solid where only its number disc and
-highlight do. Used by ``poolbot bench vision`` on the real frames; the robot's own table goes
-through :func:`vision.detect`.
+eight the darkest grey one (each at most once). Each other ball's white pixels (those much less
+saturated than the ball's own paint) are compared with the two things a ball can show: a stripe
+ball's two white caps (``|n·axis| > STRIPE_BAND`` on the sphere, any axis) or a solid's one
+number disc (any direction, also hidden), both blurred like the photo; the model that fits
+better names the kind (:func:`stripe_evidence`). The kinds are then assigned jointly over the
+photo, at most seven solids and seven stripes (an optimal assignment). Used by ``poolbot bench
+vision`` on the real frames; the robot's own table goes through :func:`vision.detect`.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import cv2
@@ -37,14 +41,31 @@ CUE_PERCENTILE = 25  # the cue's whiteness: this percentile of its pixels' L - 2
 CUE_WHITENESS = 90.0  # ... is at least this (8-bit LAB)
 EIGHT_CHROMA = 24.0  # the eight ball: 90th-percentile LAB chroma at most ...
 EIGHT_LIGHTNESS = 75.0  # ... and median LAB L at most
-WHITE_AB = 25.0  # a pixel is the cue's white: within this LAB (a, b) distance of the cue ...
-WHITE_L = 0.6  # ... and at least this share of the cue's lit lightness
-STRIPE_WHITE = 0.12  # share of a ball in the cue's white, at least, for a stripe
+# the stripe / solid models (geometry of the balls, as the synthetic camera paints them)
+STRIPE_BAND = 0.5  # a stripe's white caps: |n·axis| above this on the unit sphere
+NUMBER_DISC = np.radians(27.0)  # angular radius of a solid's white number disc
+MODEL_GRID = 21  # a ball is resampled on this square grid over its fitted radius ...
+MODEL_SHRINK = 0.9  # ... and compared with the models inside this share of the radius
+MODEL_AXES = 400  # directions tried (near-uniform on the sphere) for a stripe's axis / a disc
+BAND_DISCS = 8  # positions tried for a stripe's number disc, around the middle of its band
+HALF_WHITE = 0.5  # a pixel is white where its saturation is under half the ball's paint's ...
+WHITE_RAMP = 0.15  # ... a soft step, this wide in that ratio
+PAINT_SATURATION = 0.3  # a ball's paint is at least this saturated (HSV), even a pale one
+# Not fixed by geometry: the blur of the models (share of the radius; broadcast video is blurred
+# and its colour subsampled) and the lit floor (share of the cue's lit level below which a grey
+# pixel may be a shaded white cap or a shadow, and is left out). The defaults are the setting
+# of BLUR_GRID × LIT_GRID best on all the labelled frames; the bench also picks it by
+# leave-one-clip-out cross-validation and prints that held-out figure.
+MODEL_BLUR = 0.25
+LIT_FLOOR = 0.45
+BLUR_GRID = (0.12, 0.18, 0.25, 0.35)
+LIT_GRID = (0.25, 0.35, 0.45)
+KIND_SLOTS = 7  # at most seven solids and seven stripes on a table
 CATEGORIES = {1: "cue", 2: "eight", 3: "solid", 4: "stripe"}
 
 
-def find_balls_in_image(image_bgr: np.ndarray) -> list[tuple[np.ndarray, float, str]]:
-    """[(centre (2,) px, radius px, category)] for every ball seen on the playing field."""
+def _find(image_bgr: np.ndarray):
+    """(centres, radii, LAB pixels) of the balls on the playing field, before categories."""
     hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
     hue, field = _cloth(hsv)
     field = cv2.erode(field, np.ones((5, 5), np.uint8))
@@ -60,7 +81,7 @@ def find_balls_in_image(image_bgr: np.ndarray) -> list[tuple[np.ndarray, float, 
     unlike = cv2.morphologyEx(unlike.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     radius = _typical_radius(unlike)
     if radius is None:
-        return []
+        return [], [], []
     dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
     size = max(3, int(1.6 * radius) | 1)
     peaks = (dist >= cv2.dilate(dist, np.ones((size, size), np.uint8)))
@@ -90,7 +111,15 @@ def find_balls_in_image(image_bgr: np.ndarray) -> list[tuple[np.ndarray, float, 
             for p, r, px in zip(kept, sizes, labs, strict=True)]
     kept, sizes, labs = ([v for v, k in zip(seq, keep, strict=True) if k]
                          for seq in (kept, sizes, labs))
-    cats = categorise(labs)
+    return kept, sizes, labs
+
+
+def find_balls_in_image(image_bgr: np.ndarray, blur: float = MODEL_BLUR,
+                        lit: float = LIT_FLOOR) -> list[tuple[np.ndarray, float, str]]:
+    """[(centre (2,) px, radius px, category)] for every ball seen on the playing field."""
+    kept, sizes, labs = _find(image_bgr)
+    evidence = ball_evidence(image_bgr, kept, sizes, labs, [(blur, lit)])[0]
+    cats = categorise(labs, evidence)
     return list(zip(kept, sizes, cats, strict=True))
 
 
@@ -121,19 +150,15 @@ def _refine(far: np.ndarray, seed: np.ndarray, radius: float):
     return best
 
 
-def categorise(labs: list[np.ndarray]) -> list[str]:
-    """Cue / eight / solid / stripe for each ball of one photo, from its (N, 3) LAB pixels."""
+def categorise(labs: list[np.ndarray], evidence=None) -> list[str]:
+    """Cue / eight / solid / stripe for each ball of one photo, from its (N, 3) LAB pixels and
+    its stripe ``evidence`` (:func:`stripe_evidence`; positive: the stripe model fits better)."""
     cats = ["solid"] * len(labs)
     if not labs:
         return cats
     cue = _cue(labs)
     if cue is not None:
         cats[cue] = "cue"
-        ref = labs[cue]
-        white_ab = np.median(ref[:, 1:], axis=0)
-        white_l = float(np.percentile(ref[:, 0], 75))
-    else:  # no cue ball in view: neutral white
-        white_ab, white_l = np.array([128.0, 128.0]), 230.0
     eight, best = None, np.inf
     for i, px in enumerate(labs):
         if i == cue or len(px) == 0:
@@ -145,13 +170,129 @@ def categorise(labs: list[np.ndarray]) -> list[str]:
             eight, best = i, score
     if eight is not None:
         cats[eight] = "eight"
-    for i, px in enumerate(labs):
-        if cats[i] != "solid" or len(px) == 0:
-            continue
-        near = np.linalg.norm(px[:, 1:] - white_ab, axis=1) < WHITE_AB
-        share = float((near & (px[:, 0] > WHITE_L * white_l)).mean())
-        cats[i] = "stripe" if share >= STRIPE_WHITE else "solid"
+    rest = [i for i, c in enumerate(cats) if c == "solid"]
+    e = np.zeros(len(labs)) if evidence is None else np.asarray(evidence, float)
+    for i, kind in zip(rest, assign_kinds(e[rest]), strict=True):
+        cats[i] = kind
     return cats
+
+
+def assign_kinds(evidence) -> list[str]:
+    """Solid or stripe for each ball of one photo: the better-fitting model (evidence > 0:
+    stripe), jointly, with at most :data:`KIND_SLOTS` of each — where a photo seems to hold
+    more, the balls whose evidence is weakest give way (an optimal assignment over ball × slot
+    costs, the cost of a slot being how far the evidence is on the other side)."""
+    from scipy.optimize import linear_sum_assignment
+
+    e = np.asarray(evidence, float).reshape(-1)
+    if len(e) == 0:
+        return []
+    solid, stripe = np.maximum(e, 0.0), np.maximum(-e, 0.0)
+    spare = max(0, len(e) - 2 * KIND_SLOTS)  # more balls than a table holds: no cap for those
+    cost = np.column_stack([solid] * KIND_SLOTS + [stripe] * KIND_SLOTS
+                           + [np.minimum(solid, stripe) + 1e3] * spare)
+    rows, cols = linear_sum_assignment(cost)
+    kinds = ["solid"] * len(e)
+    for r, c in zip(rows, cols, strict=True):
+        stripe_slot = KIND_SLOTS <= c < 2 * KIND_SLOTS or (c >= 2 * KIND_SLOTS and e[r] > 0)
+        kinds[r] = "stripe" if stripe_slot else "solid"
+    return kinds
+
+
+def ball_evidence(image_bgr: np.ndarray, centres, radii, labs, settings) -> list[np.ndarray]:
+    """Per (blur, lit floor) setting, each ball's :func:`stripe_evidence`, white-balanced
+    against the cue ball (or, with no cue in view, the balls' brightest pixels)."""
+    img = image_bgr.astype(np.float32)
+    cue = _cue(labs) if labs else None
+    if cue is not None:
+        ref = _disc(img, centres[cue], SAMPLE_SHRINK * radii[cue])
+        ref = ref[ref.sum(1) >= np.percentile(ref.sum(1), 50)]
+    else:
+        ref = np.concatenate([_disc(img, p, SAMPLE_SHRINK * r)
+                              for p, r in zip(centres, radii, strict=True)] or [np.ones((1, 3))])
+        ref = ref[ref.sum(1) >= np.percentile(ref.sum(1), 99)]
+    white = ref.mean(axis=0) + 1e-3
+    gain, level = white.mean() / white, float(white.mean())
+    grid, inside = _grid()
+    looks = []
+    for p, r in zip(centres, radii, strict=True):
+        mx = (p[0] + grid[..., 0] * r).astype(np.float32)
+        my = (p[1] + grid[..., 1] * r).astype(np.float32)
+        px = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)[inside]
+        px = px * gain
+        hi, lo = px.max(axis=1), px.min(axis=1)
+        looks.append(((hi - lo) / (hi + 1e-3), hi / level))
+    return [np.array([stripe_evidence(sat, val, blur, lit) for sat, val in looks])
+            for blur, lit in settings]
+
+
+def stripe_evidence(saturation, value, blur: float = MODEL_BLUR, lit: float = LIT_FLOOR) -> float:
+    """How much better a stripe ball's two white caps explain a ball's white pixels than a
+    solid's number disc does (mean squared residual per lit pixel; > 0: a stripe).
+
+    ``saturation`` (HSV, 0-1) and ``value`` (share of the cue's lit level) of the ball's
+    white-balanced pixels on the model grid (:func:`_grid`, inside). A pixel is white where its
+    saturation is under half the ball's paint's (its 90th percentile). A pixel darker than
+    ``lit`` is left out unless it is saturated: a dark grey one may be a shaded white cap or
+    a shadow, a dark coloured one is paint (a maroon or navy ball is mostly dark). Both models
+    are tried in every orientation."""
+    sat = np.asarray(saturation, float)
+    paint = max(float(np.percentile(sat, 90)), PAINT_SATURATION)
+    w = np.clip((HALF_WHITE - sat / paint) / WHITE_RAMP + 0.5, 0.0, 1.0)
+    m = ((np.asarray(value, float) > lit) | (w < 0.5)).astype(float)
+    if m.sum() < 10:
+        return 0.0
+    stripes, solids = _models(blur)
+    base = float((m * w * w).sum())
+
+    def best(models):
+        return float((base - 2 * models @ (m * w) + (models * models) @ m).min())
+
+    return (best(solids) - best(stripes)) / float(m.sum())
+
+
+@lru_cache(maxsize=1)
+def _grid():
+    """(MODEL_GRID, MODEL_GRID, 2) offsets in ball radii, and the mask of those compared."""
+    g = np.linspace(-1.0, 1.0, MODEL_GRID)
+    u, v = np.meshgrid(g, g)
+    return np.stack([u, v], -1), u * u + v * v <= MODEL_SHRINK**2
+
+
+@lru_cache(maxsize=16)
+def _models(blur: float) -> tuple[np.ndarray, np.ndarray]:
+    """(stripes, solids): white (0-1) of each model on the grid's compared pixels — a stripe's
+    caps for every axis, with its number disc on the band (seen at one of BAND_DISCS places,
+    or not seen), a solid's number disc for every direction (and none seen); an orthographic
+    view of the sphere, blurred by ``blur`` radii, cloth (not white) around it."""
+    grid, inside = _grid()
+    u, v = grid[..., 0], grid[..., 1]
+    on_ball = u * u + v * v <= 1.0
+    normal = np.stack([u, v, np.sqrt(np.clip(1 - u * u - v * v, 0, 1))], -1)
+    k = np.arange(MODEL_AXES) + 0.5
+    polar, turn = np.arccos(1 - 2 * k / MODEL_AXES), np.pi * (1 + 5**0.5) * k
+    axes = np.stack([np.cos(turn) * np.sin(polar), np.sin(turn) * np.sin(polar),
+                     np.cos(polar)], -1)
+    sigma = blur * (MODEL_GRID - 1) / 2
+    disc = np.cos(NUMBER_DISC)
+
+    def paint(white):
+        img = (white & on_ball).astype(np.float32)
+        return (cv2.GaussianBlur(img, (0, 0), sigma) if sigma > 0 else img)[inside]
+
+    stripes = []
+    for a in axes[axes[:, 2] >= 0]:
+        caps = np.abs(normal @ a) > STRIPE_BAND
+        stripes.append(paint(caps))
+        e1 = np.cross(a, [0.0, 0.0, 1.0]) if abs(a[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(a, e1)
+        for t in np.linspace(0, 2 * np.pi, BAND_DISCS, endpoint=False):
+            d = np.cos(t) * e1 + np.sin(t) * e2
+            if d[2] > 0.2:  # the disc faces the camera enough to be seen
+                stripes.append(paint(caps | (normal @ d > disc)))
+    solids = [paint(normal @ a > disc) for a in axes] + [np.zeros(int(inside.sum()), np.float32)]
+    return np.array(stripes), np.array(solids)
 
 
 def _chroma(px: np.ndarray) -> np.ndarray:
@@ -211,10 +352,17 @@ def evaluate_frames(folder: Path) -> dict:
 
     A detection matches a labelled ball when its centre lies within 0.6 box sizes of the box's
     centre; the matching is one-to-one and optimal (Hungarian) over the allowed pairs only.
+    ``category`` is at the default setting (:data:`MODEL_BLUR`, :data:`LIT_FLOOR`);
+    ``category_held_out`` is leave-one-clip-out: each clip (a folder: both its frames) is
+    categorised at the setting of :data:`BLUR_GRID` × :data:`LIT_GRID` that is best on the other
+    clips, so no frame is scored with a setting chosen on it.
     """
     from scipy.optimize import linear_sum_assignment
 
-    labels = found = matched = right = frames = 0
+    settings = [(MODEL_BLUR, LIT_FLOOR)] + [(b, f) for b in BLUR_GRID for f in LIT_GRID
+                                            if (b, f) != (MODEL_BLUR, LIT_FLOOR)]
+    labels = found = matched = frames = 0
+    right: dict[str, np.ndarray] = {}  # clip -> right calls per setting
     confusion: dict[str, dict[str, int]] = {}
     for png in sorted(Path(folder).glob("*/frame_*.png")):
         boxes_file = png.with_name(png.stem + "_bbox.txt")
@@ -228,26 +376,37 @@ def evaluate_frames(folder: Path) -> dict:
         size = boxes[:, 2:4].max(axis=1)
         cats = [CATEGORIES.get(int(c), "?") for c in boxes[:, 4]]
         try:
-            det = find_balls_in_image(image)
+            centres, radii, labs = _find(image)
         except ValueError:  # BadInput: no field found
-            det = []
+            centres, radii, labs = [], [], []
         frames += 1
         labels += len(truth)
-        found += len(det)
-        if not det:
+        found += len(centres)
+        clip = right.setdefault(png.parent.name, np.zeros(len(settings), int))
+        if not centres:
             continue
-        pts = np.array([d[0] for d in det])
-        D = np.linalg.norm(truth[:, None] - pts[None], axis=-1)
+        calls = [categorise(labs, ev)
+                 for ev in ball_evidence(image, centres, radii, labs, settings)]
+        D = np.linalg.norm(truth[:, None] - np.array(centres)[None], axis=-1)
         allowed = D <= 0.6 * size[:, None]
         rows, cols = linear_sum_assignment(np.where(allowed, D, 1e6))
         for r, c in zip(rows, cols, strict=True):
             if allowed[r, c]:
                 matched += 1
-                right += int(det[c][2] == cats[r])
+                clip += [call[c] == cats[r] for call in calls]
                 row = confusion.setdefault(cats[r], {})
-                row[det[c][2]] = row.get(det[c][2], 0) + 1
+                row[calls[0][c]] = row.get(calls[0][c], 0) + 1
+    total = sum(right.values(), np.zeros(len(settings), int))
+    held_out, chosen = 0, {}
+    for name, clip in right.items():
+        k = int(np.argmax(total - clip))  # best on the other clips (first of ties: the default)
+        held_out += int(clip[k])
+        chosen[name] = settings[k]
     return {
         "frames": frames, "labels": labels, "detections": found,
         "recall": matched / max(labels, 1), "precision": matched / max(found, 1),
-        "category": right / max(matched, 1), "confusion": confusion,
+        "category": int(total[0]) / max(matched, 1),
+        "category_held_out": held_out / max(matched, 1),
+        "held_out_settings": {k: list(v) for k, v in chosen.items()},
+        "confusion": confusion,
     }

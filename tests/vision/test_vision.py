@@ -247,3 +247,76 @@ def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
     assert kind_cost(6, 0.26, 0.05) < kind_cost(14, 0.26, 0.05)
     assert kind_cost(14, 0.26, 0.45) < kind_cost(6, 0.26, 0.45)
     assert kind_cost(14, 0.6) < kind_cost(6, 0.6)  # no rim measured: the white share alone
+
+
+def _rendered_balls(numbers, seed):
+    """A small (broadcast-sized) photo of ``numbers`` well apart; each ball's detected centre,
+    radius and LAB pixels (from the image-space detector), in the order of ``numbers``."""
+    from vision.image_space import _find
+
+    truth = np.full((16, 2), np.nan)
+    spots = [(0.35 + 0.3 * (i % 5), 0.3 + 0.3 * (i // 5)) for i in range(len(numbers))]
+    for n, xy in zip(numbers, spots, strict=True):
+        truth[n] = xy
+    image, cam = render_scene(truth, PARAMS, 60, -90, "blue", seed, 1024, 576)
+    centres, radii, labs = _find(image)
+    px = cam.project(np.column_stack([truth[numbers], np.full(len(numbers), PARAMS.ball.radius)]))
+    got = np.array(centres)
+    order = np.linalg.norm(px[:, None] - got[None], axis=-1).argmin(axis=1)
+    assert len(centres) == len(numbers) and len(set(order)) == len(numbers)
+    return image, [centres[k] for k in order], [radii[k] for k in order], [labs[k] for k in order]
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_rendered_stripes_fit_the_cap_model_solids_the_disc_model(seed):
+    """Crop level: on ~10 px rendered balls in random orientations, each stripe's white is
+    explained better by two caps, each solid's by one number disc."""
+    from vision.image_space import ball_evidence
+
+    numbers = [0, 1, 2, 3, 5, 6, 9, 10, 11, 13, 14]
+    image, centres, radii, labs = _rendered_balls(numbers, seed)
+    evidence = ball_evidence(image, centres, radii, labs, [(0.25, 0.45)])[0]
+    wrong = [n for n, e in zip(numbers, evidence, strict=True)
+             if n and (e > 0) != (n > 8)]
+    assert not wrong, dict(zip(numbers, np.round(evidence, 3), strict=True))
+
+
+def test_stripe_evidence_caps_disc_and_dark_paint():
+    """The models on clean pictures: caps at the rim are a stripe; a number disc facing the
+    camera (a fifth of the ball white) is a solid; a dark saturated ball whose only lit pixels
+    are its disc is still a solid (its dark paint counts)."""
+    from vision.image_space import _grid, stripe_evidence
+
+    grid, inside = _grid()
+    u, v = grid[..., 0][inside], grid[..., 1][inside]
+    caps = np.abs(u) > 0.5
+    disc = u * u + v * v < 0.4**2
+    paint, white = 0.8, 0.05
+    sat_caps = np.where(caps, white, paint)
+    assert stripe_evidence(sat_caps, np.ones_like(u)) > 0
+    sat_disc = np.where(disc, white, paint)
+    assert stripe_evidence(sat_disc, np.ones_like(u)) < 0
+    dark = np.where(disc, 1.0, 0.2)  # only the disc lit
+    assert stripe_evidence(sat_disc, dark) < 0
+
+
+def test_joint_kinds_keep_at_most_seven_of_each_and_one_cue_one_eight():
+    """Nine balls that each look a little like a stripe: seven stripes, the two weakest solids;
+    a photo with two white balls and two black ones still has one cue and one eight."""
+    from vision.image_space import assign_kinds, categorise
+
+    evidence = [0.05, 0.2, 0.01, 0.3, 0.02, 0.4, 0.15, 0.25, 0.35]
+    kinds = assign_kinds(evidence)
+    assert kinds.count("stripe") == 7
+    assert {i for i, k in enumerate(kinds) if k == "solid"} == {2, 4}
+    assert assign_kinds([-0.1, 0.1]) == ["solid", "stripe"]
+    assert len(assign_kinds(np.full(17, 0.1))) == 17  # more than a table holds: no failure
+    rng = np.random.default_rng(0)
+
+    def ball(lab, n=200):
+        return np.clip(np.asarray(lab, float) + rng.normal(0, 2, (n, 3)), 0, 255)
+
+    labs = [ball([245, 128, 130]), ball([240, 128, 131]), ball([20, 128, 128]),
+            ball([25, 129, 127]), ball([120, 180, 170])]
+    cats = categorise(labs, [0.0, 0.0, 0.0, 0.0, -0.1])
+    assert cats.count("cue") == 1 and cats.count("eight") == 1, cats
