@@ -163,6 +163,8 @@ def main(args) -> int:
             ("real frames precision", f"{f['precision']:.1%}", "", None),
             ("real frames category, held out (1 clip out)", f"{f['category_held_out']:.1%}",
              ">= 90%", f["category_held_out"] >= TARGETS["frames_category"]),
+            ("real frames category, held out (1 match out)", f"{f['category_game_out']:.1%}",
+             "", None),
             ("real frames category at the default setting", f"{f['category']:.1%}",
              "(setting chosen on all frames)", None),
         ]

@@ -355,7 +355,8 @@ def evaluate_frames(folder: Path) -> dict:
     ``category`` is at the default setting (:data:`MODEL_BLUR`, :data:`LIT_FLOOR`);
     ``category_held_out`` is leave-one-clip-out: each clip (a folder: both its frames) is
     categorised at the setting of :data:`BLUR_GRID` × :data:`LIT_GRID` that is best on the other
-    clips, so no frame is scored with a setting chosen on it.
+    clips, so no frame is scored with a setting chosen on it; ``category_game_out`` holds out a
+    whole match (the clips of one ``gameN``) at a time.
     """
     from scipy.optimize import linear_sum_assignment
 
@@ -402,11 +403,17 @@ def evaluate_frames(folder: Path) -> dict:
         k = int(np.argmax(total - clip))  # best on the other clips (first of ties: the default)
         held_out += int(clip[k])
         chosen[name] = settings[k]
+    # stricter: a whole match (``gameN``: same table, balls, light and camera) held out
+    games: dict[str, np.ndarray] = {}
+    for name, clip in right.items():
+        games[name.split("_clip")[0]] = games.get(name.split("_clip")[0], 0) + clip
+    game_out = sum(int(g[int(np.argmax(total - g))]) for g in games.values())
     return {
         "frames": frames, "labels": labels, "detections": found,
         "recall": matched / max(labels, 1), "precision": matched / max(found, 1),
         "category": int(total[0]) / max(matched, 1),
         "category_held_out": held_out / max(matched, 1),
+        "category_game_out": game_out / max(matched, 1),
         "held_out_settings": {k: list(v) for k, v in chosen.items()},
         "confusion": confusion,
     }

@@ -320,3 +320,30 @@ def test_joint_kinds_keep_at_most_seven_of_each_and_one_cue_one_eight():
             ball([25, 129, 127]), ball([120, 180, 170])]
     cats = categorise(labs, [0.0, 0.0, 0.0, 0.0, -0.1])
     assert cats.count("cue") == 1 and cats.count("eight") == 1, cats
+
+
+def test_evaluate_frames_scores_labelled_boxes_held_out(tmp_path):
+    """The real-frame scorer on a folder laid out like the broadcast data set (two matches,
+    one clip each, rendered): every labelled ball matched, categories scored at the default
+    setting and held out (a clip, and a whole match, at a setting chosen on the others)."""
+    from vision.image_space import evaluate_frames
+
+    kinds = {0: 1, 8: 2}
+    for game, (seed, cloth) in enumerate([(11, "blue"), (13, "blue")], start=1):
+        truth = spread_layout()
+        image, cam = render_scene(truth, PARAMS, 55, -90, cloth, seed, 1024, 576)
+        present = np.flatnonzero(~np.isnan(truth[:, 0]))
+        px = cam.project(np.column_stack([truth[present],
+                                          np.full(len(present), PARAMS.ball.radius)]))
+        size = 22.0
+        rows = [[x - size / 2, y - size / 2, size, size, kinds.get(n, 3 if n < 8 else 4)]
+                for (x, y), n in zip(px, present, strict=True)]
+        clip = tmp_path / f"game{game}_clip1"
+        clip.mkdir()
+        cv2.imwrite(str(clip / "frame_first.png"), image)
+        np.savetxt(clip / "frame_first_bbox.txt", rows, fmt="%.1f")
+    r = evaluate_frames(tmp_path)
+    assert r["frames"] == 2 and r["labels"] == 16 and r["recall"] == 1.0
+    assert r["category"] >= 0.85 and r["category_held_out"] >= 0.85, r
+    assert set(r["held_out_settings"]) == {"game1_clip1", "game2_clip1"}
+    assert 0 <= r["category_game_out"] <= 1
