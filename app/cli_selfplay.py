@@ -49,8 +49,11 @@ def run(args) -> int:
     )
     rows = [
         ("shots", "shots", "{:d}"),
-        ("pot success", "pot_success", "{:.1%}"),
+        ("pot attempts", "pot_attempts", "{:d}"),
+        ("pot success (of attempts)", "pot_success", "{:.1%}"),
         ("  predicted by the planner", "predicted_pot_success", "{:.1%}"),
+        ("safeties per shot", "safeties_per_shot", "{:.1%}"),
+        ("shots that pot (of all)", "success_per_shot", "{:.1%}"),
         ("fouls per shot", "fouls_per_shot", "{:.1%}"),
         ("scratches per shot", "scratches_per_shot", "{:.1%}"),
         ("balls per visit", "balls_per_visit", "{:.2f}"),
@@ -89,12 +92,12 @@ def _targets(figures: dict) -> dict:
     return out
 
 
-def _log(player, out, verdict, game) -> None:
+def _log(player, out, verdict, game, intent) -> None:
     from physics.rules import eight_ball
 
     pots = [int(b) for b in (out.pocket[0] >= 0).nonzero()[0]]
     print(
-        f"{player}: first {int(out.first_contact[0])}, pots {pots}, "
+        f"{player} {intent}: first {int(out.first_contact[0])}, pots {pots}, "
         f"{eight_ball.REASONS[int(verdict.reason[0])]}, success {bool(verdict.success[0])}, "
         f"group {game.group}",
         file=sys.stderr,

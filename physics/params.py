@@ -97,6 +97,18 @@ class Planner:
     # 0.5 potted 71.4 % (racks of this size vary by about ±10 points between seeds).
     weight_position: float = 2.0
     weight_opponent_pot: float = -0.2  # an opponent's ball pocketed (no foul, but helps them)
+    # A shot that ends the visit hands the table over: minus this × the opponent's best next-pot
+    # chance from where the balls stop (1 after a foul: ball in hand). Symmetric with
+    # weight_position (what is good for the robot's next shot is as good for the opponent's).
+    weight_opponent_table: float = 2.0
+    # Pots predicted to succeed less often than this are not attempted while a safety can be
+    # played instead (the robot's own odds under noise decide). Self-play, 24 racks, seed 3:
+    # 0 → 77.7 % of attempts potted, 6.5 % safeties, 2.15 balls/visit; 0.6 → 83.4 %, 27 %, 1.55;
+    # 0.75 → 88.5 %, 35 %, 1.42. Lower it against a weak opponent, raise it against a strong one.
+    min_pot_chance: float = 0.75
+    confirm_top: int = 4  # finalists whose odds are measured again on fresh samples ...
+    confirm_samples: int = 64  # ... this many each (0: no confirmation)
+    robust_safeties: int = 8  # non-potting candidates (safeties) re-simulated besides robust_top
     alternatives: int = 3  # runner-up shots reported with a plan
     robust_separation_deg: float = 0.5  # least angle between two candidates of one power
     seed: int = 0  # seed of the noise samples of the robustness stage (plans are repeatable)

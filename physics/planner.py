@@ -14,18 +14,28 @@
    (``noise.position``): the samples are spread over ``ROBUST_TABLES`` table states drawn
    around the observed one (:func:`perturbed`), one simulator call each, so an object ball, a
    blocker or a kissed ball a millimetre off is part of the estimate.
+   Besides them, the ``robust_safeties`` best *safeties* (legal shots that pot nothing as
+   aimed, ranked by the table they leave the opponent) are re-simulated the same way.
 3. **Position play.** Every noisy sample that pots and keeps the visit going adds
    ``weight_position ×`` the cheap next-shot chance from where its cue ball stopped
-   (``physics.position``). The shot with the best expected score wins (ties: the higher success
-   probability); the runners-up are reported as alternatives.
+   (``physics.position``); every sample that ends the visit subtracts
+   ``weight_opponent_table ×`` the opponent's chance from where the balls stopped (1 after a
+   foul: ball in hand). The shot with the best expected score wins (ties: the higher success
+   probability), except that a pot attempt below ``min_pot_chance`` gives way to the best
+   safety; the runners-up are reported as alternatives.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
 Decisions: a table with no legal shot (every shot the robot can take fouls, or no ball to play)
 gives a :class:`Plan` whose ``shot`` is None, with a ``message`` and a ``hint`` — not an error,
-as the input was valid (seed §8.2.2: the PC then does not answer the µC). When no candidate pots,
-the legal shot with the best expected score (a safety) is proposed. Noise samples are seeded by
-``planner.seed``, so a plan is repeatable.
+as the input was valid (seed §8.2.2: the PC then does not answer the µC). A plan's ``intent``
+is ``"pot"`` or ``"safety"`` (a shot that pots nothing as aimed and pots under noise less than
+``SAFETY_MAX_CHANCE`` of the time); with no pot worth its risk, the safety is proposed.
+4. **Confirmation.** The best of many noisy estimates is optimistic (the winner's curse): the
+   ``confirm_top`` finalists, and the best safety, are simulated again on ``confirm_samples``
+   fresh samples and table states, and only those fresh figures rank them.
+
+Noise samples are seeded by ``planner.seed``, so a plan is repeatable.
 """
 
 from __future__ import annotations
@@ -41,6 +51,7 @@ from physics import position, robot, rules, table_state
 from physics.errors import BadInput
 from physics.params import Params
 
+SAFETY_MAX_CHANCE = 0.2  # a shot that pots nothing as aimed is a safety if it pots less often
 ROBUST_TABLES = 4  # table states sampled around the observed one for the robustness stage
 
 NO_SHOT_HINT = (
@@ -66,6 +77,8 @@ class Plan:
     counts: dict = field(default_factory=dict)
     message: str = ""
     hint: str = ""
+    intent: str = "pot"  # "pot": the shot as aimed pots; "safety": it only plays the table safe
+    opponent_value: float = 0.0  # mean opponent's next-pot chance where the visit ends
 
     def to_json(self) -> dict:
         return {
@@ -82,6 +95,8 @@ class Plan:
             "counts": self.counts,
             "message": self.message,
             "hint": self.hint,
+            "intent": self.intent,
+            "opponent_value": self.opponent_value,
         }
 
 
@@ -274,37 +289,52 @@ def plan(
     prior = 0.5 * verdict.score + 0.5 * smooth[powers - 1, gidx]
     prior = np.where(legal_shot, prior, -np.inf)
     chosen = _pick_separated(prior, angles, powers, cfg.robust_top, cfg.robust_separation_deg)
+    quiet = legal_shot & ~verdict.success  # shots that, as aimed, pot nothing: safeties
+    quiet[chosen] = False
+    if cfg.robust_safeties and quiet.any():
+        leave = np.zeros(n)
+        leave[quiet] = _opponent_chance(sweep.final[quiet], game_rules, group, params)
+        safety_prior = np.where(quiet, prior - cfg.weight_opponent_table * leave, -np.inf)
+        safeties = _pick_separated(safety_prior, angles, powers, cfg.robust_safeties,
+                                   cfg.robust_separation_deg)  # fmt: skip
+        chosen = np.concatenate([chosen, safeties])
     K, S = len(chosen), cfg.robust_samples
     slots = chosen
 
     rng = np.random.default_rng(cfg.seed)
-    sigma_a = math.radians(noise.angle_deg)
-    noisy_angles = angles[slots, None] + sigma_a * rng.standard_normal((K, S))
-    noisy_speeds = speeds_of[powers[slots] - 1, None] * (
-        1 + noise.speed_rel * rng.standard_normal((K, S))
-    )
-    noisy_speeds = np.maximum(noisy_speeds, 0.0)
     n_tables = ROBUST_TABLES if noise.position > 0 else 1
-    tables = [perturbed(balls, noise.position, rng, params) for _ in range(n_tables)]
-    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, params)
-    rv = game_rules.judge(robust, present, group, params)
+    ev = _evaluate(balls, present, group, game_rules, angles[slots], powers[slots], S, n_tables,
+                   params, rng)  # fmt: skip
     counts.update(robust_candidates=len(chosen), samples=K * S, robust_tables=n_tables)
-    timings["robust"] = time.perf_counter() - t0
+    timings["robust"] = time.perf_counter() - t0 - ev.position_seconds
+    timings["position"] = ev.position_seconds
 
-    # --- position play ---------------------------------------------------------------------
+    # --- confirmation: fresh samples for the finalists -----------------------------------------
+    # The best of many noisy estimates is optimistic (the winner's curse): the finalists' odds
+    # are measured again on fresh noise and tables, and only those fresh figures decide.
     t0 = time.perf_counter()
-    goes_on = rv.success & ~rv.win
-    value = np.zeros(K * S)
-    if cfg.weight_position and goes_on.any():
-        nxt = game_rules.next_targets(robust.final[goes_on], robust.pocket[goes_on],
-                                      rv.foul[goes_on], group)  # fmt: skip
-        value[goes_on] = position.position_value(robust.final[goes_on], nxt, params)
-    total = (rv.score + cfg.weight_position * value).reshape(K, S)
-    expected = total.mean(axis=1)
-    p_success = rv.success.reshape(K, S).mean(axis=1)
-    p_position = value.reshape(K, S).mean(axis=1)
-    order = np.lexsort((-p_success, -expected))
-    timings["position"] = time.perf_counter() - t0
+    intents = [_intent(verdict.success[i], p) for i, p in zip(chosen, ev.p_success, strict=True)]
+    order = _rank(ev, intents, cfg.min_pot_chance)
+    finalists = list(order[: cfg.confirm_top])
+    safeties = [j for j in order if intents[j] == "safety"]
+    if safeties and safeties[0] not in finalists:
+        finalists.append(safeties[0])  # a safety to fall back on when the pots fade
+    finalists = np.array(finalists, int)
+    if cfg.confirm_samples and len(finalists):
+        fresh = _evaluate(balls, present, group, game_rules, angles[chosen[finalists]],
+                          powers[chosen[finalists]], cfg.confirm_samples, n_tables, params,
+                          np.random.default_rng([cfg.seed, 1]))  # fmt: skip
+        for name in ("expected", "p_success", "p_position", "p_handed"):
+            getattr(ev, name)[finalists] = getattr(fresh, name)
+        for j in finalists:
+            intents[j] = _intent(verdict.success[chosen[j]], ev.p_success[j])
+        counts.update(confirmed=len(finalists),
+                      confirm_samples=len(finalists) * cfg.confirm_samples)  # fmt: skip
+        final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
+        rest = np.array([j for j in order if j not in set(finalists)], int)
+        order = np.concatenate([final_order, rest])
+    timings["confirm"] = time.perf_counter() - t0
+    expected, p_success, p_handed = ev.expected, ev.p_success, ev.p_handed
 
     def entry(j: int) -> dict:
         i = int(chosen[j])
@@ -312,7 +342,9 @@ def plan(
             "shot": robot.shot(balls[0], angles[i], int(powers[i]), params).to_json(),
             "score": float(expected[j]),
             "success_probability": float(p_success[j]),
-            "position_value": float(p_position[j]),
+            "position_value": float(ev.p_position[j]),
+            "opponent_value": float(p_handed[j]),
+            "intent": intents[j],
             "predicted": _predicted(sweep, i),
         }
 
@@ -320,6 +352,7 @@ def plan(
     i_best = int(chosen[best])
     the_shot = robot.shot(balls[0], angles[i_best], int(powers[i_best]), params)
     predicted = _predicted(sweep, i_best)
+    intent = intents[best]
     drawn = None
     if paths:
         t0 = time.perf_counter()
@@ -341,7 +374,9 @@ def plan(
         alternatives=[entry(int(j)) for j in order[1 : 1 + cfg.alternatives]],
         timings=timings,
         counts=counts,
-        message=_describe(predicted, float(p_success[best])),
+        intent=intent,
+        opponent_value=float(p_handed[best]),
+        message=_describe(predicted, float(p_success[best]), intent, float(p_handed[best])),
     )
 
 
@@ -365,7 +400,74 @@ def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.
     return np.array(picked, int)
 
 
-def _describe(predicted: dict, p: float) -> str:
+def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n_tables: int,
+              params: Params, rng) -> SimpleNamespace:
+    """Each candidate (``angles, powers (K,)``) simulated ``samples`` times under the execution
+    noise, over ``n_tables`` table states drawn around ``balls``; per candidate (``(K,)``):
+    ``expected`` score with position play, ``p_success``, ``p_position`` (the robot's next-shot
+    chance where the visit goes on) and ``p_handed`` (the opponent's where it ends)."""
+    cfg, noise = params.planner, params.noise
+    K, S = len(angles), samples
+    speeds_of = np.asarray(params.powers.speeds, float)
+    noisy_angles = angles[:, None] + math.radians(noise.angle_deg) * rng.standard_normal((K, S))
+    noisy_speeds = speeds_of[powers - 1, None] * (1 + noise.speed_rel * rng.standard_normal((K, S)))
+    noisy_speeds = np.maximum(noisy_speeds, 0.0)
+    tables = [perturbed(balls, noise.position, rng, params) for _ in range(n_tables)]
+    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, params)
+    rv = game_rules.judge(robust, present, group, params)
+    t0 = time.perf_counter()
+    goes_on = rv.success & ~rv.win
+    value = np.zeros(K * S)
+    if cfg.weight_position and goes_on.any():
+        nxt = game_rules.next_targets(robust.final[goes_on], robust.pocket[goes_on],
+                                      rv.foul[goes_on], group)  # fmt: skip
+        value[goes_on] = position.position_value(robust.final[goes_on], nxt, params)
+    handed = np.zeros(K * S)  # the opponent's chance where the robot's visit ends
+    turn_over = ~rv.success & ~rv.win & ~rv.loss
+    if cfg.weight_opponent_table and turn_over.any():
+        handed[turn_over & rv.foul] = 1.0  # ball in hand
+        leave = turn_over & ~rv.foul
+        if leave.any():
+            handed[leave] = _opponent_chance(robust.final[leave], game_rules, group, params)
+    total = rv.score + cfg.weight_position * value - cfg.weight_opponent_table * handed
+    return SimpleNamespace(
+        expected=total.reshape(K, S).mean(axis=1),
+        p_success=rv.success.reshape(K, S).mean(axis=1),
+        p_position=value.reshape(K, S).mean(axis=1),
+        p_handed=handed.reshape(K, S).mean(axis=1),
+        position_seconds=time.perf_counter() - t0,
+    )
+
+
+def _rank(ev, intents, min_pot_chance: float, among=None) -> np.ndarray:
+    """Order of the candidates ``among`` (default all; positions into it): the best expected
+    score first (ties: the higher success probability), pot attempts below ``min_pot_chance``
+    after every safety (unless there is none)."""
+    idx = np.arange(len(intents)) if among is None else np.asarray(among)
+    expected, p_success = ev.expected[idx], ev.p_success[idx]
+    risky = np.array([intents[j] == "pot" for j in idx]) & (p_success < min_pot_chance)
+    ranked = np.where(risky, -np.inf, expected) if (~risky).any() else expected
+    return np.lexsort((-p_success, -expected, -ranked))
+
+
+def _intent(pots_as_aimed: bool, p_success: float) -> str:
+    """``"pot"`` for a pot attempt, ``"safety"`` for a shot that pots nothing as aimed and
+    under noise pots less than ``SAFETY_MAX_CHANCE`` of the time (a shot on a pot's edge, that
+    pots more often, is counted as an attempt)."""
+    return "pot" if pots_as_aimed or p_success >= SAFETY_MAX_CHANCE else "safety"
+
+
+def _opponent_chance(final: np.ndarray, game_rules, group: str, params: Params) -> np.ndarray:
+    """The opponent's best next-pot chance on each table ``final (M, 16, 2)`` the robot hands
+    over (a pocketed cue ball: ball in hand, 1)."""
+    chance = position.position_value(final, game_rules.opponent_targets(final, group), params)
+    return np.where(np.isnan(final[:, 0, 0]), 1.0, chance)
+
+
+def _describe(predicted: dict, p: float, intent: str = "pot", handed: float = 0.0) -> str:
     pots = ", ".join(f"{b} in pocket {k}" for b, k in predicted["pocketed"]) or "nothing"
     fc = predicted["first_contact"]
-    return f"hit {fc if fc is not None else 'no ball'} first, pot {pots} (success {p:.0%})"
+    first = f"hit {fc if fc is not None else 'no ball'} first"
+    if intent == "safety":
+        return f"safety: {first}, pot {pots}, leave the opponent {handed:.0%} (no pot worth trying)"
+    return f"{first}, pot {pots} (success {p:.0%})"

@@ -12,6 +12,10 @@ played from the same post-break table by each player in turn:
 Every shot is executed on the true table with the noise model (aim σ ``noise.angle_deg``, speed
 σ ``noise.speed_rel``); the player sees each ball displaced by σ ``noise.position`` (the table
 state's error). A *visit* is a run of shots that ends at the first shot that does not succeed.
+Every shot has an intent: a *pot attempt* is a shot that, as aimed, pots an own ball (or wins);
+a *safety* pots nothing as aimed and only plays the table safe (the planner plays one where
+no pot is worth its risk; the baseline where it finds no straight pot). Pot success is counted
+over the attempts; fouls and scratches over every shot.
 A player keeps the table between visits (practice play, so the statistics are the player's
 alone); a pocketed cue ball is put back on the head spot (the nearest free point), a table
 with no shot ends the visit. A rack ends when the eight goes down (won or lost) or after
@@ -158,8 +162,11 @@ def observe(balls: np.ndarray, params: Params, rng: np.random.Generator) -> np.n
 CUT_FRACTIONS = (0.0, 0.3, -0.3, 0.6, -0.6, 0.85, -0.85)  # baseline's fallback contact offsets
 
 
-def baseline_shot(balls: np.ndarray, group: str, params: Params) -> tuple[float, int] | None:
-    """The baseline's shot (angle, power): easiest straight-in pot; else a safe contact with the
+def baseline_shot(
+    balls: np.ndarray, group: str, params: Params
+) -> tuple[float, int, str] | None:
+    """The baseline's shot (angle, power, intent): easiest straight-in pot (``"pot"``); else a
+    safe contact (``"safety"``) with the
     nearest legal ball whose straight cue-ball path meets it first (full, then ever thinner
     cuts, ``CUT_FRACTIONS`` of the widest); None when the robot can take none of these."""
     game_rules = rules.get("eight_ball")
@@ -168,7 +175,7 @@ def baseline_shot(balls: np.ndarray, group: str, params: Params) -> tuple[float,
         return None
     b, _, angle, _ = position.easiest_pot(balls, legal, params)
     if b >= 0:
-        return angle, 2
+        return angle, 2, "pot"
     R = params.ball.radius
     ids = sorted(legal, key=lambda i: np.linalg.norm(balls[i] - balls[0]))
     for f in CUT_FRACTIONS:
@@ -180,7 +187,7 @@ def baseline_shot(balls: np.ndarray, group: str, params: Params) -> tuple[float,
                 first_hit(balls, angle, params) == i
                 and robot.feasible(balls, np.array([angle]), params)[0]
             ):
-                return angle, 2
+                return angle, 2, "safety"
     return None
 
 
@@ -206,7 +213,10 @@ class Stats:
 
     name: str
     shots: int = 0
-    successes: int = 0
+    successes: int = 0  # shots that pot an own ball (or win) legally, whatever their intent
+    attempts: int = 0  # shots aimed to pot (as aimed, the shot pots an own ball or wins)
+    attempt_successes: int = 0
+    safeties: int = 0  # shots aimed only to play safe (nothing pots as aimed)
     fouls: int = 0
     scratches: int = 0
     balls: int = 0  # own-group balls (and the winning eight) pocketed by legal shots
@@ -226,7 +236,10 @@ class Stats:
             "player": self.name,
             "racks": self.racks,
             "shots": self.shots,
-            "pot_success": self.successes / n,
+            "pot_attempts": self.attempts,
+            "pot_success": self.attempt_successes / max(self.attempts, 1),
+            "success_per_shot": self.successes / n,
+            "safeties_per_shot": self.safeties / n,
             "fouls_per_shot": self.fouls / n,
             "scratches_per_shot": self.scratches / n,
             "balls_per_visit": self.balls / max(self.visits, 1),
@@ -261,37 +274,40 @@ def play_rack(
         t0 = time.perf_counter()
         if player == "planner":
             p = plan(seen, game.group, params, paths=False)
-            choice = None if p.shot is None else (p.shot.angle, p.shot.power)
+            choice = None if p.shot is None else (p.shot.angle, p.shot.power, p.intent)
         else:
             choice = baseline_shot(seen, game.group, params)
         stats.plan_seconds.append(time.perf_counter() - t0)
         if new_visit:
             visits += 1
             new_visit = False
-        if player == "planner" and choice is not None:
+        if player == "planner" and choice is not None and choice[2] == "pot":
             stats.predicted.append(p.success_probability)
         if choice is None:
             stats.no_shot += 1
             new_visit = True
             balls = _nudge_cue(balls, params, rng)
             continue
-        angle, power = choice
+        angle, power, intent = choice
         aim = angle + math.radians(params.noise.angle_deg) * rng.standard_normal()
         speed = params.power_speed(power) * (1 + params.noise.speed_rel * rng.standard_normal())
         out = _simulate(balls, aim % (2 * math.pi), max(speed, 0.0), params)
         present = ~np.isnan(balls[:, 0])
         v = game_rules.judge(out, present, game.group, params)
         stats.shots += 1
+        stats.attempts += intent == "pot"
+        stats.safeties += intent == "safety"
         stats.fouls += int(v.foul[0])
         stats.scratches += int(v.scratch[0])
         after = out.final[0].copy()
         if v.success[0]:
             stats.successes += 1
+            stats.attempt_successes += intent == "pot"
             visit_balls += int(v.own_pots[0]) + int(v.win[0])
         game.observe(after if not np.isnan(after[0, 0]) else respot(after, params),
                      shooter="robot", foul=bool(v.foul[0]))  # fmt: skip
         if log:
-            log(player, out, v, game)
+            log(player, out, v, game, intent)
         balls = respot(after, params)
         if game.result is not None:
             break

@@ -213,3 +213,12 @@ def next_targets(final: np.ndarray, pocket: np.ndarray, foul: np.ndarray, group:
     mask = mask.copy()
     mask[:, EIGHT] = cleared & on_table[:, EIGHT]
     return mask
+
+
+def opponent_targets(final: np.ndarray, group: str) -> np.ndarray:
+    """``(N, 16)`` bool: the balls the opponent may pot when the shooter's visit ends after each
+    of N shots (``final (N, 16, 2)``): the other group's balls on the table (any object ball but
+    the eight on an open table), the eight once those are cleared."""
+    final = np.asarray(final, float)
+    nothing = np.full(final.shape[:2], -1)
+    return next_targets(final, nothing, np.zeros(len(final), bool), other_group(group))

@@ -147,3 +147,31 @@ def test_robust_stage_samples_several_table_states():
     assert p.counts["robust_tables"] > 1
     exact = FAST.with_values({"noise": {"position": 0.0}})
     assert plan(straight_in(), "solids", exact, paths=False).counts["robust_tables"] == 1
+
+
+HARD_POT = table(b0=(0.446, 0.131), b7=(1.308, 0.299), b8=(1.65, 0.331), b13=(1.055, 0.078),
+                 b14=(0.552, 0.848))  # fmt: skip
+LONG_ODDS = 0.5  # a pot below this chance is worth less than a safety that leaves nothing
+SAFE_LEAVE = 0.15  # the opponent's next-pot chance a good safety leaves, at most
+
+
+def test_a_long_odds_pot_gives_way_to_a_safety_when_the_opponents_table_counts():
+    weighed = FAST.with_values({"planner": {"min_pot_chance": 0.0, "weight_opponent_table": 6.0}})
+    p = plan(HARD_POT, "solids", weighed, paths=False)
+    assert p.intent == "safety" and p.message.startswith("safety")
+    assert p.opponent_value <= SAFE_LEAVE and p.predicted["first_contact"] == 7
+    careless = weighed.with_values({"planner": {"weight_opponent_table": 0.0}})
+    q = plan(HARD_POT, "solids", careless, paths=False)
+    assert q.intent == "pot" and q.success_probability < LONG_ODDS
+
+
+def test_no_pot_below_the_least_chance_while_a_safety_can_be_played():
+    careless = FAST.with_values({"planner": {"weight_opponent_table": 0.0}})
+    assert plan(HARD_POT, "solids", careless, paths=False).intent == "safety"
+    bold = careless.with_values({"planner": {"min_pot_chance": 0.0}})
+    assert plan(HARD_POT, "solids", bold, paths=False).intent == "pot"
+
+
+def test_an_easy_pot_is_attempted():
+    p = plan(straight_in(), "solids", FAST, paths=False)
+    assert p.intent == "pot" and p.opponent_value <= 1 - EASY_POT

@@ -109,3 +109,15 @@ def test_next_targets_turn_to_the_eight_when_the_group_is_cleared():
     assert np.flatnonzero(mask[1]).tolist() == [2]
     open_mask = eb.next_targets(final, pocket, np.array([False, False]), "open")
     assert np.flatnonzero(open_mask[1]).tolist() == [2]  # potting the 1 made the shooter solids
+
+
+def test_opponent_targets_are_the_other_group_then_the_eight():
+    final = np.full((3, 16, 2), np.nan)
+    final[:, [0, 1, 8, 9]] = 0.5
+    final[1, 9] = np.nan  # the stripes are cleared
+    final[2, 1] = np.nan
+    solids_shooter = eb.opponent_targets(final, "solids")
+    assert set(np.flatnonzero(solids_shooter[0])) == {9}
+    assert set(np.flatnonzero(solids_shooter[1])) == {8}
+    assert set(np.flatnonzero(eb.opponent_targets(final[:1], "open")[0])) == {1, 9}
+    assert set(np.flatnonzero(eb.opponent_targets(final[2:], "stripes")[0])) == {8}

@@ -44,8 +44,8 @@ def test_baseline_aims_the_easiest_straight_pot():
     d = np.array([1.0, 1.0]) / math.sqrt(2)
     balls = np.full((16, 2), np.nan)
     balls[0], balls[1], balls[2] = aim - 0.55 * d, aim - 0.3 * d, (0.3, 0.5)
-    angle, power = selfplay.baseline_shot(balls, "solids", P)
-    assert angle == pytest.approx(math.pi / 4, abs=ANGLE) and power == 2
+    angle, power, intent = selfplay.baseline_shot(balls, "solids", P)
+    assert angle == pytest.approx(math.pi / 4, abs=ANGLE) and power == 2 and intent == "pot"
 
 
 def test_baseline_without_a_pot_plays_the_nearest_clear_ball():
@@ -53,15 +53,16 @@ def test_baseline_without_a_pot_plays_the_nearest_clear_ball():
     closed = P.with_values({"table": {"corner_mouth": 0.0, "side_mouth": 0.0}})
     balls[0], balls[3], balls[9] = (0.5, 0.46), (0.7, 0.46), (0.6, 0.46)
     balls[5] = (0.5, 0.2)
-    angle, _ = selfplay.baseline_shot(balls, "solids", closed)
-    assert angle == pytest.approx(3 * math.pi / 2, abs=ANGLE)  # 3 is nearer but behind the 9
+    angle, _, intent = selfplay.baseline_shot(balls, "solids", closed)
+    # 3 is nearer but behind the 9
+    assert angle == pytest.approx(3 * math.pi / 2, abs=ANGLE) and intent == "safety"
 
 
 def test_baseline_cuts_the_ball_when_the_full_hit_is_blocked():
     balls = np.full((16, 2), np.nan)
     closed = P.with_values({"table": {"corner_mouth": 0.0, "side_mouth": 0.0}})
     balls[0], balls[3], balls[9] = (0.5, 0.46), (0.7, 0.46), (0.6, 0.46 + 1.5 * R)
-    angle, _ = selfplay.baseline_shot(balls, "solids", closed)
+    angle, _, _ = selfplay.baseline_shot(balls, "solids", closed)
     assert selfplay.first_hit(balls, angle, closed) == 3
     assert angle == pytest.approx(2 * math.pi - math.asin(0.6 * 2 * R / 0.2), abs=ANGLE)
 
