@@ -95,7 +95,8 @@ def main(args) -> int:
             "balls": int((~np.isnan(balls[:, 0])).sum()),
             "candidates": p.counts.get("candidates", 0),
             "robust_candidates": p.counts.get("robust_candidates", 0),
-            "samples": p.counts.get("samples", 0),
+            "samples": p.counts.get("samples", 0) + p.counts.get("confirm_samples", 0),
+            "intent": p.intent,
             "timings": p.timings,
             "success_probability": p.success_probability,
             "shot": None if p.shot is None else p.shot.to_json(),
@@ -119,10 +120,11 @@ def main(args) -> int:
     print(
         f"bench plan: {len(tables)} seeded mid-game layouts (seed {args.seed}), sweep "
         f"{c.angle_step_deg}° × 3 powers + ghost-ball angles, robustness {c.robust_top} × "
-        f"{c.robust_samples} samples"
+        f"{c.robust_samples} samples + {c.robust_safeties} safeties, {c.confirm_top} finalists "
+        f"confirmed on {c.confirm_samples} fresh samples"
     )
     print(f"warm-up plan (includes compiling): {warmup:.2f} s")
-    stages = ["sweep", "robust", "position", "paths", "total"]
+    stages = ["sweep", "robust", "position", "confirm", "paths", "total"]
     print(f"{'layout':>6} {'balls':>5} {'cands':>6} {'robust':>6} {'samples':>7} "
           + " ".join(f"{s:>8}" for s in stages) + f" {'success':>8}")  # fmt: skip
     for r in rows:
@@ -131,7 +133,7 @@ def main(args) -> int:
             f"{r['layout']:>6} {r['balls']:>5} {r['candidates']:>6} {r['robust_candidates']:>6} "
             f"{r['samples']:>7} "
             + " ".join(f"{t.get(s, 0.0):>7.3f}s" for s in stages)
-            + f" {r['success_probability']:>8.0%}"
+            + f" {r['success_probability']:>8.0%} {r['intent']}"
         )
     med = figures["median_total_seconds"]
     verdict = "met" if figures["max_total_seconds"] <= TARGET_SECONDS else "NOT met"

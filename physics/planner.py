@@ -22,7 +22,8 @@
    ``weight_opponent_table ×`` the opponent's chance from where the balls stopped (1 after a
    foul: ball in hand). The shot with the best expected score wins (ties: the higher success
    probability), except that a pot attempt below ``min_pot_chance`` gives way to the best
-   safety; the runners-up are reported as alternatives.
+   safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are reported as
+   alternatives.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
@@ -52,6 +53,7 @@ from physics.errors import BadInput
 from physics.params import Params
 
 SAFETY_MAX_CHANCE = 0.2  # a shot that pots nothing as aimed is a safety if it pots less often
+SAFE_FOUL = 0.1  # a safety that fouls more often than this does not displace a long-odds pot
 ROBUST_TABLES = 4  # table states sampled around the observed one for the robustness stage
 
 NO_SHOT_HINT = (
@@ -79,6 +81,7 @@ class Plan:
     hint: str = ""
     intent: str = "pot"  # "pot": the shot as aimed pots; "safety": it only plays the table safe
     opponent_value: float = 0.0  # mean opponent's next-pot chance where the visit ends
+    position_value: float = 0.0  # mean value of the robot's next shot where the visit goes on
 
     def to_json(self) -> dict:
         return {
@@ -97,6 +100,7 @@ class Plan:
             "hint": self.hint,
             "intent": self.intent,
             "opponent_value": self.opponent_value,
+            "position_value": self.position_value,
         }
 
 
@@ -292,9 +296,16 @@ def plan(
     quiet = legal_shot & ~verdict.success  # shots that, as aimed, pot nothing: safeties
     quiet[chosen] = False
     if cfg.robust_safeties and quiet.any():
-        leave = np.zeros(n)
-        leave[quiet] = _opponent_chance(sweep.final[quiet], game_rules, group, params)
-        safety_prior = np.where(quiet, prior - cfg.weight_opponent_table * leave, -np.inf)
+        leave = np.zeros(n)  # the table each safety leaves, in score units
+        if cfg.practice:  # the table comes back: a position shot, valued by the next pot
+            nxt = game_rules.next_targets(sweep.final[quiet], sweep.pocket[quiet],
+                                          verdict.foul[quiet], group)  # fmt: skip
+            chance = position.position_value(sweep.final[quiet], nxt, params)
+            leave[quiet] = cfg.weight_position * chance**cfg.position_power
+        else:
+            chance = _opponent_chance(sweep.final[quiet], game_rules, group, params)
+            leave[quiet] = -cfg.weight_opponent_table * chance
+        safety_prior = np.where(quiet, prior + leave, -np.inf)
         safeties = _pick_separated(safety_prior, angles, powers, cfg.robust_safeties,
                                    cfg.robust_separation_deg)  # fmt: skip
         chosen = np.concatenate([chosen, safeties])
@@ -324,7 +335,7 @@ def plan(
         fresh = _evaluate(balls, present, group, game_rules, angles[chosen[finalists]],
                           powers[chosen[finalists]], cfg.confirm_samples, n_tables, params,
                           np.random.default_rng([cfg.seed, 1]))  # fmt: skip
-        for name in ("expected", "p_success", "p_position", "p_handed"):
+        for name in ("expected", "p_success", "p_position", "p_handed", "p_foul"):
             getattr(ev, name)[finalists] = getattr(fresh, name)
         for j in finalists:
             intents[j] = _intent(verdict.success[chosen[j]], ev.p_success[j])
@@ -376,7 +387,9 @@ def plan(
         counts=counts,
         intent=intent,
         opponent_value=float(p_handed[best]),
-        message=_describe(predicted, float(p_success[best]), intent, float(p_handed[best])),
+        position_value=float(ev.p_position[best]),
+        message=_describe(predicted, float(p_success[best]), intent, float(p_handed[best]),
+                          float(ev.p_position[best]) if cfg.practice else None),
     )
 
 
@@ -417,13 +430,17 @@ def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n
     rv = game_rules.judge(robust, present, group, params)
     t0 = time.perf_counter()
     goes_on = rv.success & ~rv.win
+    turn_over = ~rv.success & ~rv.win & ~rv.loss
+    if cfg.practice:  # the table comes back after a miss: only a foul hands anything over
+        goes_on |= turn_over & ~rv.foul
+        turn_over &= rv.foul
     value = np.zeros(K * S)
     if cfg.weight_position and goes_on.any():
         nxt = game_rules.next_targets(robust.final[goes_on], robust.pocket[goes_on],
                                       rv.foul[goes_on], group)  # fmt: skip
-        value[goes_on] = position.position_value(robust.final[goes_on], nxt, params)
+        chance = position.position_value(robust.final[goes_on], nxt, params)
+        value[goes_on] = chance**cfg.position_power
     handed = np.zeros(K * S)  # the opponent's chance where the robot's visit ends
-    turn_over = ~rv.success & ~rv.win & ~rv.loss
     if cfg.weight_opponent_table and turn_over.any():
         handed[turn_over & rv.foul] = 1.0  # ball in hand
         leave = turn_over & ~rv.foul
@@ -435,6 +452,7 @@ def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n
         p_success=rv.success.reshape(K, S).mean(axis=1),
         p_position=value.reshape(K, S).mean(axis=1),
         p_handed=handed.reshape(K, S).mean(axis=1),
+        p_foul=rv.foul.reshape(K, S).mean(axis=1),
         position_seconds=time.perf_counter() - t0,
     )
 
@@ -442,11 +460,12 @@ def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n
 def _rank(ev, intents, min_pot_chance: float, among=None) -> np.ndarray:
     """Order of the candidates ``among`` (default all; positions into it): the best expected
     score first (ties: the higher success probability), pot attempts below ``min_pot_chance``
-    after every safety (unless there is none)."""
+    after every other shot when one of those fouls at most ``SAFE_FOUL`` of the time."""
     idx = np.arange(len(intents)) if among is None else np.asarray(among)
     expected, p_success = ev.expected[idx], ev.p_success[idx]
     risky = np.array([intents[j] == "pot" for j in idx]) & (p_success < min_pot_chance)
-    ranked = np.where(risky, -np.inf, expected) if (~risky).any() else expected
+    sound = ~risky & (ev.p_foul[idx] <= SAFE_FOUL)
+    ranked = np.where(risky, -np.inf, expected) if sound.any() else expected
     return np.lexsort((-p_success, -expected, -ranked))
 
 
@@ -464,10 +483,13 @@ def _opponent_chance(final: np.ndarray, game_rules, group: str, params: Params) 
     return np.where(np.isnan(final[:, 0, 0]), 1.0, chance)
 
 
-def _describe(predicted: dict, p: float, intent: str = "pot", handed: float = 0.0) -> str:
+def _describe(predicted: dict, p: float, intent: str = "pot", handed: float = 0.0,
+              practice_next: float | None = None) -> str:
     pots = ", ".join(f"{b} in pocket {k}" for b, k in predicted["pocketed"]) or "nothing"
     fc = predicted["first_contact"]
     first = f"hit {fc if fc is not None else 'no ball'} first"
+    if intent == "safety" and practice_next is not None:
+        return f"position shot: {first}, pot {pots}, next pot {practice_next:.0%} (practice)"
     if intent == "safety":
         return f"safety: {first}, pot {pots}, leave the opponent {handed:.0%} (no pot worth trying)"
     return f"{first}, pot {pots} (success {p:.0%})"

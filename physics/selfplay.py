@@ -265,6 +265,7 @@ def play_rack(
     game_rules = rules.get("eight_ball")
     game = GameRecord()
     balls = start.copy()
+    alone = params.with_values({"planner": {"practice": True}})  # the table comes back
     game.observe(balls)
     visit_balls = 0
     visits = 0
@@ -273,7 +274,7 @@ def play_rack(
         seen = observe(balls, params, rng)
         t0 = time.perf_counter()
         if player == "planner":
-            p = plan(seen, game.group, params, paths=False)
+            p = plan(seen, game.group, alone, paths=False)
             choice = None if p.shot is None else (p.shot.angle, p.shot.power, p.intent)
         else:
             choice = baseline_shot(seen, game.group, params)

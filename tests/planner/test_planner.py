@@ -175,3 +175,15 @@ def test_no_pot_below_the_least_chance_while_a_safety_can_be_played():
 def test_an_easy_pot_is_attempted():
     p = plan(straight_in(), "solids", FAST, paths=False)
     assert p.intent == "pot" and p.opponent_value <= 1 - EASY_POT
+
+
+POSITION_LEAVE = 0.25  # the next-pot chance a practice position shot leaves itself, at least
+
+
+def test_in_practice_a_long_odds_pot_gives_way_to_a_position_shot():
+    alone = FAST.with_values({"planner": {"practice": True}})
+    p = plan(HARD_POT, "solids", alone, paths=False)
+    assert p.intent == "safety" and p.message.startswith("position shot")
+    assert p.position_value >= POSITION_LEAVE
+    game = plan(HARD_POT, "solids", FAST, paths=False)
+    assert game.position_value < POSITION_LEAVE  # a game's safety leaves nothing to anyone
