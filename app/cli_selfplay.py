@@ -52,7 +52,7 @@ def run(args) -> int:
         ("pot attempts", "pot_attempts", "{:d}"),
         ("pot success (of attempts)", "pot_success", "{:.1%}"),
         ("  predicted by the planner", "predicted_pot_success", "{:.1%}"),
-        ("safeties per shot", "safeties_per_shot", "{:.1%}"),
+        ("position shots/safeties", "safeties_per_shot", "{:.1%}"),
         ("shots that pot (of all)", "success_per_shot", "{:.1%}"),
         ("fouls per shot", "fouls_per_shot", "{:.1%}"),
         ("scratches per shot", "scratches_per_shot", "{:.1%}"),

@@ -107,9 +107,10 @@ class Planner:
     # weight_position (what is good for the robot's next shot is as good for the opponent's).
     weight_opponent_table: float = 2.0
     # Pots predicted to succeed less often than this are not attempted while a safety can be
-    # played instead (the robot's own odds under noise decide). Self-play, 24 racks, seed 3:
-    # 0 → 77.7 % of attempts potted, 6.5 % safeties, 2.15 balls/visit; 0.6 → 83.4 %, 27 %, 1.55;
-    # 0.75 → 88.5 %, 35 %, 1.42. Lower it against a weak opponent, raise it against a strong one.
+    # played instead (the robot's own odds under noise decide). Self-play (practice), 24 racks:
+    # seed 1 88.6 % of attempts potted, 37 % position shots, 1.27 balls/visit; seed 5 86.4 %;
+    # seed 3 87.8 %. In game mode, before the confirmation stage, 0 → 77.7 %, 6.5 % safeties,
+    # 2.15 balls/visit; 0.6 → 83.4 %, 27 %, 1.55 (seed 3). Lower it against a weak opponent.
     min_pot_chance: float = 0.75
     confirm_top: int = 4  # finalists whose odds are measured again on fresh samples ...
     confirm_samples: int = 64  # ... this many each (0: no confirmation)

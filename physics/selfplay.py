@@ -4,7 +4,9 @@ Each rack is racked (triangle on the foot spot, the eight in the middle, a solid
 the back corners), broken with noise (power 3 at the apex from the head string), and then
 played from the same post-break table by each player in turn:
 
-- ``planner``: :func:`physics.planner.plan` on the table as the robot sees it;
+- ``planner``: :func:`physics.planner.plan` on the table as the robot sees it, in practice mode
+  (``planner.practice``: the table comes back after a miss, so a shot that pots nothing is a
+  position shot, not a safety);
 - ``baseline``: straight-in ghost-ball aiming at the easiest pot
   (:func:`physics.position.easiest_pot`), power 2, no simulation; with no straight pot it
   strikes the nearest legal ball its straight path meets first (full, else a cut).
@@ -13,8 +15,8 @@ Every shot is executed on the true table with the noise model (aim σ ``noise.an
 σ ``noise.speed_rel``); the player sees each ball displaced by σ ``noise.position`` (the table
 state's error). A *visit* is a run of shots that ends at the first shot that does not succeed.
 Every shot has an intent: a *pot attempt* is a shot that, as aimed, pots an own ball (or wins);
-a *safety* pots nothing as aimed and only plays the table safe (the planner plays one where
-no pot is worth its risk; the baseline where it finds no straight pot). Pot success is counted
+a *safety* (or position shot) pots nothing as aimed (the planner plays one where no pot is
+worth its risk; the baseline where it finds no straight pot). Pot success is counted
 over the attempts; fouls and scratches over every shot.
 A player keeps the table between visits (practice play, so the statistics are the player's
 alone); a pocketed cue ball is put back on the head spot (the nearest free point), a table

@@ -24,7 +24,7 @@ from physics.params import Params
 QUEUES = ((64, 16), (8192, 48))  # (capacity, lanes) of the compiled work queues
 # On the CPU a batch of at least SPLIT_MIN shots runs as one queue per core (a device each, see
 # physics.kernel), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
-SPLIT_MIN = 128
+SPLIT_MIN = QUEUES[0][0] + 1  # every batch too big for the small queue: two programs in all
 PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
 PATH_SECONDS = 40.0  # longest path recorded with paths=True, s
