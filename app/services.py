@@ -35,7 +35,10 @@ class Services:
         self.bridge: MicroBridge | None = None
         self.camera = CameraHub(self.hub, self.params)
         self.vision = VisionStage(self.params)
-        self.planner = PlannerStage(self.params, settings.jax_cache_dir)
+        # The virtual robot plays alone: the table comes back after a miss (practice mode).
+        plans = self.params.with_values({"planner": {"practice": True}}) if settings.virtual \
+            else self.params  # fmt: skip
+        self.planner = PlannerStage(plans, settings.jax_cache_dir)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
         self._warm_thread: threading.Thread | None = None
 
