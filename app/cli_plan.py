@@ -112,6 +112,7 @@ def _print(result) -> None:
     c = result.counts
     t = result.timings
     print(
-        f"simulated {c.get('candidates', 0)} candidates + {c.get('samples', 0)} noise samples; "
+        f"simulated {c.get('candidates', 0)} candidates + {c.get('samples', 0)} noise samples "
+        f"+ {c.get('confirm_samples', 0)} confirming {c.get('confirmed', 0)} finalists; "
         + ", ".join(f"{k} {v:.3f} s" for k, v in t.items())
     )

@@ -90,6 +90,11 @@ class PlannerStage:
         try:
             enable_compilation_cache(self.cache_dir)
             self.plan(balls, "open")
+            # A plan's small batches (a few candidates on one table state) run on the simulator's
+            # small queue, which a plan on a full rack may not have used: compile it too.
+            import physics
+
+            physics.simulate(balls, np.zeros(1), np.ones(1), self.params)
         except Exception as exc:
             self.state, self.error = "failed", f"{type(exc).__name__}: {exc}"
             raise
