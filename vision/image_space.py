@@ -66,6 +66,11 @@ CATEGORIES = {1: "cue", 2: "eight", 3: "solid", 4: "stripe"}
 
 def _find(image_bgr: np.ndarray):
     """(centres, radii, LAB pixels) of the balls on the playing field, before categories."""
+    return _found(image_bgr)[:3]
+
+
+def _found(image_bgr: np.ndarray):
+    """:func:`_find`, and each ball's local cloth colour (LAB, (3,)) beside it."""
     hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
     hue, field = _cloth(hsv)
     field = cv2.erode(field, np.ones((5, 5), np.uint8))
@@ -81,7 +86,7 @@ def _find(image_bgr: np.ndarray):
     unlike = cv2.morphologyEx(unlike.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     radius = _typical_radius(unlike)
     if radius is None:
-        return [], [], []
+        return [], [], [], []
     dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
     size = max(3, int(1.6 * radius) | 1)
     peaks = (dist >= cv2.dilate(dist, np.ones((size, size), np.uint8)))
@@ -111,15 +116,18 @@ def _find(image_bgr: np.ndarray):
             for p, r, px in zip(kept, sizes, labs, strict=True)]
     kept, sizes, labs = ([v for v, k in zip(seq, keep, strict=True) if k]
                          for seq in (kept, sizes, labs))
-    return kept, sizes, labs
+    h, w = local.shape[:2]
+    cloth = [local[int(np.clip(round(p[1]), 0, h - 1)), int(np.clip(round(p[0]), 0, w - 1))]
+             for p in kept]
+    return kept, sizes, labs, cloth
 
 
 def find_balls_in_image(image_bgr: np.ndarray, blur: float = MODEL_BLUR,
                         lit: float = LIT_FLOOR) -> list[tuple[np.ndarray, float, str]]:
     """[(centre (2,) px, radius px, category)] for every ball seen on the playing field."""
-    kept, sizes, labs = _find(image_bgr)
+    kept, sizes, labs, cloth = _found(image_bgr)
     evidence = ball_evidence(image_bgr, kept, sizes, labs, [(blur, lit)])[0]
-    cats = categorise(labs, evidence)
+    cats = categorise(labs, evidence, cloth)
     return list(zip(kept, sizes, cats, strict=True))
 
 
@@ -150,9 +158,14 @@ def _refine(far: np.ndarray, seed: np.ndarray, radius: float):
     return best
 
 
-def categorise(labs: list[np.ndarray], evidence=None) -> list[str]:
+def categorise(labs: list[np.ndarray], evidence=None, cloth=None) -> list[str]:
     """Cue / eight / solid / stripe for each ball of one photo, from its (N, 3) LAB pixels and
-    its stripe ``evidence`` (:func:`stripe_evidence`; positive: the stripe model fits better)."""
+    its stripe ``evidence`` (:func:`stripe_evidence`; positive: the stripe model fits better).
+
+    ``cloth``: the local cloth colour (LAB) beside each ball. Of the balls dark and grey enough
+    to be the eight, the eight is the one least coloured once the cloth's own hue is discounted:
+    the black ball is glossy and mirrors the cloth around it (a tint of the cloth's hue), while
+    a dark paint (maroon, navy) keeps a hue of its own."""
     cats = ["solid"] * len(labs)
     if not labs:
         return cats
@@ -165,7 +178,8 @@ def categorise(labs: list[np.ndarray], evidence=None) -> list[str]:
             continue
         c90 = float(np.percentile(_chroma(px), 90))
         l50 = float(np.median(px[:, 0]))
-        score = c90 / EIGHT_CHROMA + l50 / EIGHT_LIGHTNESS
+        own = c90 if cloth is None else float(np.percentile(_off_cloth(px, cloth[i]), 90))
+        score = own / EIGHT_CHROMA + l50 / EIGHT_LIGHTNESS
         if c90 <= EIGHT_CHROMA and l50 <= EIGHT_LIGHTNESS and score < best:
             eight, best = i, score
     if eight is not None:
@@ -299,6 +313,18 @@ def _chroma(px: np.ndarray) -> np.ndarray:
     return np.hypot(px[:, 1] - 128, px[:, 2] - 128)
 
 
+def _off_cloth(px: np.ndarray, cloth) -> np.ndarray:
+    """Each pixel's LAB chroma less its part along the cloth's hue (a reflection of the cloth)."""
+    ab = px[:, 1:3] - 128.0
+    tint = np.asarray(cloth, float)[1:3] - 128.0
+    n = float(np.hypot(*tint))
+    if n < 1e-6:
+        return np.hypot(ab[:, 0], ab[:, 1])
+    tint /= n
+    along = np.maximum(ab @ tint, 0.0)
+    return np.linalg.norm(ab - along[:, None] * tint, axis=1)
+
+
 def _cue(labs: list[np.ndarray]) -> int | None:
     """The whitest ball, if it is white enough to be the cue: a low percentile of L − 2·chroma
     (a stripe seen from its white pole still shows its coloured band; the cue nowhere does)."""
@@ -377,16 +403,16 @@ def evaluate_frames(folder: Path) -> dict:
         size = boxes[:, 2:4].max(axis=1)
         cats = [CATEGORIES.get(int(c), "?") for c in boxes[:, 4]]
         try:
-            centres, radii, labs = _find(image)
+            centres, radii, labs, cloth = _found(image)
         except ValueError:  # BadInput: no field found
-            centres, radii, labs = [], [], []
+            centres, radii, labs, cloth = [], [], [], []
         frames += 1
         labels += len(truth)
         found += len(centres)
         clip = right.setdefault(png.parent.name, np.zeros(len(settings), int))
         if not centres:
             continue
-        calls = [categorise(labs, ev)
+        calls = [categorise(labs, ev, cloth)
                  for ev in ball_evidence(image, centres, radii, labs, settings)]
         D = np.linalg.norm(truth[:, None] - np.array(centres)[None], axis=-1)
         allowed = D <= 0.6 * size[:, None]

@@ -347,3 +347,22 @@ def test_evaluate_frames_scores_labelled_boxes_held_out(tmp_path):
     assert r["category"] >= 0.85 and r["category_held_out"] >= 0.85, r
     assert set(r["held_out_settings"]) == {"game1_clip1", "game2_clip1"}
     assert 0 <= r["category_game_out"] <= 1
+
+
+def test_eight_is_the_dark_ball_tinted_only_by_the_cloth():
+    """Two dark, weakly coloured balls on green cloth: the one whose tint is the cloth's hue
+    (a glossy black ball mirroring the cloth) is the eight, not the one with a red hue of its
+    own (a maroon in dim light), even though its raw chroma is the larger; with no cloth
+    colour given, the raw chroma decides."""
+    from vision.image_space import categorise
+
+    rng = np.random.default_rng(1)
+
+    def ball(lab, n=300):
+        return np.clip(np.asarray(lab, float) + rng.normal(0, 2, (n, 3)), 0, 255)
+
+    cloth = np.array([150.0, 88.0, 132.0])  # green: a < 128
+    labs = [ball([245, 127, 130]), ball([65, 112, 131]), ball([60, 141, 133])]
+    clothes = [cloth] * 3
+    assert categorise(labs, [0.0, -0.1, -0.1], clothes)[1:] == ["eight", "solid"]
+    assert categorise(labs, [0.0, -0.1, -0.1])[1:] == ["solid", "eight"]
