@@ -3,15 +3,16 @@
 With no table dimensions and no camera pose, balls are found in the picture itself: the playing
 field is the largest region of one hue (as in :mod:`vision.table`); inside it, blobs unlike the
 cloth are balls where they are round and of the typical ball size, which is estimated from the
-blobs themselves. Pockets — dark holes on the field's edge, with rail beyond them and no lit
-white — are left out. Each ball is put in one of four categories — cue, eight, solid, stripe —
-jointly over the photo, white-balanced against the cue ball: the cue is the whitest ball, the
-eight the darkest grey one (each at most once). Each other ball's white pixels (those much less
-saturated than the ball's own paint) are compared with the two things a ball can show: a stripe
-ball's two white caps (``|n·axis| > STRIPE_BAND`` on the sphere, any axis) or a solid's one
-number disc (any direction, also hidden), both blurred like the photo; the model that fits
-better names the kind (:func:`stripe_evidence`). The kinds are then assigned jointly over the
-photo, at most seven solids and seven stripes (an optimal assignment). Used by ``poolbot bench
+blobs themselves. Pockets — dark holes on the field's edge, with rail beyond them and no lit white
+— are left out. Each ball is put in one of four categories — cue, eight, solid, stripe — jointly
+over the photo, white-balanced against the cue ball: the cue is the whitest ball, the eight the
+darkest grey one (each at most once) — grey once the tint of the cloth around it is discounted,
+which a glossy black ball mirrors and a dark paint (maroon, navy) does not. Each other ball's white
+pixels (those much less saturated than the ball's own paint) are compared with the two things a
+ball can show: a stripe ball's two white caps (``|n·axis| > STRIPE_BAND`` on the sphere, any axis)
+or a solid's one number disc (any direction, also hidden), both blurred like the photo; the model
+that fits better names the kind (:func:`stripe_evidence`). The kinds are then assigned jointly over
+the photo, at most seven solids and seven stripes (an optimal assignment). Used by ``poolbot bench
 vision`` on the real frames; the robot's own table goes through :func:`vision.detect`.
 """
 
