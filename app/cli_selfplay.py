@@ -20,6 +20,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of racks, breaks and noise")
     p.add_argument("--no-baseline", action="store_true", help="play the planner only")
     p.add_argument("--verbose", action="store_true", help="print every shot on stderr")
+    p.add_argument("--model-error", type=float, default=0.0, metavar="SIGMA",
+                   help="play each rack on a table whose frictions and restitutions differ "
+                   "from the model by this relative sigma (e.g. 0.1)")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -35,7 +38,10 @@ def run(args) -> int:
     params = load_params(args)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None
-    stats = selfplay.run(args.racks, args.seed, params, players, log)
+    if not 0 <= args.model_error < 0.5:
+        raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
+                       hint="a relative sigma, e.g. 0.1")  # fmt: skip
+    stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error)
     figures = {name: s.to_json() for name, s in stats.items()}
     checks = _targets(figures)
     if args.json:
@@ -45,7 +51,8 @@ def run(args) -> int:
     n = params.noise
     print(
         f"selfplay: {args.racks} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
-        f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm"
+        f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm; table's physics off "
+        f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}"
     )
     rows = [
         ("shots", "shots", "{:d}"),

@@ -80,6 +80,9 @@ class Noise:
     angle_deg: float = 0.25  # aim error, degrees
     speed_rel: float = 0.03  # launch speed error, fraction
     position: float = 0.001  # cue-ball contact point / table-state error, m
+    # Model error: each table state of the robustness stage is simulated with both frictions and
+    # both restitutions scaled by 1 + model_rel·N(0, 1) (a real table never matches the model).
+    model_rel: float = 0.0
 
 
 @dataclass(frozen=True)

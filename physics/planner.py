@@ -129,10 +129,26 @@ def perturbed(balls: np.ndarray, sigma: float, rng, params: Params) -> np.ndarra
     return out
 
 
-def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, params: Params):
+def model_variant(params: Params, sigma: float, rng) -> Params:
+    """``params`` with the cloth and cushion constants a real table never matches exactly
+    (both frictions, both restitutions) each scaled by ``1 + sigma·N(0, 1)`` (restitutions kept
+    below 1): one table as it may really be."""
+    if sigma <= 0:
+        return params
+    ph = params.physics
+    z = 1 + sigma * rng.standard_normal(4)
+    return params.with_values({"physics": {
+        "sliding_friction": max(ph.sliding_friction * z[0], 1e-4),
+        "rolling_friction": max(ph.rolling_friction * z[1], 1e-5),
+        "restitution_cushion": float(np.clip(ph.restitution_cushion * z[2], 0.1, 0.999)),
+        "restitution_ball": float(np.clip(ph.restitution_ball * z[3], 0.1, 0.999)),
+    }})  # fmt: skip
+
+
+def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, params):
     """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` (one
-    simulator call per table); the outcome fields the rules and position play read, flat
-    ``(K·S, …)`` in sample order."""
+    simulator call per table; ``params`` one for all or one per table); the outcome fields the
+    rules and position play read, flat ``(K·S, …)`` in sample order."""
     K, S = angles.shape
     n = len(tables)
     order = np.arange(K * S).reshape(K, S)
@@ -141,7 +157,8 @@ def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, params: Par
         idx = order[:, t::n].ravel()
         if len(idx) == 0:
             continue
-        sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], params)
+        model = params[t] if isinstance(params, list) else params
+        sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], model)
         for name in ("final", "pocket", "first_contact", "cushion_after_contact"):
             v = np.asarray(getattr(sim, name))
             if name not in out:
@@ -313,7 +330,7 @@ def plan(
     slots = chosen
 
     rng = np.random.default_rng(cfg.seed)
-    n_tables = ROBUST_TABLES if noise.position > 0 else 1
+    n_tables = ROBUST_TABLES if noise.position > 0 or noise.model_rel > 0 else 1
     ev = _evaluate(balls, present, group, game_rules, angles[slots], powers[slots], S, n_tables,
                    params, rng)  # fmt: skip
     counts.update(robust_candidates=len(chosen), samples=K * S, robust_tables=n_tables)
@@ -426,7 +443,8 @@ def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n
     noisy_speeds = speeds_of[powers - 1, None] * (1 + noise.speed_rel * rng.standard_normal((K, S)))
     noisy_speeds = np.maximum(noisy_speeds, 0.0)
     tables = [perturbed(balls, noise.position, rng, params) for _ in range(n_tables)]
-    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, params)
+    models = [model_variant(params, noise.model_rel, rng) for _ in tables]
+    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, models)
     rv = game_rules.judge(robust, present, group, params)
     t0 = time.perf_counter()
     goes_on = rv.success & ~rv.win

@@ -259,9 +259,10 @@ class Stats:
 
 def play_rack(
     start: np.ndarray, player: str, params: Params, rng: np.random.Generator, stats: Stats,
-    log=None,
+    log=None, table: Params | None = None,
 ) -> None:  # fmt: skip
-    """Play one rack from the post-break table ``start`` and add to ``stats``."""
+    """Play one rack from the post-break table ``start`` and add to ``stats``; shots are played
+    on the physics of ``table`` (default ``params``: the model is exact)."""
     from physics.planner import plan
 
     game_rules = rules.get("eight_ball")
@@ -294,7 +295,7 @@ def play_rack(
         angle, power, intent = choice
         aim = angle + math.radians(params.noise.angle_deg) * rng.standard_normal()
         speed = params.power_speed(power) * (1 + params.noise.speed_rel * rng.standard_normal())
-        out = _simulate(balls, aim % (2 * math.pi), max(speed, 0.0), params)
+        out = _simulate(balls, aim % (2 * math.pi), max(speed, 0.0), table or params)
         present = ~np.isnan(balls[:, 0])
         v = game_rules.judge(out, present, game.group, params)
         stats.shots += 1
@@ -336,14 +337,20 @@ def _nudge_cue(balls: np.ndarray, params: Params, rng: np.random.Generator) -> n
     return balls
 
 
-def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), log=None):
-    """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``."""
+def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), log=None,
+        model_error: float = 0.0):  # fmt: skip
+    """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``. With
+    ``model_error`` each rack is played on a table whose frictions and restitutions differ from
+    the players' model by that relative σ (:func:`physics.planner.model_variant`)."""
+    from physics.planner import model_variant
+
     stats = {p: Stats(p) for p in players}
     for k in range(racks):
-        start = break_rack(params, np.random.default_rng([seed, k]))
+        table = model_variant(params, model_error, np.random.default_rng([seed, k, 99]))
+        start = break_rack(table, np.random.default_rng([seed, k]))
         for j, player in enumerate(players):
             t0 = time.perf_counter()
             play_rack(start, player, params, np.random.default_rng([seed, k, j + 1]),
-                      stats[player], log)  # fmt: skip
+                      stats[player], log, table)  # fmt: skip
             stats[player].seconds += time.perf_counter() - t0
     return stats

@@ -187,3 +187,21 @@ def test_in_practice_a_long_odds_pot_gives_way_to_a_position_shot():
     assert p.position_value >= POSITION_LEAVE
     game = plan(HARD_POT, "solids", FAST, paths=False)
     assert game.position_value < POSITION_LEAVE  # a game's safety leaves nothing to anyone
+
+
+def test_model_variants_scale_the_table_constants_within_bounds():
+    from physics.planner import model_variant
+
+    assert model_variant(FAST, 0.0, np.random.default_rng(0)) is FAST
+    a = model_variant(FAST, 0.2, np.random.default_rng(4))
+    assert a == model_variant(FAST, 0.2, np.random.default_rng(4))  # seeded
+    for key in ("sliding_friction", "rolling_friction", "restitution_cushion",
+                "restitution_ball"):  # fmt: skip
+        assert getattr(a.physics, key) != getattr(FAST.physics, key) and getattr(a.physics, key) > 0
+    assert a.physics.restitution_cushion < 1 and a.physics.restitution_ball < 1
+    assert a.physics.gravity == FAST.physics.gravity and a.table == FAST.table
+
+
+def test_model_error_alone_spreads_the_samples_over_tables():
+    exact = FAST.with_values({"noise": {"position": 0.0, "model_rel": 0.1}})
+    assert plan(straight_in(), "solids", exact, paths=False).counts["robust_tables"] > 1
