@@ -75,3 +75,8 @@ def test_json_state_and_missing_file(tmp_path, capsys):
 
 def test_selfplay_refuses_zero_racks(capsys):
     assert main(["selfplay", "--racks", "0"]) == 2
+
+
+def test_selfplay_refuses_an_impossible_model_error(capsys):
+    assert main(["selfplay", "--racks", "1", "--model-error", "0.7"]) == 2
+    assert "--model-error" in capsys.readouterr().err
