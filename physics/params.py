@@ -96,14 +96,13 @@ class Planner:
     weight_scratch: float = -1.5
     weight_win: float = 10.0
     weight_loss: float = -10.0
-    # Value of the next shot's success probability. Self-play, 6 racks, seed 1: 2.0 potted 75.4 %,
-    # 0.5 potted 71.4 % (racks of this size vary by about ±10 points between seeds).
+    # Value of the next shot's success probability. Self-play before safety play (session 2),
+    # 6 racks, seed 1: 2.0 potted 75.4 % of shots, 0.5 potted 71.4 % (±10 points between seeds).
     weight_position: float = 2.0
     # Practice: the robot plays alone and the table comes back after a miss (self-play, the
     # virtual robot): a shot that pots nothing is a position shot valued by the robot's own next
     # chance, not a safety valued by the opponent's.
     practice: bool = False
-    position_power: float = 1.0  # the next shot's value is its cheap chance to this power
     weight_opponent_pot: float = -0.2  # an opponent's ball pocketed (no foul, but helps them)
     # A shot that ends the visit hands the table over: minus this × the opponent's best next-pot
     # chance from where the balls stop (1 after a foul: ball in hand). Symmetric with

@@ -1,6 +1,6 @@
 """The shot planner (the seed's InferenceEngine): table state + group → the shot to take, and why.
 
-``plan(balls, group, params, game)`` runs three stages, each batched through the simulator:
+``plan(balls, group, params, game)`` runs four stages, each batched through the simulator:
 
 1. **Sweep.** Every cue-ball direction at ``planner.angle_step_deg`` (default 0.25°, 1440 angles)
    plus the exact ghost-ball direction of every (legal ball, pocket), each at the three powers.
@@ -24,6 +24,9 @@
    probability), except that a pot attempt below ``min_pot_chance`` gives way to the best
    safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are reported as
    alternatives.
+4. **Confirmation.** The best of many noisy estimates is optimistic (the winner's curse): the
+   ``confirm_top`` finalists, and the best safety, are simulated again on ``confirm_samples``
+   fresh samples and table states, and only those fresh figures rank them.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
@@ -31,12 +34,10 @@ Decisions: a table with no legal shot (every shot the robot can take fouls, or n
 gives a :class:`Plan` whose ``shot`` is None, with a ``message`` and a ``hint`` — not an error,
 as the input was valid (seed §8.2.2: the PC then does not answer the µC). A plan's ``intent``
 is ``"pot"`` or ``"safety"`` (a shot that pots nothing as aimed and pots under noise less than
-``SAFETY_MAX_CHANCE`` of the time); with no pot worth its risk, the safety is proposed.
-4. **Confirmation.** The best of many noisy estimates is optimistic (the winner's curse): the
-   ``confirm_top`` finalists, and the best safety, are simulated again on ``confirm_samples``
-   fresh samples and table states, and only those fresh figures rank them.
-
-Noise samples are seeded by ``planner.seed``, so a plan is repeatable.
+``SAFETY_MAX_CHANCE`` of the time); with no pot worth its risk, the safety is proposed. With
+``planner.practice`` the robot plays alone: a shot that ends the visit without a foul is valued
+by the robot's own next pot (a position shot), not by the opponent's. Noise samples are
+seeded by ``planner.seed``, so a plan is repeatable.
 """
 
 from __future__ import annotations
@@ -145,19 +146,18 @@ def model_variant(params: Params, sigma: float, rng) -> Params:
     }})  # fmt: skip
 
 
-def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, params):
-    """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` (one
-    simulator call per table; ``params`` one for all or one per table); the outcome fields the
-    rules and position play read, flat ``(K·S, …)`` in sample order."""
+def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, models: list[Params]):
+    """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` with the
+    physics of ``models[s % len(tables)]`` (one simulator call per table); the outcome fields
+    the rules and position play read, flat ``(K·S, …)`` in sample order."""
     K, S = angles.shape
     n = len(tables)
     order = np.arange(K * S).reshape(K, S)
     out = {}
-    for t, table in enumerate(tables):
+    for t, (table, model) in enumerate(zip(tables, models, strict=True)):
         idx = order[:, t::n].ravel()
         if len(idx) == 0:
             continue
-        model = params[t] if isinstance(params, list) else params
         sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], model)
         for name in ("final", "pocket", "first_contact", "cushion_after_contact"):
             v = np.asarray(getattr(sim, name))
@@ -315,10 +315,9 @@ def plan(
     if cfg.robust_safeties and quiet.any():
         leave = np.zeros(n)  # the table each safety leaves, in score units
         if cfg.practice:  # the table comes back: a position shot, valued by the next pot
-            nxt = game_rules.next_targets(sweep.final[quiet], sweep.pocket[quiet],
-                                          verdict.foul[quiet], group)  # fmt: skip
-            chance = position.position_value(sweep.final[quiet], nxt, params)
-            leave[quiet] = cfg.weight_position * chance**cfg.position_power
+            chance = _own_chance(sweep.final[quiet], sweep.pocket[quiet], verdict.foul[quiet],
+                                 game_rules, group, params)  # fmt: skip
+            leave[quiet] = cfg.weight_position * chance
         else:
             chance = _opponent_chance(sweep.final[quiet], game_rules, group, params)
             leave[quiet] = -cfg.weight_opponent_table * chance
@@ -327,12 +326,11 @@ def plan(
                                    cfg.robust_separation_deg)  # fmt: skip
         chosen = np.concatenate([chosen, safeties])
     K, S = len(chosen), cfg.robust_samples
-    slots = chosen
 
     rng = np.random.default_rng(cfg.seed)
     n_tables = ROBUST_TABLES if noise.position > 0 or noise.model_rel > 0 else 1
-    ev = _evaluate(balls, present, group, game_rules, angles[slots], powers[slots], S, n_tables,
-                   params, rng)  # fmt: skip
+    ev = _evaluate(balls, present, group, game_rules, angles[chosen], powers[chosen], S,
+                   n_tables, params, rng)  # fmt: skip
     counts.update(robust_candidates=len(chosen), samples=K * S, robust_tables=n_tables)
     timings["robust"] = time.perf_counter() - t0 - ev.position_seconds
     timings["position"] = ev.position_seconds
@@ -359,7 +357,8 @@ def plan(
         counts.update(confirmed=len(finalists),
                       confirm_samples=len(finalists) * cfg.confirm_samples)  # fmt: skip
         final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
-        rest = np.array([j for j in order if j not in set(finalists)], int)
+        confirmed = set(finalists.tolist())
+        rest = np.array([j for j in order if j not in confirmed], int)
         order = np.concatenate([final_order, rest])
     timings["confirm"] = time.perf_counter() - t0
     expected, p_success, p_handed = ev.expected, ev.p_success, ev.p_handed
@@ -454,10 +453,8 @@ def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n
         turn_over &= rv.foul
     value = np.zeros(K * S)
     if cfg.weight_position and goes_on.any():
-        nxt = game_rules.next_targets(robust.final[goes_on], robust.pocket[goes_on],
-                                      rv.foul[goes_on], group)  # fmt: skip
-        chance = position.position_value(robust.final[goes_on], nxt, params)
-        value[goes_on] = chance**cfg.position_power
+        value[goes_on] = _own_chance(robust.final[goes_on], robust.pocket[goes_on],
+                                     rv.foul[goes_on], game_rules, group, params)  # fmt: skip
     handed = np.zeros(K * S)  # the opponent's chance where the robot's visit ends
     if cfg.weight_opponent_table and turn_over.any():
         handed[turn_over & rv.foul] = 1.0  # ball in hand
@@ -494,11 +491,17 @@ def _intent(pots_as_aimed: bool, p_success: float) -> str:
     return "pot" if pots_as_aimed or p_success >= SAFETY_MAX_CHANCE else "safety"
 
 
+def _own_chance(final, pocket, foul, game_rules, group: str, params: Params) -> np.ndarray:
+    """The robot's best next-pot chance (cheap estimate) on each table ``final (M, 16, 2)``
+    after shots that pocketed ``pocket (M, 16)``."""
+    nxt = game_rules.next_targets(final, pocket, foul, group)
+    return position.position_value(final, nxt, params)
+
+
 def _opponent_chance(final: np.ndarray, game_rules, group: str, params: Params) -> np.ndarray:
-    """The opponent's best next-pot chance on each table ``final (M, 16, 2)`` the robot hands
-    over (a pocketed cue ball: ball in hand, 1)."""
-    chance = position.position_value(final, game_rules.opponent_targets(final, group), params)
-    return np.where(np.isnan(final[:, 0, 0]), 1.0, chance)
+    """The opponent's best next-pot chance (cheap estimate) on each table ``final (M, 16, 2)``
+    the robot hands over after a legal shot (a foul is ball in hand, counted by the caller)."""
+    return position.position_value(final, game_rules.opponent_targets(final, group), params)
 
 
 def _describe(predicted: dict, p: float, intent: str = "pot", handed: float = 0.0,

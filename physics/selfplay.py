@@ -218,7 +218,6 @@ class Stats:
     successes: int = 0  # shots that pot an own ball (or win) legally, whatever their intent
     attempts: int = 0  # shots aimed to pot (as aimed, the shot pots an own ball or wins)
     attempt_successes: int = 0
-    safeties: int = 0  # shots aimed only to play safe (nothing pots as aimed)
     fouls: int = 0
     scratches: int = 0
     balls: int = 0  # own-group balls (and the winning eight) pocketed by legal shots
@@ -241,7 +240,7 @@ class Stats:
             "pot_attempts": self.attempts,
             "pot_success": self.attempt_successes / max(self.attempts, 1),
             "success_per_shot": self.successes / n,
-            "safeties_per_shot": self.safeties / n,
+            "safeties_per_shot": (self.shots - self.attempts) / n,
             "fouls_per_shot": self.fouls / n,
             "scratches_per_shot": self.scratches / n,
             "balls_per_visit": self.balls / max(self.visits, 1),
@@ -300,7 +299,6 @@ def play_rack(
         v = game_rules.judge(out, present, game.group, params)
         stats.shots += 1
         stats.attempts += intent == "pot"
-        stats.safeties += intent == "safety"
         stats.fouls += int(v.foul[0])
         stats.scratches += int(v.scratch[0])
         after = out.final[0].copy()

@@ -1,8 +1,52 @@
 """Shared test setup: JAX on the CPU, and a persistent compilation cache of this test run only
-(commands that enable the cache must neither read nor fill the user's own cache)."""
+(commands that enable the cache must neither read nor fill the user's own cache); the fast
+parameters and the server factory of the app and browser tests."""
 
 import os
 import tempfile
 
+import pytest
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("POOLBOT_JAX_CACHE", tempfile.mkdtemp(prefix="poolbot-test-jax-"))
+
+# Link timings short enough for tests; the protocol logic is the same at any timeout.
+FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 0.3}
+# Planner settings small enough for a 2-core CI machine: a coarse sweep (the exact ghost-ball
+# directions are always added), a robustness stage of one 8-shot batch.
+TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4, "alternatives": 1}
+MACHINE_TIME_SCALE = 20.0  # the simulated machine runs 20 × faster than life
+
+
+@pytest.fixture(scope="session")
+def machine_time_scale() -> float:
+    return MACHINE_TIME_SCALE
+
+
+@pytest.fixture(scope="session")
+def test_params():
+    from physics.params import Params
+
+    return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
+
+
+@pytest.fixture
+def services_factory(tmp_path, test_params):
+    """``start(**settings) -> Services`` on a fresh data folder; all closed after the test."""
+    from app.services import Services
+    from app.settings import make_settings
+
+    started = []
+
+    def start(**kw):
+        kw.setdefault("params", test_params)
+        kw.setdefault("warm_planner", False)
+        kw.setdefault("robot_time_scale", MACHINE_TIME_SCALE)
+        kw.setdefault("seed", 1)
+        services = Services.start(make_settings(data_dir=tmp_path / "data", **kw))
+        started.append(services)
+        return services
+
+    yield start
+    for services in started:
+        services.close()

@@ -66,12 +66,8 @@ CATEGORIES = {1: "cue", 2: "eight", 3: "solid", 4: "stripe"}
 
 
 def _find(image_bgr: np.ndarray):
-    """(centres, radii, LAB pixels) of the balls on the playing field, before categories."""
-    return _found(image_bgr)[:3]
-
-
-def _found(image_bgr: np.ndarray):
-    """:func:`_find`, and each ball's local cloth colour (LAB, (3,)) beside it."""
+    """(centres, radii, LAB pixels, local cloth colour (LAB, (3,)) beside each) of the balls on
+    the playing field, before categories."""
     hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
     hue, field = _cloth(hsv)
     field = cv2.erode(field, np.ones((5, 5), np.uint8))
@@ -126,7 +122,7 @@ def _found(image_bgr: np.ndarray):
 def find_balls_in_image(image_bgr: np.ndarray, blur: float = MODEL_BLUR,
                         lit: float = LIT_FLOOR) -> list[tuple[np.ndarray, float, str]]:
     """[(centre (2,) px, radius px, category)] for every ball seen on the playing field."""
-    kept, sizes, labs, cloth = _found(image_bgr)
+    kept, sizes, labs, cloth = _find(image_bgr)
     evidence = ball_evidence(image_bgr, kept, sizes, labs, [(blur, lit)])[0]
     cats = categorise(labs, evidence, cloth)
     return list(zip(kept, sizes, cats, strict=True))
@@ -320,7 +316,7 @@ def _off_cloth(px: np.ndarray, cloth) -> np.ndarray:
     tint = np.asarray(cloth, float)[1:3] - 128.0
     n = float(np.hypot(*tint))
     if n < 1e-6:
-        return np.hypot(ab[:, 0], ab[:, 1])
+        return _chroma(px)
     tint /= n
     along = np.maximum(ab @ tint, 0.0)
     return np.linalg.norm(ab - along[:, None] * tint, axis=1)
@@ -404,7 +400,7 @@ def evaluate_frames(folder: Path) -> dict:
         size = boxes[:, 2:4].max(axis=1)
         cats = [CATEGORIES.get(int(c), "?") for c in boxes[:, 4]]
         try:
-            centres, radii, labs, cloth = _found(image)
+            centres, radii, labs, cloth = _find(image)
         except ValueError:  # BadInput: no field found
             centres, radii, labs, cloth = [], [], [], []
         frames += 1

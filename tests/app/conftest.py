@@ -1,4 +1,5 @@
-"""Fixtures of the app tests: event recorders, fast link parameters, a firmware on a pty."""
+"""Fixtures of the app tests: event recorders, a firmware on a pty, a test client (the fast
+parameters and the server factory are in ``tests/conftest.py``)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,6 @@ import threading
 import time
 
 import pytest
-
-from physics.params import Params
-
-# Link timings short enough for tests; the protocol logic is the same at any timeout.
-FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 0.3}
-MACHINE_TIME_SCALE = 20.0  # the simulated machine runs 20 × faster than life
 
 
 class Recorder:
@@ -56,12 +51,7 @@ def recorder():
 
 
 @pytest.fixture
-def fast_params() -> Params:
-    return Params().with_values({"serial": FAST_SERIAL})
-
-
-@pytest.fixture
-def firmware_link(fast_params):
+def firmware_link(test_params, machine_time_scale):
     """``start(fault=None) -> (link, robot, events)``: the firmware on a simulated machine over a
     pty pair (``link.paths[1]`` is the PC end); closed after the test."""
     from app.virtual_robot import firmware_config, press_held
@@ -69,13 +59,13 @@ def firmware_link(fast_params):
 
     opened = []
 
-    def start(fault=None, params=fast_params):
+    def start(fault=None, params=test_params):
         events = Recorder()
         link = PtyLink(fault)
-        robot = HostRobot(link.paths[0], firmware_config(params, MACHINE_TIME_SCALE), events,
-                          time_scale=MACHINE_TIME_SCALE)
+        robot = HostRobot(link.paths[0], firmware_config(params, machine_time_scale), events,
+                          time_scale=machine_time_scale)
         robot.start()
-        robot.press = lambda button: press_held(robot, button, MACHINE_TIME_SCALE)
+        robot.press = lambda button: press_held(robot, button, machine_time_scale)
         opened.append((link, robot))
         assert events.wait_for("state", 5, lambda d: d.get("state") == "idle"), "no homing"
         return link, robot, events
@@ -84,39 +74,6 @@ def firmware_link(fast_params):
     for link, robot in opened:
         robot.stop()
         link.close()
-
-
-# Planner settings small enough for a 2-core CI machine: a coarse sweep (the exact ghost-ball
-# directions are always added), a robustness stage of one 8-shot batch.
-TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
-                "alternatives": 1}
-
-
-@pytest.fixture(scope="session")
-def test_params() -> Params:
-    return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
-
-
-@pytest.fixture
-def services_factory(tmp_path, test_params):
-    """``start(**settings) -> Services`` on a fresh data folder; all closed after the test."""
-    from app.services import Services
-    from app.settings import make_settings
-
-    started = []
-
-    def start(**kw):
-        kw.setdefault("params", test_params)
-        kw.setdefault("warm_planner", False)
-        kw.setdefault("robot_time_scale", MACHINE_TIME_SCALE)
-        kw.setdefault("seed", 1)
-        services = Services.start(make_settings(data_dir=tmp_path / "data", **kw))
-        started.append(services)
-        return services
-
-    yield start
-    for services in started:
-        services.close()
 
 
 @pytest.fixture

@@ -45,9 +45,9 @@ def make_bridge(url, params, hub=None):
     return bridge, requests
 
 
-def test_request_is_receipted_and_the_shot_executed(firmware_link, fast_params):
+def test_request_is_receipted_and_the_shot_executed(firmware_link, test_params):
     link, robot, events = firmware_link()
-    bridge, requests = make_bridge(link.paths[1], fast_params)
+    bridge, requests = make_bridge(link.paths[1], test_params)
     try:
         robot.press("shot")
         assert requests.event.wait(REQUEST_WAIT), "the 55 never reached the PC"
@@ -65,7 +65,7 @@ def test_request_is_receipted_and_the_shot_executed(firmware_link, fast_params):
         bridge.close()
 
 
-def test_lost_shot_frame_is_resent(firmware_link, fast_params):
+def test_lost_shot_frame_is_resent(firmware_link, test_params):
     dropped = {"frames": 0}
 
     def lose_first_frame(direction, data):
@@ -76,7 +76,7 @@ def test_lost_shot_frame_is_resent(firmware_link, fast_params):
         return data
 
     link, robot, events = firmware_link(lose_first_frame)
-    bridge, requests = make_bridge(link.paths[1], fast_params)
+    bridge, requests = make_bridge(link.paths[1], test_params)
     try:
         robot.press("shot")
         assert requests.event.wait(REQUEST_WAIT)
@@ -88,14 +88,14 @@ def test_lost_shot_frame_is_resent(firmware_link, fast_params):
         bridge.close()
 
 
-def test_garbled_bytes_before_a_request_are_ignored(firmware_link, fast_params):
+def test_garbled_bytes_before_a_request_are_ignored(firmware_link, test_params):
     def garble(direction, data):
         # Line noise before every byte the µC sends: values that are no header to the PC
         # (170 included: the PC never expects a shot frame, so it cannot swallow the 55).
         return bytes([0x00, 0xFF, protocol.SHOT_HEADER, 0x13]) + data if direction == 0 else data
 
     link, robot, events = firmware_link(garble)
-    bridge, requests = make_bridge(link.paths[1], fast_params)
+    bridge, requests = make_bridge(link.paths[1], test_params)
     try:
         robot.press("shot")
         assert requests.event.wait(REQUEST_WAIT)
@@ -107,7 +107,7 @@ def test_garbled_bytes_before_a_request_are_ignored(firmware_link, fast_params):
         bridge.close()
 
 
-def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link, fast_params):
+def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link, test_params):
     lost = {"receipts": 0}
 
     def lose_first_receipt(direction, data):
@@ -118,7 +118,7 @@ def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link
 
     link, robot, events = firmware_link(lose_first_receipt)
     hub = EventHub()
-    bridge, requests = make_bridge(link.paths[1], fast_params, hub)
+    bridge, requests = make_bridge(link.paths[1], test_params, hub)
     try:
         robot.press("shot")
         assert events.wait_for("state", REQUEST_WAIT, lambda d: d["state"] == "awaiting_shot")
@@ -131,12 +131,12 @@ def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link
         bridge.close()
 
 
-def test_silent_mcu_gives_up_after_five_attempts(fast_params):
+def test_silent_mcu_gives_up_after_five_attempts(test_params):
     with PtyLink() as link:  # nobody on the far end: every frame vanishes
         hub = EventHub()
         seen = []
         hub.listen(seen.append)
-        bridge, _ = make_bridge(link.paths[1], fast_params, hub)
+        bridge, _ = make_bridge(link.paths[1], test_params, hub)
         try:
             t0 = time.monotonic()
             with pytest.raises(LinkTimeout) as info:
@@ -144,7 +144,7 @@ def test_silent_mcu_gives_up_after_five_attempts(fast_params):
             elapsed = time.monotonic() - t0
         finally:
             bridge.close()
-    s = fast_params.serial
+    s = test_params.serial
     assert info.value.link == "mcu"
     assert info.value.hint
     assert bridge.shots_sent == s.attempts
@@ -153,10 +153,10 @@ def test_silent_mcu_gives_up_after_five_attempts(fast_params):
     assert elapsed >= s.attempts * s.receipt_timeout
 
 
-def test_shot_after_cancel_is_receipted_and_ignored(firmware_link, fast_params):
+def test_shot_after_cancel_is_receipted_and_ignored(firmware_link, test_params):
     """Cancel while the PC plans (seed §2.5): the plan finishes and is sent, the µC ignores it."""
     link, robot, events = firmware_link()
-    bridge, requests = make_bridge(link.paths[1], fast_params)
+    bridge, requests = make_bridge(link.paths[1], test_params)
     try:
         robot.press("shot")
         assert requests.event.wait(REQUEST_WAIT)
@@ -171,9 +171,9 @@ def test_shot_after_cancel_is_receipted_and_ignored(firmware_link, fast_params):
         bridge.close()
 
 
-def test_invalid_shot_is_receipted_and_not_executed(firmware_link, fast_params):
+def test_invalid_shot_is_receipted_and_not_executed(firmware_link, test_params):
     link, robot, events = firmware_link()
-    bridge, requests = make_bridge(link.paths[1], fast_params)
+    bridge, requests = make_bridge(link.paths[1], test_params)
     try:
         robot.press("shot")
         assert events.wait_for("state", REQUEST_WAIT, lambda d: d["state"] == "awaiting_shot")
@@ -185,7 +185,7 @@ def test_invalid_shot_is_receipted_and_not_executed(firmware_link, fast_params):
         bridge.close()
 
 
-def test_bridge_against_poolbot_firmware_subprocess(fast_params, tmp_path):
+def test_bridge_against_poolbot_firmware_subprocess(test_params, tmp_path):
     """``poolbot firmware --port pty`` as a separate process, driven through its stdin."""
     params_file = tmp_path / "poolbot.toml"
     params_file.write_text(
@@ -216,7 +216,7 @@ def test_bridge_against_poolbot_firmware_subprocess(fast_params, tmp_path):
         assert wait(lambda e: e["event"] == "port", REQUEST_WAIT), lines
         path = next(e["path"] for e in lines if e["event"] == "port")
         assert wait(lambda e: e.get("state") == "idle", REQUEST_WAIT), lines
-        bridge, requests = make_bridge(path, fast_params)
+        bridge, requests = make_bridge(path, test_params)
         proc.stdin.write("shot\n")
         proc.stdin.flush()
         assert requests.event.wait(REQUEST_WAIT), lines

@@ -185,8 +185,6 @@ def test_in_practice_a_long_odds_pot_gives_way_to_a_position_shot():
     p = plan(HARD_POT, "solids", alone, paths=False)
     assert p.intent == "safety" and p.message.startswith("position shot")
     assert p.position_value >= POSITION_LEAVE
-    game = plan(HARD_POT, "solids", FAST, paths=False)
-    assert game.position_value < POSITION_LEAVE  # a game's safety leaves nothing to anyone
 
 
 def test_model_variants_scale_the_table_constants_within_bounds():

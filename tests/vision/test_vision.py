@@ -259,7 +259,7 @@ def _rendered_balls(numbers, seed):
     for n, xy in zip(numbers, spots, strict=True):
         truth[n] = xy
     image, cam = render_scene(truth, PARAMS, 60, -90, "blue", seed, 1024, 576)
-    centres, radii, labs = _find(image)
+    centres, radii, labs, _ = _find(image)
     px = cam.project(np.column_stack([truth[numbers], np.full(len(numbers), PARAMS.ball.radius)]))
     got = np.array(centres)
     order = np.linalg.norm(px[:, None] - got[None], axis=-1).argmin(axis=1)

@@ -12,23 +12,18 @@ import time
 
 import pytest
 
-from physics.params import Params
-
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
     "--disable-component-update", "--no-first-run",
 ]
 SERVER_START = 20.0  # s for uvicorn to listen
-FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 3.0}
-TEST_PLANNER = {"angle_step_deg": 30.0, "robust_top": 2, "robust_samples": 4,
-                "alternatives": 1}
-MACHINE_TIME_SCALE = 20.0
 
 
 @pytest.fixture(scope="session")
-def web_params() -> Params:
-    return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
+def web_params(test_params):
+    """The fast test parameters, with time for a browser page to answer a photo request."""
+    return test_params.with_values({"serial": {"photo_timeout": 3.0}})
 
 
 def _free_port() -> int:
@@ -38,23 +33,20 @@ def _free_port() -> int:
 
 
 @pytest.fixture
-def live_server(tmp_path, web_params):
-    """``start(**settings) -> (base_url, services)``: the app served by uvicorn on 127.0.0.1."""
+def live_server(services_factory, web_params):
+    """``start(**settings) -> (base_url, services)``: the app served by uvicorn on 127.0.0.1
+    (the services are closed by ``services_factory`` after the server has stopped)."""
     import uvicorn
 
     from app.server import create_app
-    from app.services import Services
-    from app.settings import make_settings
 
     running = []
 
     def start(**kw):
         kw.setdefault("params", web_params)
-        kw.setdefault("warm_planner", False)
-        kw.setdefault("robot_time_scale", MACHINE_TIME_SCALE)
         kw.setdefault("seed", 3)
         port = _free_port()
-        services = Services.start(make_settings(data_dir=tmp_path / "data", port=port, **kw))
+        services = services_factory(port=port, **kw)
         config = uvicorn.Config(create_app(services=services), host="127.0.0.1", port=port,
                                 log_level="warning", timeout_graceful_shutdown=1)
         server = uvicorn.Server(config)
@@ -72,7 +64,6 @@ def live_server(tmp_path, web_params):
         services.hub.close()  # ends the open event streams
         server.should_exit = True
         thread.join(timeout=10)
-        services.close()
 
 
 def _diagnosis(services) -> str:
