@@ -33,8 +33,8 @@ def test_params():
 @pytest.fixture
 def services_factory(tmp_path, test_params):
     """``start(**settings) -> Services`` on a fresh data folder; all closed after the test."""
-    from app.services import Services
-    from app.settings import make_settings
+    from app.server.services import Services
+    from app.server.settings import make_settings
 
     started = []
 

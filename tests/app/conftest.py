@@ -54,7 +54,7 @@ def recorder():
 def firmware_link(test_params, machine_time_scale):
     """``start(fault=None) -> (link, robot, events)``: the firmware on a simulated machine over a
     pty pair (``link.paths[1]`` is the PC end); closed after the test."""
-    from app.virtual_robot import firmware_config, press_held
+    from app.robot.virtual_robot import firmware_config, press_held
     from firmware.host import HostRobot, PtyLink
 
     opened = []
@@ -81,7 +81,7 @@ def client_factory(services_factory):
     """``client(**settings) -> (TestClient, Services)`` around the real app."""
     from fastapi.testclient import TestClient
 
-    from app.server import create_app
+    from app.server.app import create_app
 
     clients = []
 

@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from app.bridge import MicroBridge
-from app.events import EventHub
-from app.links import LinkTimeout
+from app.robot.bridge import MicroBridge
+from app.robot.retry import LinkTimeout
+from app.server.events import EventHub
 from firmware import protocol
 from firmware.host import PtyLink
 

@@ -11,13 +11,13 @@ import time
 import numpy as np
 import pytest
 
-from app.camera import CameraHub
-from app.events import EventHub, sse_format
-from app.links import LinkTimeout
-from app.racks import rack
-from app.settings import is_loopback, make_settings
-from app.storage import RunStore
-from app.timeline import STAGES, Timeline
+from app.robot.camera import CameraHub
+from app.robot.racks import rack
+from app.robot.retry import LinkTimeout
+from app.server.events import EventHub, sse_format
+from app.server.settings import is_loopback, make_settings
+from app.server.storage import RunStore
+from app.server.timeline import STAGES, Timeline
 from physics import table_state
 from physics.errors import BadInput
 from physics.params import Params
@@ -144,7 +144,7 @@ def test_camera_hub_asks_again_then_gives_up():
 def test_pipeline_close_waits_for_the_running_job_and_drops_the_waiting(tmp_path):
     """A plan cannot be interrupted, so close() lets it end (the interpreter must not exit in
     the middle of a JAX computation) and drops what waits behind it."""
-    from app.pipeline import Pipeline
+    from app.server.pipeline import Pipeline
 
     hub = EventHub()
     store = RunStore(tmp_path)

@@ -38,7 +38,7 @@ def live_server(services_factory, web_params):
     (the services are closed by ``services_factory`` after the server has stopped)."""
     import uvicorn
 
-    from app.server import create_app
+    from app.server.app import create_app
 
     running = []
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
-from app.deps import ServicesDep
+from app.server.deps import ServicesDep
 from physics.errors import BadInput
 
 PHOTO_SUFFIXES = (".jpg", ".png")

@@ -26,13 +26,16 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.events import EventHub
-from app.racks import rack
+from app.robot.racks import rack
 from physics import table_state
 from physics.params import Params
+
+if TYPE_CHECKING:  # the hub's type only: the robot's parts do not import the server
+    from app.server.events import EventHub
 
 BUTTONS = ("move", "cancel", "shot", "stop")
 JPEG_QUALITY = 90

@@ -15,7 +15,7 @@ import socket
 import sys
 
 from app.cli import add_common, load_params
-from app.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT
+from app.server.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT
 
 
 def register(sub) -> None:
@@ -44,8 +44,8 @@ def register(sub) -> None:
 def main(args) -> int:
     import uvicorn
 
-    from app.server import create_app
-    from app.settings import make_settings
+    from app.server.app import create_app
+    from app.server.settings import make_settings
 
     settings = make_settings(
         host=args.host, port=args.port, serial=args.serial, data_dir=args.data,

@@ -5,7 +5,7 @@ Producers are threads (the µC bridge, the pipeline worker, the virtual robot); 
 ``publish`` may be called from any thread and hands the event to each subscriber's own asyncio
 loop with ``call_soon_threadsafe``. Each event is a JSON object with a ``type`` and a
 monotonically increasing ``id``; the hub also logs every event to the run folder (see
-``app.storage``) so that a session's history survives the server.
+``app.server.storage``) so that a session's history survives the server.
 
 Decision (DESIGN.md leaves the transport open): server-sent events, not WebSocket — they need no
 extra dependency, reconnect on their own in the browser, and every message flows server → browser
@@ -25,7 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.jsonable import plain
+from app.server.jsonable import plain
 
 log = logging.getLogger("poolbot.events")
 

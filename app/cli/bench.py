@@ -14,7 +14,7 @@ BENCHES = {
     "plan": ("physics.bench_plan", "full plan time per stage on mid-game layouts"),
     "vision": ("vision.bench", "detection accuracy and speed on rendered and real photos"),
     "firmware": ("firmware.bench", "worst-case motion time and step rate"),
-    "pipeline": ("app.bench_pipeline", "button to shot frame on the virtual robot"),
+    "pipeline": ("app.server.bench_pipeline", "button to shot frame on the virtual robot"),
 }
 
 

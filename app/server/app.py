@@ -17,9 +17,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.routes import camera, events, pages, plan, robot, status
-from app.services import Services
-from app.settings import Settings
+from app.server.routes import camera, events, pages, plan, robot, status
+from app.server.services import Services
+from app.server.settings import Settings
 from physics.errors import BadInput
 
 log = logging.getLogger("poolbot.server")

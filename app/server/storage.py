@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.jsonable import plain
+from app.server.jsonable import plain
 from physics import table_state
 
 IMAGE_SUFFIX = {b"\xff\xd8": ".jpg", b"\x89P": ".png"}

@@ -12,8 +12,8 @@ import asyncio
 from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 
-from app.deps import ServicesDep
-from app.events import sse_format
+from app.server.deps import ServicesDep
+from app.server.events import sse_format
 
 KEEPALIVE = 15.0  # s
 ROLES = ("dashboard", "camera")

@@ -1,7 +1,7 @@
 """Reusable route dependencies: the running services, the access token, bounded uploads.
 
-- :data:`ServicesDep` — the :class:`app.services.Services` of this app (``app.state.services``;
-  tests build the app around their own).
+- :data:`ServicesDep` — the :class:`app.server.services.Services` of this app
+  (``app.state.services``; tests build the app around their own).
 - :data:`Authorized` — the access-token check of every route that uploads or moves the robot.
   Without a configured token (listening on loopback) everything is allowed.
 - :func:`read_image_upload` — the photo of a request, raw body (``image/jpeg``, ``image/png``,
@@ -17,7 +17,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 from starlette.requests import Request as StarletteRequest
 
-from app.services import Services
+from app.server.services import Services
 from physics.errors import BadInput
 
 TOKEN_HEADER = "x-poolbot-token"

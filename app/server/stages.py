@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.jsonable import plain
+from app.server.jsonable import plain
 from physics.errors import BadInput
 from physics.params import Params
 

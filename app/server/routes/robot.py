@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.deps import Authorized, ServicesDep
+from app.server.deps import Authorized, ServicesDep
 from physics.errors import BadInput
 
 BUTTONS = ("move", "cancel", "shot", "rack")

@@ -8,7 +8,7 @@ The PC asks for a photo; the camera answers with one. Two kinds of camera:
   and POSTs it to ``/api/camera/frame``.
 
 Each request waits ``serial.photo_timeout`` for a photo and asks again, ``serial.attempts`` times
-at most, then raises :class:`app.links.LinkTimeout` so that the pipeline tells the user.
+at most, then raises :class:`app.robot.retry.LinkTimeout` so that the pipeline tells the user.
 A frame that arrives while no request is waiting is *unsolicited*: the caller decides what to do
 with it (the pipeline plans from it for the dashboard, without answering the µC).
 """
@@ -19,10 +19,13 @@ import itertools
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-from app.events import EventHub
-from app.links import LinkTimeout
+from app.robot.retry import LinkTimeout
 from physics.params import Params
+
+if TYPE_CHECKING:  # the hub's type only: the robot's parts do not import the server
+    from app.server.events import EventHub
 
 
 class CameraHub:

@@ -6,7 +6,7 @@ One reader thread owns the port's input. It parses bytes with the firmware's own
 - hands every receipt (200) to a shot being sent.
 :meth:`MicroBridge.send_shot` writes the 26-byte shot frame and waits ``serial.receipt_timeout``
 for the receipt, resending up to ``serial.attempts`` times, then raises
-:class:`app.links.LinkTimeout`. Bytes the parser does not expect are dropped by it; the bridge
+:class:`app.robot.retry.LinkTimeout`. Bytes the parser does not expect are dropped by it; the bridge
 counts them for the link status.
 
 The port is any pyserial URL (a device, ``socket://host:port``, a pseudo-terminal). If it fails
@@ -18,13 +18,16 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import serial
 
-from app.events import EventHub
-from app.links import LinkTimeout
+from app.robot.retry import LinkTimeout
 from firmware import protocol
 from physics.params import Params
+
+if TYPE_CHECKING:  # the hub's type only: the robot's parts do not import the server
+    from app.server.events import EventHub
 
 READ_TIMEOUT = 0.05  # s, how long one read blocks: bounds how fast the reader notices close()
 REOPEN_PERIOD = 1.0  # s, between attempts to reopen a failed port

@@ -2,8 +2,9 @@
 
 ``Services.start(settings)`` opens the run folder, the event hub, the camera hub, the vision and
 planner stages, the pipeline, and the µC link: with ``settings.serial`` a real board through
-:class:`app.bridge.MicroBridge`; without it the virtual robot (firmware on its simulated machine
-behind a pseudo-terminal), whose synthetic camera is the camera unless ``camera == "phone"``.
+:class:`app.robot.bridge.MicroBridge`; without it the virtual robot (firmware on its simulated
+machine behind a pseudo-terminal), whose synthetic camera is the camera unless
+``camera == "phone"``.
 The planner warm-up runs on its own thread so the server answers at once; the pipeline's first
 plan simply waits for the planner lock.
 """
@@ -13,13 +14,13 @@ from __future__ import annotations
 import threading
 import time
 
-from app.bridge import MicroBridge
-from app.camera import CameraHub
-from app.events import EventHub
-from app.pipeline import Pipeline
-from app.settings import Settings
-from app.stages import PlannerStage, VisionStage
-from app.storage import RunStore
+from app.robot.bridge import MicroBridge
+from app.robot.camera import CameraHub
+from app.server.events import EventHub
+from app.server.pipeline import Pipeline
+from app.server.settings import Settings
+from app.server.stages import PlannerStage, VisionStage
+from app.server.storage import RunStore
 
 CLOSE_WAIT = 300.0  # s that close() waits for the planner warm-up still running
 
@@ -53,12 +54,12 @@ class Services:
         return self
 
     def _start(self) -> None:
-        from app.stages import enable_compilation_cache
+        from app.server.stages import enable_compilation_cache
 
         enable_compilation_cache(self.settings.jax_cache_dir)
         url = self.settings.serial
         if self.settings.virtual:
-            from app.virtual_robot import VirtualRobot
+            from app.robot.virtual_robot import VirtualRobot
 
             self.robot = VirtualRobot(self.hub, self.params, seed=self.settings.seed,
                                       time_scale=self.settings.robot_time_scale)
@@ -76,7 +77,7 @@ class Services:
             self._warm_thread.start()
 
     def _warm(self) -> None:
-        from app.racks import rack
+        from app.robot.racks import rack
 
         self.hub.publish("planner", state="warming")
         try:
@@ -91,7 +92,7 @@ class Services:
             else:
                 balls = rack(self.params)
             seconds = self.planner.warm(balls)
-            from app.sweep import chart_sweep
+            from app.server.sweep import chart_sweep
 
             with self.planner.lock:
                 chart_sweep(balls, "open", self.params)  # the chart's batch size, compiled too

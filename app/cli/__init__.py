@@ -25,9 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"app.cli_{name}")
+            module = importlib.import_module(f"app.cli.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"app.cli_{name}":
+            if exc.name != f"app.cli.{name}":
                 raise
             continue
         module.register(sub)

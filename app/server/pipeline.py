@@ -7,8 +7,8 @@ One worker thread runs the jobs, so the system stays batch-sequential (seed §3.
   shot frame through the bridge until receipted.
 - ``frame``: a photo that arrived with no capture request waiting (the phone's upload button, any
   client). It is detected and planned for the dashboard; nothing is sent to the µC.
-- ``chart``: after a plan, the dashboard's score-over-angle chart (``app.sweep``), computed once
-  the shot is on its way, so it never delays the µC.
+- ``chart``: after a plan, the dashboard's score-over-angle chart (``app.server.sweep``),
+  computed once the shot is on its way, so it never delays the µC.
 
 Rules (DESIGN.md, seed §8):
 - A request arriving while one is in hand (the µC resending, a second press) is receipted by the
@@ -29,12 +29,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from app.camera import CameraHub
-from app.events import EventHub
-from app.links import LinkTimeout
-from app.stages import PlannerStage, VisionStage
-from app.storage import RunStore
-from app.timeline import Timeline
+from app.robot.camera import CameraHub
+from app.robot.retry import LinkTimeout
+from app.server.events import EventHub
+from app.server.stages import PlannerStage, VisionStage
+from app.server.storage import RunStore
+from app.server.timeline import Timeline
 from physics.errors import BadInput
 
 ERRORS_KEPT = 20  # recent errors shown to a dashboard that connects late
@@ -263,7 +263,7 @@ class Pipeline:
         return shot
 
     def _run_chart(self, item: str, balls: np.ndarray, group: str) -> None:
-        from app.sweep import chart_sweep
+        from app.server.sweep import chart_sweep
 
         with self.planner.lock:  # one batch computation at a time
             self.last_sweep = chart_sweep(balls, group, self.planner.params)

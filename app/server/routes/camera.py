@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 
-from app.deps import Authorized, ServicesDep, read_image_upload
+from app.server.deps import Authorized, ServicesDep, read_image_upload
 
 router = APIRouter(prefix="/api/camera", tags=["camera"])
 

@@ -42,8 +42,8 @@ def register(parser) -> None:
 
 
 def main(args) -> int:
-    from app.services import Services
-    from app.settings import make_settings
+    from app.server.services import Services
+    from app.server.settings import make_settings
 
     if args.runs < 1:
         raise BadInput(f"--runs {args.runs}: at least one run is needed", hint="--runs 3")

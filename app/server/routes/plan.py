@@ -8,7 +8,7 @@ import json
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 
-from app.deps import Authorized, ServicesDep, read_body, read_image_upload
+from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
 from physics import table_state
 from physics.errors import BadInput
 
