@@ -1,6 +1,6 @@
 """The ``poolbot`` command line: one subcommand per module, dispatched lazily.
 
-Each subcommand lives in its own module (``app/cli_<name>.py``) exposing
+Each subcommand lives in its own module of this package (``app/cli/<name>.py``) exposing
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``. Modules import
 their heavy dependencies (JAX, OpenCV) inside ``func`` so that ``poolbot firmware`` starts fast.
 
@@ -41,9 +41,10 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def load_params(args):
-    from physics.params import Params
+    """The parameters of a command: its ``--params`` file, then the environment."""
+    from app.server.settings import load_params as load
 
-    return Params.load(getattr(args, "params", None))
+    return load(getattr(args, "params", None))
 
 
 def main(argv: list[str] | None = None) -> int:

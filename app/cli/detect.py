@@ -32,19 +32,14 @@ def register(sub) -> None:
 def main(args) -> int:
     import cv2
 
+    from app.table_input import detect, read_photo
     from physics import table_state
     from physics.errors import BadInput
     from vision import archetypes as arch
-    from vision.pipeline import decode_image, detect, draw
+    from vision.pipeline import draw
 
     params = load_params(args)
-    path = Path(args.image)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise BadInput(f"cannot read {path}: {exc.strerror}",
-                       hint="give an existing photo") from None
-    image = decode_image(data, params.camera.max_image_pixels)
+    image = read_photo(args.image, params)
     calibration = None
     if args.calibration:
         try:

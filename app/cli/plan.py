@@ -1,8 +1,9 @@
 """``poolbot plan IMAGE_OR_STATE``: one shot plan from a saved photo or a table-state file.
 
-The input is a photo when its name ends in an image suffix or its bytes start like a JPEG or
-PNG (it goes through ``vision.detect``); a ``.json`` file holds ``[[x, y] or null × 16]`` or
-``{"balls": [...]}``; anything else is the 16-line table-state file. Exit status: 0 with a shot,
+The input is read by :func:`app.table_input.read_file`: a photo (an image suffix, or bytes that
+start like a JPEG or PNG) goes through ``vision.detect``; a ``.json`` file holds
+``[[x, y] or null × 16]`` or ``{"balls": [...]}``; anything else is the 16-line table-state
+file. Exit status: 0 with a shot,
 1 when no shot was found (the message and a hint on stderr; ``--json`` still prints the plan),
 2 on bad input.
 """
@@ -12,13 +13,8 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 from app.cli import add_common, load_params
-from physics.errors import BadInput
-
-IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff"}
-IMAGE_MAGIC = (b"\xff\xd8\xff", b"\x89PNG", b"BM", b"RIFF")
 
 
 def register(sub) -> None:
@@ -33,48 +29,15 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def load_balls(source: str, params):
-    """The table state in ``source`` (photo, JSON or table-state file) → ``((16, 2), warnings)``."""
-    from physics import table_state
-
-    path = Path(source)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise BadInput(f"{path} not found", hint="give a photo or a table-state file") from None
-    except OSError as exc:
-        raise BadInput(
-            f"cannot read {path}: {exc.strerror}", hint="give a photo or a table-state file"
-        ) from None
-    if path.suffix.lower() in IMAGE_SUFFIXES or data.startswith(IMAGE_MAGIC):
-        import vision
-
-        image = vision.decode_image(data, getattr(params.camera, "max_image_pixels", None))
-        found = vision.detect(image, params)
-        balls, warnings = found.balls, list(found.warnings)
-        return table_state.validate(balls, params), warnings
-    if path.suffix.lower() == ".json":
-        try:
-            obj = json.loads(data.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise BadInput(
-                f"{path} is not valid JSON: {exc}",
-                hint='give [[x, y] or null × 16] or {"balls": [...]}',
-                code="invalid_table_state",
-            ) from None
-        rows = obj.get("balls") if isinstance(obj, dict) else obj
-        return table_state.from_json(rows, params), []
-    return table_state.read(path, params), []
-
-
 def run(args) -> int:
+    from app.table_input import read_file
     from physics.planner import plan
 
     params = load_params(args)
-    from physics.simulator import enable_compilation_cache
+    from app.server.settings import enable_jax_cache
 
-    enable_compilation_cache()  # shared with ``poolbot serve``: a later run starts warm
-    balls, warnings = load_balls(args.source, params)
+    enable_jax_cache()  # shared with ``poolbot serve``: a later run starts warm
+    balls, warnings = read_file(args.source, params)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     result = plan(balls, args.group, params, paths=not args.no_paths)

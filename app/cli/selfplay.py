@@ -1,5 +1,8 @@
 """``poolbot selfplay --racks N --seed S``: racks played in simulation by the planner and, on
-the same breaks, by the straight-in baseline; prints both side by side and the issue's targets."""
+the same breaks, by the straight-in baseline; prints both side by side, and whether the planner
+meets its targets: pots most attempts, rarely scratches, and runs twice the baseline's balls per
+visit (a planner that does not clearly beat aiming straight at the nearest pocket is not worth
+its compute)."""
 
 from __future__ import annotations
 
@@ -32,9 +35,9 @@ def run(args) -> int:
 
     if args.racks < 1:
         raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
-    from physics.simulator import enable_compilation_cache
+    from app.server.settings import enable_jax_cache
 
-    enable_compilation_cache()  # shared with ``poolbot serve``: a later run starts warm
+    enable_jax_cache()  # shared with ``poolbot serve``: a later run starts warm
     params = load_params(args)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None

@@ -5,9 +5,9 @@ One reader thread owns the port's input. It parses bytes with the firmware's own
 - answers every shot request (55) with a receipt (200) at once, then calls ``on_request``;
 - hands every receipt (200) to a shot being sent.
 :meth:`MicroBridge.send_shot` writes the 26-byte shot frame and waits ``serial.receipt_timeout``
-for the receipt, resending up to ``serial.attempts`` times, then raises
-:class:`app.robot.retry.LinkTimeout`. Bytes the parser does not expect are dropped by it; the bridge
-counts them for the link status.
+for the receipt, resending up to ``serial.attempts`` times (:func:`app.robot.retry.until_answered`),
+then raises its :class:`~app.robot.retry.LinkTimeout`. Bytes the parser does not expect are
+dropped by it; the bridge counts them for the link status.
 
 The port is any pyserial URL (a device, ``socket://host:port``, a pseudo-terminal). If it fails
 (a board unplugged), the reader reports the link down and reopens it every ``REOPEN_PERIOD``.
@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import serial
 
-from app.robot.retry import LinkTimeout
+from app.robot.retry import NoAnswer, until_answered
 from firmware import protocol
 from physics.params import Params
 
@@ -89,25 +89,26 @@ class MicroBridge:
         ``on_sent(attempt)`` is called as each frame has been written."""
         frame = protocol.encode_shot(x, y, angle, power)
         s = self.params.serial
-        for attempt in range(1, s.attempts + 1):
+
+        def attempt(n: int) -> None:
             self._receipt.clear()
             self._write(frame)
             self.shots_sent += 1
-            self.hub.publish("mcu", message="shot", attempt=attempt,
+            self.hub.publish("mcu", message="shot", attempt=n,
                              shot={"x": x, "y": y, "angle": angle, "power": power})
             if on_sent is not None:
-                on_sent(attempt)
-            if self._receipt.wait(s.receipt_timeout):
-                return attempt
-            self.hub.publish("link", link="mcu", state="retry", attempt=attempt,
-                             detail=f"no receipt within {s.receipt_timeout:g} s")
-        raise LinkTimeout(
-            "mcu",
-            f"the µC did not receipt the shot after {s.attempts} attempts "
+                on_sent(n)
+            if not self._receipt.wait(s.receipt_timeout):
+                raise NoAnswer(f"no receipt within {s.receipt_timeout:g} s")
+
+        _, attempts = until_answered(
+            self.hub, "mcu", s.attempts, attempt,
+            detail=f"the µC did not receipt the shot after {s.attempts} attempts "
             f"({s.receipt_timeout:g} s each)",
             hint=f"check the serial link ({self.url}): cable or Bluetooth/Wi-Fi pairing, "
             "power of the board, baud rate; then press take-shot again",
         )
+        return attempts
 
     # -- internals --------------------------------------------------------------------------
     def _open(self) -> bool:

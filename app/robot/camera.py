@@ -8,7 +8,8 @@ The PC asks for a photo; the camera answers with one. Two kinds of camera:
   and POSTs it to ``/api/camera/frame``.
 
 Each request waits ``serial.photo_timeout`` for a photo and asks again, ``serial.attempts`` times
-at most, then raises :class:`app.robot.retry.LinkTimeout` so that the pipeline tells the user.
+at most (:func:`app.robot.retry.until_answered`), then raises its
+:class:`~app.robot.retry.LinkTimeout` so that the pipeline tells the user.
 A frame that arrives while no request is waiting is *unsolicited*: the caller decides what to do
 with it (the pipeline plans from it for the dashboard, without answering the µC).
 """
@@ -21,7 +22,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
-from app.robot.retry import LinkTimeout
+from app.robot.retry import NoAnswer, until_answered
 from physics.params import Params
 
 if TYPE_CHECKING:  # the hub's type only: the robot's parts do not import the server
@@ -63,29 +64,27 @@ class CameraHub:
     def request_frame(self) -> tuple[bytes, int]:
         """One photo and the number of attempts it took; :class:`LinkTimeout` after the last."""
         s = self.params.serial
-        for attempt in range(1, s.attempts + 1):
+
+        def attempt(n: int) -> bytes:
             request = next(self._ids)
             if self.source is not None:
                 try:
-                    return self.source(), attempt
+                    return self.source()
                 except Exception as exc:  # a broken renderer is a camera that did not answer
-                    self.hub.publish(
-                        "link", link="camera", state="retry", attempt=attempt, detail=str(exc)
-                    )
-                    continue
+                    raise NoAnswer(str(exc)) from exc
             with self._cond:
                 self._waiting, self._frame = request, None
-            self.hub.publish("capture", request=request, attempt=attempt)
+            self.hub.publish("capture", request=request, attempt=n)
             with self._cond:
                 got = self._cond.wait_for(lambda: self._frame is not None, s.photo_timeout)
                 frame, self._frame, self._waiting = self._frame, None, None
-            if got and frame is not None:
-                return frame, attempt
-            self.hub.publish("link", link="camera", state="retry", attempt=attempt,
-                             detail=f"no photo within {s.photo_timeout:g} s")
-        raise LinkTimeout(
-            "camera",
-            f"the camera sent no photo after {s.attempts} capture requests "
+            if not got or frame is None:
+                raise NoAnswer(f"no photo within {s.photo_timeout:g} s")
+            return frame
+
+        return until_answered(
+            self.hub, "camera", s.attempts, attempt,
+            detail=f"the camera sent no photo after {s.attempts} capture requests "
             f"({s.photo_timeout:g} s each)",
             hint="open /camera on the phone (or check that its page is still open and on "
             "the same network), or POST a photo to /api/camera/frame",

@@ -11,7 +11,8 @@ warm-up (planner compiled or loaded from the persistent cache), each run presses
 - ``vision``: decode, detect, draw, the table-state file written;
 - ``plan``: the planner (its own stages are printed too);
 - ``send``: the shot frame written;
-- ``total``: button → shot frame sent (the issue's target: ≤ 2 s on the 2-core CPU);
+- ``total``: button → shot frame sent (target ≤ 2 s on the 2-core CPU: a player at the table
+  should not wait for the machine to start moving);
 - ``receipt``: then the µC's 200 (not part of the total).
 
 Between runs it waits until the shot has been played on the virtual table and the chart sweep
@@ -26,10 +27,9 @@ import tempfile
 import threading
 import time
 
-from app.cli import load_params
 from physics.errors import BadInput
 
-TARGET_S = 2.0  # the target, button → shot frame sent
+TARGET_S = 2.0  # s, button → shot frame sent: longer and the player is left waiting
 RUN_TIMEOUT = 600.0  # s allowed for one run (a cold planner on a slow machine)
 # Machine events that end a run: it struck, it ignored the shot (it came after the µC's shot
 # timeout, or after cancel), or it signalled an error.
@@ -43,11 +43,11 @@ def register(parser) -> None:
 
 def main(args) -> int:
     from app.server.services import Services
-    from app.server.settings import make_settings
+    from app.server.settings import load_params, make_settings
 
     if args.runs < 1:
         raise BadInput(f"--runs {args.runs}: at least one run is needed", hint="--runs 3")
-    params = load_params(args)
+    params = load_params(args.params)
     with tempfile.TemporaryDirectory(prefix="poolbot-bench-") as data:
         settings = make_settings(data_dir=data, params=params, seed=args.seed)
         t0 = time.perf_counter()

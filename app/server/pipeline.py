@@ -77,7 +77,6 @@ class Pipeline:
         self.last_sweep: dict | None = None  # the chart of score over angle of the last plan
         self.timeline: Timeline | None = None
         self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
-        self.runs_done = 0
         self._current: str | None = None  # kind of the job running now
 
     # -- control ----------------------------------------------------------------------------
@@ -177,7 +176,6 @@ class Pipeline:
             finally:
                 self._current = None
                 if kind != "chart":
-                    self.runs_done += 1
                     self._busy.release()
 
     def _run_request(self) -> None:

@@ -12,13 +12,12 @@ plan simply waits for the planner lock.
 from __future__ import annotations
 
 import threading
-import time
 
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
-from app.server.settings import Settings
+from app.server.settings import Settings, enable_jax_cache
 from app.server.stages import PlannerStage, VisionStage
 from app.server.storage import RunStore
 
@@ -29,7 +28,6 @@ class Services:
     def __init__(self, settings: Settings):
         self.settings = settings
         self.params = settings.params
-        self.started = time.time()
         self.store = RunStore(settings.data_dir)
         self.hub = EventHub(log=self.store.log_event)
         self.robot = None
@@ -39,7 +37,7 @@ class Services:
         # The virtual robot plays alone: the table comes back after a miss (practice mode).
         plans = self.params.with_values({"planner": {"practice": True}}) if settings.virtual \
             else self.params  # fmt: skip
-        self.planner = PlannerStage(plans, settings.jax_cache_dir)
+        self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
         self._warm_thread: threading.Thread | None = None
 
@@ -54,9 +52,7 @@ class Services:
         return self
 
     def _start(self) -> None:
-        from app.server.stages import enable_compilation_cache
-
-        enable_compilation_cache(self.settings.jax_cache_dir)
+        enable_jax_cache()  # before anything is compiled
         url = self.settings.serial
         if self.settings.virtual:
             from app.robot.virtual_robot import VirtualRobot

@@ -1,5 +1,15 @@
-"""The server's settings: read once at start (``poolbot serve`` options), validated, frozen.
+"""The settings, and the one place poolbot's programs read the process environment.
 
+What is read from outside the command line, and where it lands:
+- ``POOLBOT_<SECTION>_<KEY>`` (and the ``--params`` file): :func:`load_params`, for every command
+  and the server (``physics.params.Params.load`` applies them over the defaults);
+- ``POOLBOT_JAX_CACHE``: :func:`enable_jax_cache`, the persistent JAX compilation cache of
+  ``physics.simulator`` (default ``~/.cache/poolbot-jax``), one for the server and the command
+  line, so that a restart or a later ``poolbot plan`` loads the compiled planner from disk;
+- ``POOLBOT_TOKEN`` and ``POOLBOT_DATA``: :func:`make_settings`, the server's access token and data
+  folder when ``--token`` / ``--data`` are not given.
+
+The server's settings are read once at start (``poolbot serve`` options), validated, frozen.
 Decisions left open by DESIGN.md:
 - Default data folder ``./poolbot-data`` (``--data`` or ``POOLBOT_DATA``): beside where the
   server was started, so a user finds the photos without looking for a hidden folder.
@@ -10,8 +20,6 @@ Decisions left open by DESIGN.md:
 - The camera source: ``virtual`` (the virtual robot's synthetic camera) or ``phone`` (capture
   requests go to open camera pages). Default: ``virtual`` with the virtual robot, ``phone`` with
   ``--serial``.
-- The persistent JAX compilation cache is ``physics.simulator``'s (``~/.cache/poolbot-jax`` or
-  ``POOLBOT_JAX_CACHE``), shared with the command line, so a restart reuses it.
 """
 
 from __future__ import annotations
@@ -51,9 +59,17 @@ class Settings:
     def upload_limit(self) -> int:
         return self.params.serial.upload_limit
 
-    @property
-    def jax_cache_dir(self) -> None:
-        return None  # physics.simulator's default: one cache for the server and the CLI
+
+def load_params(path: str | os.PathLike | None = None) -> Params:
+    """The parameters: defaults, then the TOML file at ``path``, then ``POOLBOT_*`` variables."""
+    return Params.load(path)
+
+
+def enable_jax_cache() -> None:
+    """Switch on JAX's persistent compilation cache (``POOLBOT_JAX_CACHE`` or its default)."""
+    from physics.simulator import enable_compilation_cache
+
+    enable_compilation_cache()
 
 
 def is_loopback(host: str) -> bool:

@@ -5,20 +5,20 @@ downscaled photo with the detections drawn on it (the dashboard's "last photo").
 :class:`PlannerStage` — table state → plan object, one plan at a time (a lock: the planner is one
 big batch computation that already uses every core), warmed at start so the first shot is fast.
 
-Warm-up: JAX's persistent compilation cache is switched on (``physics.simulator``'s folder,
-``~/.cache/poolbot-jax`` or ``POOLBOT_JAX_CACHE``, shared with ``poolbot plan``), so a restarted
-server loads the compiled planner from disk instead of compiling it again, and one plan is made
-on the table, which compiles or loads every kernel a real plan will use.
+Warm-up: one plan is made on the table, which compiles every kernel a real plan will use, or
+loads it from JAX's persistent compilation cache, which the services switch on first
+(:func:`app.server.settings.enable_jax_cache`, shared with ``poolbot plan``), so that a restarted
+server does not compile the planner again.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 
+from app import table_input
 from app.server.jsonable import plain
 from physics.errors import BadInput
 from physics.params import Params
@@ -26,22 +26,13 @@ from physics.params import Params
 PREVIEW_WIDTH = 960  # px, width of the annotated photo sent to the dashboard
 PREVIEW_QUALITY = 80  # JPEG quality of that photo
 
-def enable_compilation_cache(cache_dir: str | Path | None = None) -> None:
-    """JAX's persistent compilation cache (``physics.simulator``'s; None: its default folder)."""
-    from physics.simulator import enable_compilation_cache as enable
-
-    enable(None if cache_dir is None else str(cache_dir))
-
-
 class VisionStage:
     def __init__(self, params: Params):
         self.params = params
 
     def decode(self, data: bytes):
         """Encoded photo → BGR image; :class:`BadInput` for bytes that are not an image."""
-        import vision
-
-        return vision.decode_image(data, self.params.camera.max_image_pixels)
+        return table_input.decode_photo(data, self.params)
 
     def detect(self, image) -> tuple[np.ndarray, dict, bytes]:
         """Image → (validated (16, 2) table state, detection JSON, annotated preview JPEG).
@@ -51,7 +42,7 @@ class VisionStage:
         import vision
 
         try:
-            detection = vision.detect(image, self.params)
+            detection = table_input.detect(image, self.params)
         except BadInput as exc:
             exc.preview = _preview(image)  # type: ignore[attr-defined]
             raise
@@ -72,9 +63,8 @@ def _preview(image) -> bytes:
 
 
 class PlannerStage:
-    def __init__(self, params: Params, cache_dir: str | Path | None = None):
+    def __init__(self, params: Params):
         self.params = params
-        self.cache_dir = cache_dir
         self.lock = threading.Lock()
         self.state = "cold"  # cold, warming, ready, failed
         self.warm_seconds: float | None = None
@@ -88,7 +78,6 @@ class PlannerStage:
         self.state = "warming"
         t0 = time.perf_counter()
         try:
-            enable_compilation_cache(self.cache_dir)
             self.plan(balls, "open")
             # A plan's small batches (a few candidates on one table state) run on the simulator's
             # small queue, which a plan on a full rack may not have used: compile it too.
