@@ -3,9 +3,8 @@
 The input is read by :func:`app.table_input.read_file`: a photo (an image suffix, or bytes that
 start like a JPEG or PNG) goes through ``vision.detect``; a ``.json`` file holds
 ``[[x, y] or null × 16]`` or ``{"balls": [...]}``; anything else is the 16-line table-state
-file. Exit status: 0 with a shot,
-1 when no shot was found (the message and a hint on stderr; ``--json`` still prints the plan),
-2 on bad input.
+file. Exit status: 0 with a shot, 1 when no shot was found (the message and a hint on stderr;
+``--json`` still prints the plan), 2 on bad input.
 """
 
 from __future__ import annotations

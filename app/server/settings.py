@@ -1,6 +1,6 @@
-"""The settings, and the one place poolbot's programs read the process environment.
+"""The settings, and the one place the PC controller (``app/``) reads the process environment.
 
-What is read from outside the command line, and where it lands:
+What it reads from outside the command line, and where that lands:
 - ``POOLBOT_<SECTION>_<KEY>`` (and the ``--params`` file): :func:`load_params`, for every command
   and the server (``physics.params.Params.load`` applies them over the defaults);
 - ``POOLBOT_JAX_CACHE``: :func:`enable_jax_cache`, the persistent JAX compilation cache of
@@ -8,6 +8,8 @@ What is read from outside the command line, and where it lands:
   line, so that a restart or a later ``poolbot plan`` loads the compiled planner from disk;
 - ``POOLBOT_TOKEN`` and ``POOLBOT_DATA``: :func:`make_settings`, the server's access token and data
   folder when ``--token`` / ``--data`` are not given.
+(The simulator's ``POOLBOT_SIM_DEVICES`` and the vision benchmark's ``POOLBOT_FRAMES`` belong to
+those packages.)
 
 The server's settings are read once at start (``poolbot serve`` options), validated, frozen.
 Decisions left open by DESIGN.md:
