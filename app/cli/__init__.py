@@ -41,7 +41,10 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def load_params(args):
-    """The parameters of a command: its ``--params`` file, then the environment."""
+    """The parameters of a command: its ``--params`` file, then the environment.
+
+    The benchmarks of ``physics``, ``vision`` and ``firmware`` still import this name; they are
+    to load their parameters themselves, after which only the commands here use it."""
     from app.server.settings import load_params as load
 
     return load(getattr(args, "params", None))
