@@ -11,11 +11,11 @@ warm-up (planner compiled or loaded from the persistent cache), each run presses
 - ``vision``: decode, detect, draw, the table-state file written;
 - ``plan``: the planner (its own stages are printed too);
 - ``send``: the shot frame written;
-- ``total``: button → shot frame sent (the issue's target: ≤ 2 s on the 2-core CPU);
+- ``total``: button → shot frame sent (target ≤ 2 s on the 2-core CPU: the player waits);
 - ``receipt``: then the µC's 200 (not part of the total).
 
-Between runs it waits until the shot has been played on the virtual table and the chart sweep
-is done, so every run starts from an idle system on a new table.
+Between runs it waits until the shot has been played on the virtual table, so every run starts
+from an idle system on a new table.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import time
 from app.cli import load_params
 from physics.errors import BadInput
 
-TARGET_S = 2.0  # the issue's target, button → shot frame sent
+TARGET_S = 2.0  # s, button → shot frame sent: longer and the player waits on the robot
 RUN_TIMEOUT = 600.0  # s allowed for one run (a cold planner on a slow machine)
 # Machine events that end a run: it struck, it ignored the shot (it came after the µC's shot
 # timeout, or after cancel), or it signalled an error.
@@ -58,7 +58,7 @@ def main(args) -> int:
                 return 1
             warm_s = time.perf_counter() - t0
             runs = [_one_run(services) for _ in range(args.runs)]
-            _wait_idle(services)  # the last chart sweep and stroke end before the stack closes
+            _wait_idle(services)  # the last stroke ends before the stack closes
         finally:
             services.close()
     figures = _summary(runs, warm_s)

@@ -1,5 +1,6 @@
 """``poolbot selfplay --racks N --seed S``: racks played in simulation by the planner and, on
-the same breaks, by the straight-in baseline; prints both side by side and the issue's targets."""
+the same breaks, by the straight-in baseline; prints both side by side and whether the planner
+meets its targets (pot success, scratches, balls per visit against the baseline)."""
 
 from __future__ import annotations
 
@@ -100,12 +101,13 @@ def _targets(figures: dict) -> dict:
 
 
 def _log(player, out, verdict, game, intent) -> None:
-    from physics.rules import eight_ball
+    from physics import rules
 
     pots = [int(b) for b in (out.pocket[0] >= 0).nonzero()[0]]
+    reason = rules.get(game.rules).REASONS[int(verdict.reason[0])]
     print(
         f"{player} {intent}: first {int(out.first_contact[0])}, pots {pots}, "
-        f"{eight_ball.REASONS[int(verdict.reason[0])]}, success {bool(verdict.success[0])}, "
+        f"{reason}, success {bool(verdict.success[0])}, "
         f"group {game.group}",
         file=sys.stderr,
     )

@@ -7,8 +7,8 @@ One worker thread runs the jobs, so the system stays batch-sequential (seed §3.
   shot frame through the bridge until receipted.
 - ``frame``: a photo that arrived with no capture request waiting (the phone's upload button, any
   client). It is detected and planned for the dashboard; nothing is sent to the µC.
-- ``chart``: after a plan, the dashboard's score-over-angle chart (``app.sweep``), computed once
-  the shot is on its way, so it never delays the µC.
+
+The dashboard's score-over-angle chart is the plan's own ``sweep`` (no second computation).
 
 Rules (DESIGN.md, seed §8):
 - A request arriving while one is in hand (the µC resending, a second press) is receipted by the
@@ -74,7 +74,6 @@ class Pipeline:
         self.last_plan: dict | None = None
         self.last_detection: dict | None = None
         self.last_photo: str | None = None  # file name of the last annotated photo
-        self.last_sweep: dict | None = None  # the chart of score over angle of the last plan
         self.timeline: Timeline | None = None
         self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
         self.runs_done = 0
@@ -86,14 +85,14 @@ class Pipeline:
         self._thread.start()
 
     def close(self, timeout: float = CLOSE_WAIT) -> None:
-        """Drop the jobs still waiting, let the one running finish (a plan or a chart sweep
-        cannot be interrupted: the interpreter must not exit while it runs), then stop."""
+        """Drop the jobs still waiting, let the one running finish (a plan cannot be
+        interrupted: the interpreter must not exit while it runs), then stop."""
         while True:
             try:
                 job = self._jobs.get_nowait()
             except queue.Empty:
                 break
-            if job is not None and job[0] != "chart":
+            if job is not None:
                 self._busy.release()  # a request that will not run
         self._jobs.put(None)
         if self._thread is not None:
@@ -105,7 +104,7 @@ class Pipeline:
 
     @property
     def idle(self) -> bool:
-        """No job running or waiting (the chart of the last plan included)."""
+        """No job running or waiting."""
         return self._current is None and self._jobs.empty() and not self.busy
 
     def shot_request(self) -> bool:
@@ -152,8 +151,6 @@ class Pipeline:
         self.store.save_json(item, "plan", plan)
         self.last_plan = plan
         self.hub.publish("plan", run=item, plan=plan)
-        if plan.get("sweep") is None:
-            self._jobs.put(("chart", (item, balls, plan.get("group") or group)))
         return plan
 
     # -- the worker ---------------------------------------------------------------------------
@@ -167,18 +164,15 @@ class Pipeline:
             try:
                 if kind == "mcu":
                     self._run_request()
-                elif kind == "frame":
-                    self._run_frame(data)
                 else:
-                    self._run_chart(*data)
+                    self._run_frame(data)
             except Exception as exc:  # a bug must not kill the worker: show it, keep serving
                 self._error(None, "internal", f"{type(exc).__name__}: {exc}", INTERNAL_HINT)
                 traceback.print_exc()
             finally:
                 self._current = None
-                if kind != "chart":
-                    self.runs_done += 1
-                    self._busy.release()
+                self.runs_done += 1
+                self._busy.release()
 
     def _run_request(self) -> None:
         item = self.store.next_item("mcu")
@@ -261,14 +255,6 @@ class Pipeline:
         tl.finish("plan")
         self._publish_timeline()
         return shot
-
-    def _run_chart(self, item: str, balls: np.ndarray, group: str) -> None:
-        from app.sweep import chart_sweep
-
-        with self.planner.lock:  # one batch computation at a time
-            self.last_sweep = chart_sweep(balls, group, self.planner.params)
-        self.store.save_json(item, "sweep", self.last_sweep)
-        self.hub.publish("sweep", run=item, sweep=self.last_sweep)
 
     # -- reporting ------------------------------------------------------------------------------
     def _new_timeline(self, item: str, source: str) -> Timeline:

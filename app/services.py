@@ -76,7 +76,7 @@ class Services:
             self._warm_thread.start()
 
     def _warm(self) -> None:
-        from app.racks import rack
+        from physics.layouts import rack
 
         self.hub.publish("planner", state="warming")
         try:
@@ -91,10 +91,6 @@ class Services:
             else:
                 balls = rack(self.params)
             seconds = self.planner.warm(balls)
-            from app.sweep import chart_sweep
-
-            with self.planner.lock:
-                chart_sweep(balls, "open", self.params)  # the chart's batch size, compiled too
         except Exception as exc:
             self.hub.publish("planner", state="failed", detail=str(exc))
             return
@@ -129,7 +125,6 @@ class Services:
             "game": self.robot.game_json() if self.robot else {"group": "open"},
             "last_plan": p.last_plan,
             "last_detection": p.last_detection,
-            "last_sweep": p.last_sweep,
             "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,
             "timeline": p.timeline.to_json() if p.timeline else None,
             "errors": list(p.errors),

@@ -10,11 +10,11 @@
   (``vision.render``) and encodes it as JPEG, as a phone would send it.
 - **Table**: when the firmware reports ``shot_executed``, the shot the machine actually placed
   (its quantised angle) is played on the table by the physics with execution noise
-  (``params.noise``: aim and speed errors, 1 σ), balls that drop leave the table, a pocketed cue
-  ball is put back behind the head string (ball in hand), and the game record
-  (``physics.game.GameRecord``) observes the new table: groups, the eight, the result. When the
-  eight ball drops the game is over and a fresh rack is broken. A new rack is broken by a hard
-  shot from behind the head string at the apex, with the same noise.
+  (``physics.noise.executed``: aim and speed errors, 1 σ), balls that drop leave the table,
+  a pocketed cue ball is put back on the head spot (``physics.layouts.respot_cue``), and the
+  game record (``physics.game.GameRecord``) observes the new table: groups, the eight, the
+  result. When the game is over (the eight ball dropped) a fresh rack is broken. A new rack is
+  broken by a hard shot from behind the head string at the apex, with the same noise.
 
 Decisions: the virtual robot plays alone (no opponent), so every shot is the robot's visit.
 With ``time_scale`` > 1 the machine moves faster than life but keeps its protocol timeouts in
@@ -30,8 +30,7 @@ import time
 import numpy as np
 
 from app.events import EventHub
-from app.racks import rack
-from physics import table_state
+from physics import layouts, noise, table_state
 from physics.params import Params
 
 BUTTONS = ("move", "cancel", "shot", "stop")
@@ -44,7 +43,6 @@ PHOTO_WIDTH, PHOTO_HEIGHT = 1280, 960
 BREAK_POWER = 3
 BREAK_AIM_SPREAD = 0.01  # m, sideways jitter of the break's aim point on the apex ball
 CLOSE_WAIT = 120.0  # s that close() waits for a stroke being played
-CUE_SPOTS = 40  # candidate places tried when the cue ball is put back on the table
 
 
 def firmware_config(params: Params, time_scale: float = 1.0):
@@ -74,10 +72,10 @@ class VirtualGame:
     """The virtual robot's game: ``physics.game.GameRecord`` (groups, the eight, the result)
     fed with every table state its shots leave, plus what the dashboard shows."""
 
-    def __init__(self, racks: int = 0):
+    def __init__(self, rules: str, racks: int = 0):
         from physics.game import GameRecord
 
-        self.record = GameRecord()
+        self.record = GameRecord(rules=rules)
         self.racks = racks
         self.pots = 0
         self.fouls = 0
@@ -99,9 +97,9 @@ class VirtualRobot:
         self.params = params
         self.time_scale = time_scale
         self.rng = np.random.default_rng(seed)
-        self.game_record = VirtualGame()
+        self.game_record = VirtualGame(params.planner.game)
         self._lock = threading.Lock()
-        self.balls = rack(params, self.rng)
+        self.balls = layouts.rack(params, self.rng)
         self.link = None
         self.machine = None
         self.state = "off"
@@ -185,14 +183,14 @@ class VirtualRobot:
     # -- the table ------------------------------------------------------------------------------
     def break_rack(self) -> None:
         """Rack the balls and break them with a hard shot at the apex ball."""
-        balls = rack(self.params, self.rng)
+        balls = layouts.rack(self.params, self.rng)
         apex = balls[np.nanargmin(np.where(np.arange(16) > 0, balls[:, 0], np.inf))]
         aim = apex + np.array([0.0, self.rng.uniform(-BREAK_AIM_SPREAD, BREAK_AIM_SPREAD)])
         d = aim - balls[0]
         angle = math.atan2(d[1], d[0]) % (2 * math.pi)
         with self._lock:
             self.balls = balls
-            self.game_record = VirtualGame(self.game_record.racks + 1)
+            self.game_record = VirtualGame(self.params.planner.game, self.game_record.racks + 1)
             self.game_record.record.observe(balls, "break")
         self._play(angle, self.params.power_speed(BREAK_POWER), "break")
 
@@ -211,10 +209,7 @@ class VirtualRobot:
         import physics
         from physics import rules
 
-        noise = self.params.noise
-        angle = (angle + math.radians(noise.angle_deg) * self.rng.standard_normal()) % (
-            2 * math.pi)
-        speed = max(0.0, speed * (1 + noise.speed_rel * self.rng.standard_normal()))
+        angle, speed = noise.executed(angle, speed, self.params.noise, self.rng)
         with self._lock:
             before = self.balls.copy()
         out = physics.simulate(before, np.array([angle]), np.array([speed]), self.params)
@@ -228,8 +223,8 @@ class VirtualRobot:
         detail = f"{what}: " + (
             "pocketed " + ", ".join(str(b) for b in pocketed) if pocketed else "nothing dropped")
         if 0 in pocketed:
-            final[0] = self._free_cue_spot(final)
-            detail += "; cue ball back behind the head string"
+            final = layouts.respot_cue(final, self.params)
+            detail += "; cue ball back on the head spot"
         with self._lock:
             self.balls = final
             record.record.observe(final, "robot" if what == "shot" else "break", foul)
@@ -241,8 +236,8 @@ class VirtualRobot:
                          pocketed=pocketed, foul=foul, game=record.to_json())
         with self._played:
             self._played.notify_all()
-        if 8 in pocketed:
-            result = record.record.result or "over"
+        if record.record.result is not None:
+            result = record.record.result
             self.hub.publish("robot", event="game_over",
                              detail=f"the eight ball dropped (game {result}): a fresh rack is "
                              "broken")
@@ -253,7 +248,7 @@ class VirtualRobot:
         balls = table_state.validate(balls, self.params)
         with self._lock:
             self.balls = balls.copy()
-            self.game_record = VirtualGame(self.game_record.racks)
+            self.game_record = VirtualGame(self.params.planner.game, self.game_record.racks)
             self.game_record.record.observe(balls, "robot")
         self.hub.publish("table", balls=table_state.to_json(balls), detail="table laid out",
                          pocketed=[], foul=False, game=self.game_record.to_json())
@@ -262,14 +257,3 @@ class VirtualRobot:
         """Block until ``shots_played >= count`` (tests, benchmark)."""
         with self._played:
             return self._played.wait_for(lambda: self.shots_played >= count, timeout)
-
-    def _free_cue_spot(self, balls: np.ndarray) -> np.ndarray:
-        """A place behind the head string clear of every ball (ball in hand)."""
-        L, W, R = self.params.table.length, self.params.table.width, self.params.ball.radius
-        others = balls[1:][~np.isnan(balls[1:, 0])]
-        for k in range(CUE_SPOTS):
-            spot = np.array([L / 4, W / 2]) if k == 0 else np.array(
-                [self.rng.uniform(2 * R, L / 4), self.rng.uniform(2 * R, W - 2 * R)])
-            if not len(others) or np.linalg.norm(others - spot, axis=1).min() > 2.2 * R:
-                return spot
-        return np.array([L / 8, W / 2])

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from physics.errors import BadInput
+from physics.layouts import random_layout
 from physics.params import Params
 
 ANGLES = 360
@@ -34,7 +35,6 @@ SPEEDS = (1.0, 2.5, 4.0)  # m/s
 LAYOUT_SIZES = (16, 8, 2)
 TARGET_SHOTS_PER_S = 10_000  # 16 balls, the issue's target on the 2-core CPU
 TARGET_COMPILE_S = 20.0
-MARGIN = 0.005  # m: gap kept between random balls and from the cushions
 SINGLE_SHOTS = 15  # shots timed one at a time for the per-shot median
 REF_DRIVER = Path(__file__).with_name("pooltool_ref.py")
 
@@ -49,21 +49,6 @@ def register(p) -> None:
         "--pooltool-shots", type=int, default=1080, metavar="N",
         help="shots of each layout given to pooltool (default all 1080; every 1080/N-th)",
     )  # fmt: skip
-
-
-def random_layout(n: int, rng: np.random.Generator, params: Params) -> np.ndarray:
-    """``(16, 2)`` centres: ``n`` balls (the cue ball first) at random, not touching; NaN rows."""
-    L, W, R = params.table.length, params.table.width, params.ball.radius
-    lo, hi = np.array([R + MARGIN] * 2), np.array([L - R - MARGIN, W - R - MARGIN])
-    pts: list[np.ndarray] = []
-    while len(pts) < n:
-        q = rng.uniform(lo, hi)
-        if all(np.hypot(*(q - p)) > 2 * R + MARGIN for p in pts):
-            pts.append(q)
-    balls = np.full((16, 2), np.nan)
-    ids = np.concatenate([[0], rng.permutation(np.arange(1, 16))[: n - 1]])
-    balls[ids] = pts
-    return balls
 
 
 def candidates() -> tuple[np.ndarray, np.ndarray]:
@@ -146,7 +131,7 @@ def main(args) -> int:
         f"seed {args.seed}, {devices} queue(s) in parallel (one per CPU core)")  # fmt: skip
     report: dict = {"shots": len(angles), "seed": args.seed, "devices": devices, "layouts": {}}
     compile_s = None
-    layouts = {n: random_layout(n, rng, params) for n in LAYOUT_SIZES}
+    layouts = {n: random_layout(params, rng, n) for n in LAYOUT_SIZES}
     for n, balls in layouts.items():
         _, t_first = _timed(lambda b=balls: physics.simulate(b, angles, speeds, params))
         best = math.inf

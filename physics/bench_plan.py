@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-TARGET_SECONDS = 1.0  # the issue's budget for a full warm plan on the 2-core CPU
+TARGET_SECONDS = 1.0  # a warm plan on the 2-core CPU: half the 2 s from button to shot frame
 
 
 def register(parser) -> None:
@@ -29,11 +29,11 @@ def register(parser) -> None:
 
 
 def layouts(n: int, seed: int, params) -> list[np.ndarray]:
-    from physics.selfplay import random_layout
+    from physics.layouts import mid_game_layout
 
     rng = np.random.default_rng(seed)
     return [
-        random_layout(rng, params, int(rng.integers(2, 7)), int(rng.integers(2, 7)))
+        mid_game_layout(params, rng, int(rng.integers(2, 7)), int(rng.integers(2, 7)))
         for _ in range(n)
     ]
 
@@ -41,8 +41,8 @@ def layouts(n: int, seed: int, params) -> list[np.ndarray]:
 def position_agreement(balls: np.ndarray, n: int, seed: int, params) -> dict:
     """Cheap versus full next-shot value at ``n`` cue positions on ``balls`` (group solids)."""
     from physics import position
+    from physics.layouts import mid_game_layout
     from physics.planner import plan
-    from physics.selfplay import random_layout
 
     rng = np.random.default_rng(seed + 1)
     # Every re-simulated candidate reported, so the full value is the best success of them all.
@@ -53,9 +53,9 @@ def position_agreement(balls: np.ndarray, n: int, seed: int, params) -> dict:
     for _ in range(n):
         state = balls.copy()
         state[0] = np.nan
-        spot = random_layout(rng, params, 0, 0, eight=False)[0]
+        spot = mid_game_layout(params, rng, 0, 0, eight=False)[0]
         while np.linalg.norm(state[~np.isnan(state[:, 0])] - spot, axis=1).min() < 0.06:
-            spot = random_layout(rng, params, 0, 0, eight=False)[0]
+            spot = mid_game_layout(params, rng, 0, 0, eight=False)[0]
         state[0] = spot
         mask = np.zeros(16, bool)
         mask[[b for b in range(1, 8) if not np.isnan(state[b, 0])] or [8]] = True

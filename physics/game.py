@@ -32,14 +32,16 @@ SHOOTERS = ("robot", "opponent", "break")
 class GameRecord:
     """One game from the robot's side. ``group`` is the robot's group."""
 
-    rules: str = "eight_ball"
-    group: str = "open"
+    rules: str = rules.DEFAULT  # the game's name in the physics.rules registry
+    group: str | None = None  # None: the game's unassigned group (its GROUPS[0], "open")
     result: str | None = None  # None while playing, "won" or "lost"
     last: np.ndarray | None = None  # (16, 2) the last table state observed
     history: list[dict] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         game_rules = rules.get(self.rules)
+        if self.group is None:
+            self.group = game_rules.GROUPS[0]
         if self.group not in game_rules.GROUPS:
             raise BadInput(
                 f"unknown group {self.group!r}", hint=f"use one of {', '.join(game_rules.GROUPS)}"
@@ -48,7 +50,7 @@ class GameRecord:
     @property
     def on_eight(self) -> bool:
         """True when the robot's group is assigned and cleared."""
-        if self.last is None or self.group == "open":
+        if self.last is None or self.group == rules.get(self.rules).GROUPS[0]:
             return False
         return rules.get(self.rules).on_final(~np.isnan(self.last[:, 0]), self.group)
 
@@ -85,23 +87,19 @@ class GameRecord:
         return pocketed
 
     def _apply(self, game_rules, shooter, pocketed, foul, before, event) -> None:
-        if game_rules.EIGHT in pocketed:
-            shooter_group = self.group if shooter == "robot" else game_rules.other_group(self.group)
-            was_on = (
-                shooter != "break"
-                and shooter_group != "open"
-                and game_rules.on_final(before, shooter_group)
-            )
-            shooter_wins = was_on and not foul
+        shooter_group = self.group if shooter == "robot" else game_rules.other_group(self.group)
+        shooter_wins = game_rules.winner(pocketed, foul, before, shooter_group, shooter == "break")
+        if shooter_wins is not None:
             robot_wins = shooter_wins if shooter == "robot" else not shooter_wins
             if shooter == "break":
                 robot_wins = False  # the eight on the break: re-rack, counted as not won
             self.result = "won" if robot_wins else "lost"
             event["result"] = self.result
             return
-        if self.group == "open" and shooter != "break":
-            got = game_rules.group_after("open", pocketed, foul)
-            if got != "open":
+        unassigned = game_rules.GROUPS[0]
+        if self.group == unassigned and shooter != "break":
+            got = game_rules.group_after(unassigned, pocketed, foul)
+            if got != unassigned:
                 self.group = got if shooter == "robot" else game_rules.other_group(got)
                 event["assigned"] = self.group
 

@@ -87,6 +87,7 @@ class Noise:
 
 @dataclass(frozen=True)
 class Planner:
+    game: str = "eight_ball"  # the rules played (physics.rules registry): the one place to choose
     angle_step_deg: float = 0.25  # candidate sweep increment, degrees (1440 angles)
     robust_top: int = 24  # candidates re-simulated under noise
     robust_samples: int = 32  # noise samples per re-simulated candidate
@@ -244,6 +245,9 @@ class Params:
         for ok, what in checks:
             if not ok:
                 raise BadInput(f"invalid parameters: {what}", hint="fix poolbot.toml")
+        from physics import rules  # here, not at the top: the rules modules import Params
+
+        rules.get(self.planner.game)  # an unknown game is refused with the known ones
 
     def power_speed(self, power: int) -> float:
         """Cue-ball launch speed of power 1, 2 or 3, m/s."""

@@ -1,32 +1,37 @@
 """The shot planner (the seed's InferenceEngine): table state + group → the shot to take, and why.
 
-``plan(balls, group, params, game)`` runs four stages, each batched through the simulator:
+``plan(balls, group, params, game)`` is a pipeline of stages, each a function whose result is a
+frozen dataclass, each batched through the simulator:
 
-1. **Sweep.** Every cue-ball direction at ``planner.angle_step_deg`` (default 0.25°, 1440 angles)
-   plus the exact ghost-ball direction of every (legal ball, pocket), each at the three powers.
-   Shots the robot cannot take (``physics.robot``) are dropped before simulating (the simulator
-   takes any batch size without recompiling, so the batch is not padded). Each shot is judged
-   by the game's rules (``physics.rules``) into a score.
-2. **Robustness.** The ``robust_top`` best legal candidates (ranked by their score blended with
-   the score of their angular neighbourhood, at least ``robust_separation_deg`` apart) are
-   re-simulated ``robust_samples`` times each under the execution noise of ``params.noise``,
-   aim error σ_a and speed error on each. The table state itself is known to σ_p per ball
-   (``noise.position``): the samples are spread over ``ROBUST_TABLES`` table states drawn
-   around the observed one (:func:`perturbed`), one simulator call each, so an object ball, a
-   blocker or a kissed ball a millimetre off is part of the estimate.
-   Besides them, the ``robust_safeties`` best *safeties* (legal shots that pot nothing as
-   aimed, ranked by the table they leave the opponent) are re-simulated the same way.
-3. **Position play.** Every noisy sample that pots and keeps the visit going adds
-   ``weight_position ×`` the cheap next-shot chance from where its cue ball stopped
-   (``physics.position``); every sample that ends the visit subtracts
-   ``weight_opponent_table ×`` the opponent's chance from where the balls stopped (1 after a
-   foul: ball in hand). The shot with the best expected score wins (ties: the higher success
-   probability), except that a pot attempt below ``min_pot_chance`` gives way to the best
-   safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are reported as
-   alternatives.
-4. **Confirmation.** The best of many noisy estimates is optimistic (the winner's curse): the
-   ``confirm_top`` finalists, and the best safety, are simulated again on ``confirm_samples``
-   fresh samples and table states, and only those fresh figures rank them.
+1. :func:`candidates` → :class:`Candidates`. Every cue-ball direction at
+   ``planner.angle_step_deg`` (default 0.25°, 1440 angles) plus the exact ghost-ball direction
+   of every (legal ball, pocket), each at the three powers. Shots the robot cannot take
+   (``physics.robot``) are dropped before simulating (the simulator takes any batch size
+   without recompiling, so the batch is not padded).
+2. :func:`sweep` → :class:`Sweep`. Each candidate simulated once as aimed and judged by the
+   game's rules (``physics.rules``) into a score; the scores of the grid angles per power are
+   the plan's ``sweep`` (the dashboard's score-over-angle chart).
+3. :func:`robust` → :class:`Ranked`. The ``robust_top`` best legal candidates (ranked by their
+   score blended with the score of their angular neighbourhood, at least
+   ``robust_separation_deg`` apart) and the ``robust_safeties`` best *safeties* (legal shots
+   that pot nothing as aimed, ranked by the table they leave the opponent) are re-simulated
+   ``robust_samples`` times each (:func:`estimate`) under the execution noise
+   (``physics.noise``: aim σ_a, speed σ_v), spread over ``ROBUST_TABLES`` table states drawn
+   around the observed one (σ_p per ball, each with its model variant when
+   ``noise.model_rel``), one simulator call each, so an object ball, a blocker or a kissed ball
+   a millimetre off is part of the estimate.
+4. :func:`position_play` → :class:`Position`, inside every estimate. Every noisy sample that
+   pots and keeps the visit going adds ``weight_position ×`` the cheap next-shot chance from
+   where its cue ball stopped (``physics.position``); every sample that ends the visit
+   subtracts ``weight_opponent_table ×`` the opponent's chance from where the balls stopped (1
+   after a foul: ball in hand).
+5. :func:`confirm` → :class:`Ranked`. The best of many noisy estimates is optimistic (the
+   winner's curse): the ``confirm_top`` finalists, and the best safety, are simulated again on
+   ``confirm_samples`` fresh samples and table states, and only those fresh figures rank them.
+6. :func:`choice` → :class:`Choice`. The shot with the best expected score wins (ties: the
+   higher success probability), except that a pot attempt below ``min_pot_chance`` gives way
+   to the best safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are
+   reported as alternatives.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
@@ -37,25 +42,27 @@ is ``"pot"`` or ``"safety"`` (a shot that pots nothing as aimed and pots under n
 ``SAFETY_MAX_CHANCE`` of the time); with no pot worth its risk, the safety is proposed. With
 ``planner.practice`` the robot plays alone: a shot that ends the visit without a foul is valued
 by the robot's own next pot (a position shot), not by the opponent's. Noise samples are
-seeded by ``planner.seed``, so a plan is repeatable.
+seeded by ``planner.seed``, so a plan is repeatable. The rules are the game record's, else
+``planner.game``.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from types import SimpleNamespace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from physics import position, robot, rules, table_state
+from physics import noise, position, robot, rules, table_state
 from physics.errors import BadInput
 from physics.params import Params
+from physics.rules import Rules, Verdict
 
 SAFETY_MAX_CHANCE = 0.2  # a shot that pots nothing as aimed is a safety if it pots less often
 SAFE_FOUL = 0.1  # a safety that fouls more often than this does not displace a long-odds pot
 ROBUST_TABLES = 4  # table states sampled around the observed one for the robustness stage
+SWEEP_DECIMALS = 3  # a plan's sweep chart keeps its scores to this many decimals
 
 NO_SHOT_HINT = (
     "no shot will be sent: move the cue ball or press cancel; check the table state "
@@ -83,6 +90,7 @@ class Plan:
     intent: str = "pot"  # "pot": the shot as aimed pots; "safety": it only plays the table safe
     opponent_value: float = 0.0  # mean opponent's next-pot chance where the visit ends
     position_value: float = 0.0  # mean value of the robot's next shot where the visit goes on
+    sweep: dict | None = None  # the sweep's score over angle per power (Sweep.to_json)
 
     def to_json(self) -> dict:
         return {
@@ -102,6 +110,7 @@ class Plan:
             "intent": self.intent,
             "opponent_value": self.opponent_value,
             "position_value": self.position_value,
+            "sweep": self.sweep,
         }
 
 
@@ -111,60 +120,36 @@ def _simulate(balls, angles, speeds, params, paths=False):
     return simulate(balls, angles, speeds, params, paths=paths)
 
 
-def perturbed(balls: np.ndarray, sigma: float, rng, params: Params) -> np.ndarray:
-    """A table state as it may really be, given the observed ``balls``: every ball displaced by
-    σ ``sigma`` per axis and kept on the cloth; a pair the noise pushed into each other (closer
-    than ``2R`` and than they were) keeps its observed centres."""
-    R, L, W = params.ball.radius, params.table.length, params.table.width
-    out = balls + sigma * rng.standard_normal(balls.shape)
-    out[:, 0] = np.clip(out[:, 0], R, L - R)
-    out[:, 1] = np.clip(out[:, 1], R, W - R)
-    seen = np.linalg.norm(balls[:, None] - balls[None], axis=-1)
-    for _ in range(16):
-        d = np.linalg.norm(out[:, None] - out[None], axis=-1)
-        bad = (d < np.minimum(2 * R, seen) - 1e-12) & ~np.eye(16, dtype=bool)
-        bad = bad.any(axis=1)  # NaN rows (absent balls) compare False
-        if not bad.any():
-            break
-        out[bad] = balls[bad]
-    return out
+@dataclass(frozen=True)
+class Outcomes:
+    """The outcome fields the rules and position play read of M simulated shots."""
+
+    final: np.ndarray  # (M, 16, 2) where the balls stopped, m; NaN rows: pocketed or absent
+    pocket: np.ndarray  # (M, 16) pocket index of each ball, -1 for none
+    first_contact: np.ndarray  # (M,) the ball the cue ball touched first, -1 for none
+    cushion_after_contact: np.ndarray  # (M,) bool
 
 
-def model_variant(params: Params, sigma: float, rng) -> Params:
-    """``params`` with the cloth and cushion constants a real table never matches exactly
-    (both frictions, both restitutions) each scaled by ``1 + sigma·N(0, 1)`` (restitutions kept
-    below 1): one table as it may really be."""
-    if sigma <= 0:
-        return params
-    ph = params.physics
-    z = 1 + sigma * rng.standard_normal(4)
-    return params.with_values({"physics": {
-        "sliding_friction": max(ph.sliding_friction * z[0], 1e-4),
-        "rolling_friction": max(ph.rolling_friction * z[1], 1e-5),
-        "restitution_cushion": float(np.clip(ph.restitution_cushion * z[2], 0.1, 0.999)),
-        "restitution_ball": float(np.clip(ph.restitution_ball * z[3], 0.1, 0.999)),
-    }})  # fmt: skip
-
-
-def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray, models: list[Params]):
+def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray,
+                     models: list[Params]) -> Outcomes:  # fmt: skip
     """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` with the
-    physics of ``models[s % len(tables)]`` (one simulator call per table); the outcome fields
-    the rules and position play read, flat ``(K·S, …)`` in sample order."""
+    physics of ``models[s % len(tables)]`` (one simulator call per table); outcomes flat
+    ``(K·S, …)`` in sample order."""
     K, S = angles.shape
     n = len(tables)
     order = np.arange(K * S).reshape(K, S)
-    out = {}
+    out: dict[str, np.ndarray] = {}
     for t, (table, model) in enumerate(zip(tables, models, strict=True)):
         idx = order[:, t::n].ravel()
         if len(idx) == 0:
             continue
         sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], model)
-        for name in ("final", "pocket", "first_contact", "cushion_after_contact"):
+        for name in Outcomes.__dataclass_fields__:
             v = np.asarray(getattr(sim, name))
             if name not in out:
                 out[name] = np.zeros((K * S, *v.shape[1:]), v.dtype)
             out[name][idx] = v
-    return SimpleNamespace(**out)
+    return Outcomes(**out)
 
 
 def _circular_smooth(values: np.ndarray, sigma_steps: float) -> np.ndarray:
@@ -231,182 +216,378 @@ def _no_shot(balls, group, on_eight, message, timings, counts) -> Plan:
     )  # fmt: skip
 
 
+# --- the stages ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Situation:
+    """What every stage knows of the table: the state, the rules and the robot's group."""
+
+    balls: np.ndarray  # (16, 2) centres, m; NaN rows for balls not on the table
+    present: np.ndarray  # (16,) bool
+    group: str
+    rules: Rules
+    legal: frozenset[int]  # balls the cue ball may touch first
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """Stage 1: the shots the sweep simulates (the robot can take each), ``(N,)`` each."""
+
+    angles: np.ndarray  # rad
+    powers: np.ndarray  # int, 1 to 3
+    grid_index: np.ndarray  # int: the nearest angle of the sweep's grid
+    on_grid: np.ndarray  # bool: a grid angle (else the exact direction to a ghost ball)
+    n_grid: int  # angles on the grid, 2π / step
+    step: float  # rad between grid angles
+    infeasible: int  # shots dropped because the striker does not fit
+
+
+def candidates(table: Situation, params: Params) -> Candidates:
+    """Every grid direction at ``planner.angle_step_deg`` plus the exact ghost-ball direction of
+    every (legal ball, pocket), each at every power; shots the robot cannot take dropped."""
+    n_grid = max(1, int(round(360.0 / params.planner.angle_step_deg)))
+    step = 2 * math.pi / n_grid
+    grid = np.arange(n_grid) * step
+    ghosts = _ghost_angles(table.balls, table.legal, params)
+    base = np.concatenate([grid, ghosts])
+    grid_index = np.concatenate([np.arange(n_grid), np.round(ghosts / step).astype(int) % n_grid])
+    on_grid = np.arange(len(base)) < n_grid
+    ok = robot.feasible(table.balls, base, params)
+    n_power = len(params.powers.speeds)
+    return Candidates(
+        angles=np.tile(base[ok], n_power),
+        powers=np.repeat(np.arange(1, n_power + 1), ok.sum()),
+        grid_index=np.tile(grid_index[ok], n_power),
+        on_grid=np.tile(on_grid[ok], n_power),
+        n_grid=n_grid,
+        step=step,
+        infeasible=int((~ok).sum()) * n_power,
+    )
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """Stage 2: every candidate simulated once as aimed and judged by the rules."""
+
+    candidates: Candidates
+    outcome: object  # the simulator's output for the candidates, (N, …) fields
+    verdict: Verdict
+    by_angle: np.ndarray  # (powers, n_grid) score of each grid shot; NaN where not simulated
+
+    def to_json(self) -> dict:
+        """The chart of score over angle: ``{"angle_step_deg", "scores": [[score or null ×
+        n_grid] per power]}``, grid angle ``i`` at ``i × angle_step_deg``."""
+        rounded = np.round(self.by_angle, SWEEP_DECIMALS)
+        return {
+            "angle_step_deg": math.degrees(self.candidates.step),
+            "scores": [[None if np.isnan(v) else float(v) for v in row] for row in rounded],
+        }
+
+
+def sweep(table: Situation, cands: Candidates, params: Params) -> Sweep:
+    """Simulate and judge every candidate; the scores of the grid shots by power and angle."""
+    speeds_of = np.asarray(params.powers.speeds, float)
+    outcome = _simulate(table.balls, cands.angles, speeds_of[cands.powers - 1], params)
+    verdict = table.rules.judge(outcome, table.present, table.group, params)
+    by_angle = np.full((len(speeds_of), cands.n_grid), np.nan)
+    g = cands.on_grid
+    by_angle[cands.powers[g] - 1, cands.grid_index[g]] = verdict.score[g]
+    return Sweep(cands, outcome, verdict, by_angle)
+
+
+@dataclass(frozen=True)
+class Position:
+    """Stage 4 (run inside robust and confirm): what each noisy sample leaves, ``(M,)`` each."""
+
+    own: np.ndarray  # the robot's next-pot chance where its visit goes on, else 0
+    handed: np.ndarray  # the opponent's next-pot chance where the visit ends (1: ball in hand)
+    seconds: float
+
+
+def position_play(table: Situation, outcome: Outcomes, verdict: Verdict,
+                  params: Params) -> Position:  # fmt: skip
+    """Position play: every sample that pots and keeps the visit going is worth the robot's
+    cheap next-shot chance from where its cue ball stopped (``physics.position``); every sample
+    that ends the visit hands the opponent their chance from where the balls stopped (1 after a
+    foul: ball in hand). In practice a miss without a foul keeps the visit going."""
+    t0 = time.perf_counter()
+    cfg, rv = params.planner, verdict
+    goes_on = rv.success & ~rv.win
+    turn_over = ~rv.success & ~rv.win & ~rv.loss
+    if cfg.practice:  # the table comes back after a miss: only a foul hands anything over
+        goes_on |= turn_over & ~rv.foul
+        turn_over &= rv.foul
+    own = np.zeros(len(rv.score))
+    if cfg.weight_position and goes_on.any():
+        own[goes_on] = _own_chance(outcome.final[goes_on], outcome.pocket[goes_on],
+                                   rv.foul[goes_on], table, params)  # fmt: skip
+    handed = np.zeros(len(rv.score))
+    if cfg.weight_opponent_table and turn_over.any():
+        handed[turn_over & rv.foul] = 1.0  # ball in hand
+        leave = turn_over & ~rv.foul
+        if leave.any():
+            handed[leave] = _opponent_chance(outcome.final[leave], table, params)
+    return Position(own, handed, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """Candidates' figures over their noisy samples, ``(K,)`` each."""
+
+    expected: np.ndarray  # mean score with position play
+    p_success: np.ndarray  # share of samples that succeed
+    p_position: np.ndarray  # mean robot's next-shot chance where the visit goes on
+    p_handed: np.ndarray  # mean opponent's chance where it ends
+    p_foul: np.ndarray  # share of samples that foul
+    position_seconds: float
+
+    def replaced(self, at: np.ndarray, fresh: Estimate) -> Estimate:
+        """These figures with those of candidates ``at`` replaced by ``fresh``'s."""
+        merged = {}
+        for name in ("expected", "p_success", "p_position", "p_handed", "p_foul"):
+            v = getattr(self, name).copy()
+            v[at] = getattr(fresh, name)
+            merged[name] = v
+        return Estimate(**merged, position_seconds=self.position_seconds)
+
+
+def estimate(table: Situation, angles: np.ndarray, powers: np.ndarray, samples: int, n_tables: int,
+             params: Params, rng: np.random.Generator) -> Estimate:  # fmt: skip
+    """Each candidate (``angles, powers (K,)``) simulated ``samples`` times under the execution
+    noise (:func:`physics.noise.executed`) over ``n_tables`` table states drawn around the
+    observed one (:func:`physics.noise.perturbed`), each with its model variant
+    (:func:`physics.noise.model_variant`), judged and valued with position play."""
+    cfg, sigma = params.planner, params.noise
+    K, S = len(angles), samples
+    speeds_of = np.asarray(params.powers.speeds, float)
+    aims, speeds = noise.executed(angles, speeds_of[powers - 1], sigma, rng, samples=S)
+    tables = [noise.perturbed(table.balls, sigma.position, rng, params) for _ in range(n_tables)]
+    models = [noise.model_variant(params, sigma.model_rel, rng) for _ in tables]
+    outcome = _simulate_tables(tables, aims, speeds, models)
+    rv = table.rules.judge(outcome, table.present, table.group, params)
+    pos = position_play(table, outcome, rv, params)
+    total = rv.score + cfg.weight_position * pos.own - cfg.weight_opponent_table * pos.handed
+
+    def mean(v):
+        return v.reshape(K, S).mean(axis=1)
+
+    return Estimate(expected=mean(total), p_success=mean(rv.success), p_position=mean(pos.own),
+                    p_handed=mean(pos.handed), p_foul=mean(rv.foul),
+                    position_seconds=pos.seconds)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Ranked:
+    """Stages 3 and 5: candidates re-simulated under noise, ranked."""
+
+    chosen: np.ndarray  # (K,) indices into the sweep's candidates
+    estimate: Estimate
+    intents: tuple[str, ...]  # (K,) "pot" or "safety"
+    order: np.ndarray  # (K,) positions into ``chosen``, best first
+    n_tables: int  # table states drawn per estimate
+    confirmed: int = 0  # finalists measured again on fresh samples
+
+
+def robust(table: Situation, sw: Sweep, params: Params) -> Ranked:
+    """The ``robust_top`` best legal candidates (their score blended with their angular
+    neighbourhood's, ``robust_separation_deg`` apart) and the ``robust_safeties`` best
+    safeties (ranked by the table they leave), each re-simulated ``robust_samples`` times."""
+    cfg, c, v = params.planner, sw.candidates, sw.verdict
+    worst = min(cfg.weight_foul + cfg.weight_scratch, cfg.weight_loss)
+    by_angle = np.where(np.isnan(sw.by_angle), worst, sw.by_angle)
+    smooth = _circular_smooth(by_angle, math.radians(params.noise.angle_deg) / c.step)
+    prior = 0.5 * v.score + 0.5 * smooth[c.powers - 1, c.grid_index]
+    legal_shot = ~v.foul
+    prior = np.where(legal_shot, prior, -np.inf)
+    chosen = _pick_separated(prior, c.angles, c.powers, cfg.robust_top, cfg.robust_separation_deg)
+    quiet = legal_shot & ~v.success  # shots that, as aimed, pot nothing: safeties
+    quiet[chosen] = False
+    if cfg.robust_safeties and quiet.any():
+        final = sw.outcome.final
+        leave = np.zeros(len(prior))  # the table each safety leaves, in score units
+        if cfg.practice:  # the table comes back: a position shot, valued by the next pot
+            chance = _own_chance(final[quiet], sw.outcome.pocket[quiet], v.foul[quiet], table,
+                                 params)  # fmt: skip
+            leave[quiet] = cfg.weight_position * chance
+        else:
+            leave[quiet] = -cfg.weight_opponent_table * _opponent_chance(final[quiet], table,
+                                                                         params)  # fmt: skip
+        safety_prior = np.where(quiet, prior + leave, -np.inf)
+        safeties = _pick_separated(safety_prior, c.angles, c.powers, cfg.robust_safeties,
+                                   cfg.robust_separation_deg)  # fmt: skip
+        chosen = np.concatenate([chosen, safeties])
+    noisy = params.noise.position > 0 or params.noise.model_rel > 0
+    n_tables = ROBUST_TABLES if noisy else 1
+    ev = estimate(table, c.angles[chosen], c.powers[chosen], cfg.robust_samples, n_tables,
+                  params, np.random.default_rng(cfg.seed))  # fmt: skip
+    intents = tuple(_intent(v.success[i], p) for i, p in zip(chosen, ev.p_success, strict=True))
+    return Ranked(chosen, ev, intents, _rank(ev, intents, cfg.min_pot_chance), n_tables)
+
+
+def confirm(table: Situation, sw: Sweep, rb: Ranked, params: Params) -> Ranked:
+    """The best of many noisy estimates is optimistic (the winner's curse): the ``confirm_top``
+    finalists, and the best safety, are simulated again on ``confirm_samples`` fresh samples
+    and table states, and only those fresh figures rank them (ahead of the rest)."""
+    cfg = params.planner
+    finalists = list(rb.order[: cfg.confirm_top])
+    safeties = [j for j in rb.order if rb.intents[j] == "safety"]
+    if safeties and safeties[0] not in finalists:
+        finalists.append(safeties[0])  # a safety to fall back on when the pots fade
+    finalists = np.array(finalists, int)
+    if not cfg.confirm_samples or not len(finalists):
+        return rb
+    at = rb.chosen[finalists]
+    fresh = estimate(table, sw.candidates.angles[at], sw.candidates.powers[at],
+                     cfg.confirm_samples, rb.n_tables, params,
+                     np.random.default_rng([cfg.seed, 1]))  # fmt: skip
+    ev = rb.estimate.replaced(finalists, fresh)
+    intents = list(rb.intents)
+    for j in finalists:
+        intents[j] = _intent(sw.verdict.success[rb.chosen[j]], ev.p_success[j])
+    final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
+    done = set(finalists.tolist())
+    rest = np.array([j for j in rb.order if j not in done], int)
+    return replace(rb, estimate=ev, intents=tuple(intents),
+                   order=np.concatenate([final_order, rest]), confirmed=len(finalists))
+
+
+@dataclass(frozen=True)
+class Choice:
+    """Stage 6: the shot to take, why, and the runners-up."""
+
+    shot: robot.Shot
+    score: float
+    success_probability: float
+    predicted: dict
+    intent: str
+    position_value: float
+    opponent_value: float
+    alternatives: list[dict]
+    message: str
+
+
+def choice(table: Situation, sw: Sweep, ranked: Ranked, params: Params) -> Choice:
+    """The best-ranked candidate, with the next ``planner.alternatives`` as alternatives."""
+    c, ev = sw.candidates, ranked.estimate
+
+    def entry(j: int) -> dict:
+        i = int(ranked.chosen[j])
+        return {
+            "shot": robot.shot(table.balls[0], c.angles[i], int(c.powers[i]), params).to_json(),
+            "score": float(ev.expected[j]),
+            "success_probability": float(ev.p_success[j]),
+            "position_value": float(ev.p_position[j]),
+            "opponent_value": float(ev.p_handed[j]),
+            "intent": ranked.intents[j],
+            "predicted": _predicted(sw.outcome, i),
+        }
+
+    best = entry(int(ranked.order[0]))
+    j = int(ranked.order[0])
+    i = int(ranked.chosen[j])
+    practice_next = best["position_value"] if params.planner.practice else None
+    return Choice(
+        shot=robot.shot(table.balls[0], c.angles[i], int(c.powers[i]), params),
+        score=best["score"],
+        success_probability=best["success_probability"],
+        predicted=best["predicted"],
+        intent=best["intent"],
+        position_value=best["position_value"],
+        opponent_value=best["opponent_value"],
+        alternatives=[entry(int(k)) for k in ranked.order[1 : 1 + params.planner.alternatives]],
+        message=_describe(best["predicted"], best["success_probability"], best["intent"],
+                          best["opponent_value"], practice_next),
+    )  # fmt: skip
+
+
 def plan(
     balls,
     group: str = "open",
     params: Params | None = None,
     game=None,
     *,
-    rules_name: str = "eight_ball",
     paths: bool = True,
 ) -> Plan:
-    """Plan the robot's next shot.
+    """Plan the robot's next shot: candidates → sweep → robust → confirm → choice (position play
+    inside robust and confirm), then the chosen shot's paths.
 
     balls: ``(16, 2)`` centres in m, NaN rows for balls not on the table. group: the robot's
-    group, ``"open"``, ``"solids"`` or ``"stripes"``; a ``game`` (``physics.game.GameRecord``)
-    given instead supplies the group and the rules. ``paths=False`` skips the drawing paths.
+    group (one of the game's ``GROUPS``); a ``game`` (``physics.game.GameRecord``) given instead
+    supplies the group and the rules, else the rules are ``params.planner.game``.
+    ``paths=False`` skips the drawing paths.
     """
     t_start = time.perf_counter()
     params = params or Params()
+    table = _table(balls, group, params, game)
+    on_eight = bool(table.rules.on_final(table.present, table.group))
+    timings: dict[str, float] = {}
+    counts: dict[str, int] = {}
+
+    def no_shot(message: str) -> Plan:
+        return _no_shot(table.balls, table.group, on_eight, message, timings, counts)
+
+    if not table.legal:
+        return no_shot("no ball to play on the table")
+    t0 = time.perf_counter()
+    cands = candidates(table, params)
+    counts.update(candidates=len(cands.angles), infeasible=cands.infeasible)
+    if len(cands.angles) == 0:
+        timings["sweep"] = time.perf_counter() - t0
+        return no_shot("the robot can take no shot: the striker does not fit behind the cue "
+                       "ball at any angle")  # fmt: skip
+    sw = sweep(table, cands, params)
+    timings["sweep"] = time.perf_counter() - t0
+    if sw.verdict.foul.all():
+        return no_shot("no legal shot: every shot the robot can take is a foul "
+                       f"(legal first balls: {sorted(table.legal)})")  # fmt: skip
+
+    t0 = time.perf_counter()
+    rb = robust(table, sw, params)
+    samples = len(rb.chosen) * params.planner.robust_samples
+    counts.update(robust_candidates=len(rb.chosen), samples=samples, robust_tables=rb.n_tables)
+    timings["robust"] = time.perf_counter() - t0 - rb.estimate.position_seconds
+    timings["position"] = rb.estimate.position_seconds
+
+    t0 = time.perf_counter()
+    ranked = confirm(table, sw, rb, params)
+    if ranked.confirmed:
+        n = ranked.confirmed
+        counts.update(confirmed=n, confirm_samples=n * params.planner.confirm_samples)
+    timings["confirm"] = time.perf_counter() - t0
+
+    chosen = choice(table, sw, ranked, params)
+    drawn = None
+    if paths:
+        t0 = time.perf_counter()
+        traced = _simulate(table.balls, np.array([chosen.shot.angle]),
+                           np.array([params.power_speed(chosen.shot.power)]), params,
+                           paths=True)  # fmt: skip
+        drawn = _paths_json(traced, table.balls)
+        timings["paths"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return Plan(
+        shot=chosen.shot, score=chosen.score, success_probability=chosen.success_probability,
+        predicted=chosen.predicted, balls=table.balls, group=table.group, on_eight=on_eight,
+        paths=drawn, alternatives=chosen.alternatives, timings=timings, counts=counts,
+        intent=chosen.intent, opponent_value=chosen.opponent_value,
+        position_value=chosen.position_value, message=chosen.message, sweep=sw.to_json(),
+    )  # fmt: skip
+
+
+def _table(balls, group: str, params: Params, game) -> Situation:
+    """The checked table state, its rules (the game record's, else ``planner.game``) and group."""
+    name = params.planner.game
     if game is not None:
-        group, rules_name = game.group, game.rules
-    game_rules = rules.get(rules_name)
+        group, name = game.group, game.rules
+    game_rules = rules.get(name)
     if group not in game_rules.GROUPS:
         raise BadInput(
             f"unknown group {group!r}", hint=f"use one of {', '.join(game_rules.GROUPS)}"
         )
     balls = table_state.validate(balls, params)
     present = ~np.isnan(balls[:, 0])
-    legal = game_rules.targets(present, group)
-    on_eight = bool(game_rules.on_final(present, group))
-    timings: dict[str, float] = {}
-    counts: dict[str, int] = {}
-    if not legal:
-        return _no_shot(balls, group, on_eight, "no ball to play on the table", timings, counts)
-    cfg, noise = params.planner, params.noise
-    speeds_of = np.asarray(params.powers.speeds, float)
-
-    # --- stage 1: the sweep ---------------------------------------------------------------
-    t0 = time.perf_counter()
-    n_grid = max(1, int(round(360.0 / cfg.angle_step_deg)))
-    step = 2 * math.pi / n_grid
-    grid = np.arange(n_grid) * step
-    ghosts = _ghost_angles(balls, legal, params)
-    base = np.concatenate([grid, ghosts])
-    grid_index = np.concatenate([np.arange(n_grid), np.round(ghosts / step).astype(int) % n_grid])
-    is_grid = np.arange(len(base)) < n_grid
-    ok = robot.feasible(balls, base, params)
-    n_power = len(speeds_of)
-    angles = np.tile(base[ok], n_power)
-    powers = np.repeat(np.arange(1, n_power + 1), ok.sum())
-    gidx = np.tile(grid_index[ok], n_power)
-    grid_cand = np.tile(is_grid[ok], n_power)
-    n = len(angles)
-    counts.update(candidates=n, infeasible=int((~ok).sum()) * n_power)
-    if n == 0:
-        timings["sweep"] = time.perf_counter() - t0
-        return _no_shot(
-            balls, group, on_eight, "the robot can take no shot: the striker does not fit "
-            "behind the cue ball at any angle", timings, counts,
-        )  # fmt: skip
-    sweep = _simulate(balls, angles, speeds_of[powers - 1], params)
-    verdict = game_rules.judge(sweep, present, group, params)
-    timings["sweep"] = time.perf_counter() - t0
-
-    legal_shot = ~verdict.foul
-    if not legal_shot.any():
-        return _no_shot(
-            balls, group, on_eight, "no legal shot: every shot the robot can take is a foul "
-            f"(legal first balls: {sorted(legal)})", timings, counts,
-        )  # fmt: skip
-
-    # --- choose candidates for the robustness stage ------------------------------------------
-    t0 = time.perf_counter()
-    worst = min(cfg.weight_foul + cfg.weight_scratch, cfg.weight_loss)
-    table = np.full((n_power, n_grid), worst)
-    g = grid_cand
-    table[powers[g] - 1, gidx[g]] = verdict.score[g]
-    smooth = _circular_smooth(table, math.radians(noise.angle_deg) / step)
-    prior = 0.5 * verdict.score + 0.5 * smooth[powers - 1, gidx]
-    prior = np.where(legal_shot, prior, -np.inf)
-    chosen = _pick_separated(prior, angles, powers, cfg.robust_top, cfg.robust_separation_deg)
-    quiet = legal_shot & ~verdict.success  # shots that, as aimed, pot nothing: safeties
-    quiet[chosen] = False
-    if cfg.robust_safeties and quiet.any():
-        leave = np.zeros(n)  # the table each safety leaves, in score units
-        if cfg.practice:  # the table comes back: a position shot, valued by the next pot
-            chance = _own_chance(sweep.final[quiet], sweep.pocket[quiet], verdict.foul[quiet],
-                                 game_rules, group, params)  # fmt: skip
-            leave[quiet] = cfg.weight_position * chance
-        else:
-            chance = _opponent_chance(sweep.final[quiet], game_rules, group, params)
-            leave[quiet] = -cfg.weight_opponent_table * chance
-        safety_prior = np.where(quiet, prior + leave, -np.inf)
-        safeties = _pick_separated(safety_prior, angles, powers, cfg.robust_safeties,
-                                   cfg.robust_separation_deg)  # fmt: skip
-        chosen = np.concatenate([chosen, safeties])
-    K, S = len(chosen), cfg.robust_samples
-
-    rng = np.random.default_rng(cfg.seed)
-    n_tables = ROBUST_TABLES if noise.position > 0 or noise.model_rel > 0 else 1
-    ev = _evaluate(balls, present, group, game_rules, angles[chosen], powers[chosen], S,
-                   n_tables, params, rng)  # fmt: skip
-    counts.update(robust_candidates=len(chosen), samples=K * S, robust_tables=n_tables)
-    timings["robust"] = time.perf_counter() - t0 - ev.position_seconds
-    timings["position"] = ev.position_seconds
-
-    # --- confirmation: fresh samples for the finalists -----------------------------------------
-    # The best of many noisy estimates is optimistic (the winner's curse): the finalists' odds
-    # are measured again on fresh noise and tables, and only those fresh figures decide.
-    t0 = time.perf_counter()
-    intents = [_intent(verdict.success[i], p) for i, p in zip(chosen, ev.p_success, strict=True)]
-    order = _rank(ev, intents, cfg.min_pot_chance)
-    finalists = list(order[: cfg.confirm_top])
-    safeties = [j for j in order if intents[j] == "safety"]
-    if safeties and safeties[0] not in finalists:
-        finalists.append(safeties[0])  # a safety to fall back on when the pots fade
-    finalists = np.array(finalists, int)
-    if cfg.confirm_samples and len(finalists):
-        fresh = _evaluate(balls, present, group, game_rules, angles[chosen[finalists]],
-                          powers[chosen[finalists]], cfg.confirm_samples, n_tables, params,
-                          np.random.default_rng([cfg.seed, 1]))  # fmt: skip
-        for name in ("expected", "p_success", "p_position", "p_handed", "p_foul"):
-            getattr(ev, name)[finalists] = getattr(fresh, name)
-        for j in finalists:
-            intents[j] = _intent(verdict.success[chosen[j]], ev.p_success[j])
-        counts.update(confirmed=len(finalists),
-                      confirm_samples=len(finalists) * cfg.confirm_samples)  # fmt: skip
-        final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
-        confirmed = set(finalists.tolist())
-        rest = np.array([j for j in order if j not in confirmed], int)
-        order = np.concatenate([final_order, rest])
-    timings["confirm"] = time.perf_counter() - t0
-    expected, p_success, p_handed = ev.expected, ev.p_success, ev.p_handed
-
-    def entry(j: int) -> dict:
-        i = int(chosen[j])
-        return {
-            "shot": robot.shot(balls[0], angles[i], int(powers[i]), params).to_json(),
-            "score": float(expected[j]),
-            "success_probability": float(p_success[j]),
-            "position_value": float(ev.p_position[j]),
-            "opponent_value": float(p_handed[j]),
-            "intent": intents[j],
-            "predicted": _predicted(sweep, i),
-        }
-
-    best = int(order[0])
-    i_best = int(chosen[best])
-    the_shot = robot.shot(balls[0], angles[i_best], int(powers[i_best]), params)
-    predicted = _predicted(sweep, i_best)
-    intent = intents[best]
-    drawn = None
-    if paths:
-        t0 = time.perf_counter()
-        traced = _simulate(
-            balls, np.array([the_shot.angle]), speeds_of[[the_shot.power - 1]], params, paths=True
-        )
-        drawn = _paths_json(traced, balls)
-        timings["paths"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_start
-    return Plan(
-        shot=the_shot,
-        score=float(expected[best]),
-        success_probability=float(p_success[best]),
-        predicted=predicted,
-        balls=balls,
-        group=group,
-        on_eight=on_eight,
-        paths=drawn,
-        alternatives=[entry(int(j)) for j in order[1 : 1 + cfg.alternatives]],
-        timings=timings,
-        counts=counts,
-        intent=intent,
-        opponent_value=float(p_handed[best]),
-        position_value=float(ev.p_position[best]),
-        message=_describe(predicted, float(p_success[best]), intent, float(p_handed[best]),
-                          float(ev.p_position[best]) if cfg.practice else None),
-    )
+    return Situation(balls, present, group, game_rules, game_rules.targets(present, group))
 
 
 def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.ndarray:
@@ -429,49 +610,6 @@ def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.
     return np.array(picked, int)
 
 
-def _evaluate(balls, present, group, game_rules, angles, powers, samples: int, n_tables: int,
-              params: Params, rng) -> SimpleNamespace:
-    """Each candidate (``angles, powers (K,)``) simulated ``samples`` times under the execution
-    noise, over ``n_tables`` table states drawn around ``balls``; per candidate (``(K,)``):
-    ``expected`` score with position play, ``p_success``, ``p_position`` (the robot's next-shot
-    chance where the visit goes on) and ``p_handed`` (the opponent's where it ends)."""
-    cfg, noise = params.planner, params.noise
-    K, S = len(angles), samples
-    speeds_of = np.asarray(params.powers.speeds, float)
-    noisy_angles = angles[:, None] + math.radians(noise.angle_deg) * rng.standard_normal((K, S))
-    noisy_speeds = speeds_of[powers - 1, None] * (1 + noise.speed_rel * rng.standard_normal((K, S)))
-    noisy_speeds = np.maximum(noisy_speeds, 0.0)
-    tables = [perturbed(balls, noise.position, rng, params) for _ in range(n_tables)]
-    models = [model_variant(params, noise.model_rel, rng) for _ in tables]
-    robust = _simulate_tables(tables, np.mod(noisy_angles, 2 * math.pi), noisy_speeds, models)
-    rv = game_rules.judge(robust, present, group, params)
-    t0 = time.perf_counter()
-    goes_on = rv.success & ~rv.win
-    turn_over = ~rv.success & ~rv.win & ~rv.loss
-    if cfg.practice:  # the table comes back after a miss: only a foul hands anything over
-        goes_on |= turn_over & ~rv.foul
-        turn_over &= rv.foul
-    value = np.zeros(K * S)
-    if cfg.weight_position and goes_on.any():
-        value[goes_on] = _own_chance(robust.final[goes_on], robust.pocket[goes_on],
-                                     rv.foul[goes_on], game_rules, group, params)  # fmt: skip
-    handed = np.zeros(K * S)  # the opponent's chance where the robot's visit ends
-    if cfg.weight_opponent_table and turn_over.any():
-        handed[turn_over & rv.foul] = 1.0  # ball in hand
-        leave = turn_over & ~rv.foul
-        if leave.any():
-            handed[leave] = _opponent_chance(robust.final[leave], game_rules, group, params)
-    total = rv.score + cfg.weight_position * value - cfg.weight_opponent_table * handed
-    return SimpleNamespace(
-        expected=total.reshape(K, S).mean(axis=1),
-        p_success=rv.success.reshape(K, S).mean(axis=1),
-        p_position=value.reshape(K, S).mean(axis=1),
-        p_handed=handed.reshape(K, S).mean(axis=1),
-        p_foul=rv.foul.reshape(K, S).mean(axis=1),
-        position_seconds=time.perf_counter() - t0,
-    )
-
-
 def _rank(ev, intents, min_pot_chance: float, among=None) -> np.ndarray:
     """Order of the candidates ``among`` (default all; positions into it): the best expected
     score first (ties: the higher success probability), pot attempts below ``min_pot_chance``
@@ -491,17 +629,18 @@ def _intent(pots_as_aimed: bool, p_success: float) -> str:
     return "pot" if pots_as_aimed or p_success >= SAFETY_MAX_CHANCE else "safety"
 
 
-def _own_chance(final, pocket, foul, game_rules, group: str, params: Params) -> np.ndarray:
+def _own_chance(final, pocket, foul, table: Situation, params: Params) -> np.ndarray:
     """The robot's best next-pot chance (cheap estimate) on each table ``final (M, 16, 2)``
     after shots that pocketed ``pocket (M, 16)``."""
-    nxt = game_rules.next_targets(final, pocket, foul, group)
+    nxt = table.rules.next_targets(final, pocket, foul, table.group)
     return position.position_value(final, nxt, params)
 
 
-def _opponent_chance(final: np.ndarray, game_rules, group: str, params: Params) -> np.ndarray:
+def _opponent_chance(final: np.ndarray, table: Situation, params: Params) -> np.ndarray:
     """The opponent's best next-pot chance (cheap estimate) on each table ``final (M, 16, 2)``
     the robot hands over after a legal shot (a foul is ball in hand, counted by the caller)."""
-    return position.position_value(final, game_rules.opponent_targets(final, group), params)
+    targets = table.rules.opponent_targets(final, table.group)
+    return position.position_value(final, targets, params)
 
 
 def _describe(predicted: dict, p: float, intent: str = "pot", handed: float = 0.0,

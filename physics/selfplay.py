@@ -32,13 +32,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from physics import position, robot, rules, table_state
+from physics import layouts, noise, position, robot, rules, table_state
+from physics.errors import BadInput
 from physics.game import GameRecord
 from physics.params import Params
 
 MAX_SHOTS = 40  # shots per rack before it is abandoned
 BREAK_AIM_SPREAD = 4.0  # the break's aim error, in multiples of noise.angle_deg
-RACK_GAP = 0.0002  # m between neighbouring racked balls
+NUDGE_REACH = 0.3  # m: how far a cue ball with no shot may be moved (each axis)
+NUDGE_MARGIN = 0.1  # m: ... and how far from the cushions it lands
 
 
 def _simulate(balls, angles, speeds, params):
@@ -47,117 +49,27 @@ def _simulate(balls, angles, speeds, params):
     return simulate(balls, np.atleast_1d(angles), np.atleast_1d(speeds), params)
 
 
-def foot_spot(params: Params) -> np.ndarray:
-    return np.array([0.75 * params.table.length, 0.5 * params.table.width])
-
-
-def head_spot(params: Params) -> np.ndarray:
-    return np.array([0.25 * params.table.length, 0.5 * params.table.width])
-
-
-def rack(params: Params, rng: np.random.Generator) -> np.ndarray:
-    """A racked table ``(16, 2)``: triangle apex on the foot spot, the cue ball behind the head
-    string."""
-    R = params.ball.radius
-    d = 2 * R + RACK_GAP
-    apex = foot_spot(params)
-    spots = []
-    for row in range(5):
-        for k in range(row + 1):
-            spots.append(apex + [row * d * math.sqrt(3) / 2, (k - row / 2) * d])
-    spots = np.array(spots)
-    middle, corners = 4, (10, 14)  # row 3 centre; the back row's ends
-    order = [b for b in range(1, 16) if b != 8]
-    rng.shuffle(order)
-    solid = next(b for b in order if b < 8)
-    stripe = next(b for b in order if b > 8)
-    rest = [b for b in order if b not in (solid, stripe)]
-    ids = np.zeros(15, int)
-    ids[middle] = 8
-    a, b = (solid, stripe) if rng.random() < 0.5 else (stripe, solid)
-    ids[corners[0]], ids[corners[1]] = a, b
-    free = [i for i in range(15) if i not in (middle, *corners)]
-    ids[free] = rest
-    balls = np.full((16, 2), np.nan)
-    balls[ids] = spots
-    balls[0] = head_spot(params) + [0.0, rng.uniform(-0.15, 0.15) * params.table.width]
-    return balls
-
-
-def free_spot(balls: np.ndarray, near: np.ndarray, params: Params) -> np.ndarray:
-    """The free point nearest ``near`` (spiral search) where a ball fits."""
-    R, L, W = params.ball.radius, params.table.length, params.table.width
-    others = balls[~np.isnan(balls[:, 0])]
-    for r in np.arange(0.0, 0.5, 0.005):
-        for a in np.linspace(0, 2 * math.pi, max(1, int(2 * math.pi * r / 0.005)), endpoint=False):
-            p = np.asarray(near) + r * np.array([math.cos(a), math.sin(a)])
-            inside = 1.5 * R <= p[0] <= L - 1.5 * R and 1.5 * R <= p[1] <= W - 1.5 * R
-            if inside and (len(others) == 0 or
-                           np.linalg.norm(others - p, axis=1).min() > 2 * R + 0.001):  # fmt: skip
-                return p
-    raise RuntimeError("no free spot on the table")
-
-
-def random_layout(
-    rng: np.random.Generator, params: Params, solids: int = 5, stripes: int = 5, eight=True
-) -> np.ndarray:
-    """A seeded mid-game table: the cue ball, ``solids`` solids, ``stripes`` stripes and the eight
-    at random non-overlapping places (at least a few mm from each other and the cushions)."""
-    R, L, W = params.ball.radius, params.table.length, params.table.width
-    ids = [0, *rng.choice(7, solids, replace=False) + 1, *rng.choice(7, stripes, replace=False) + 9]
-    if eight:
-        ids.append(8)
-    balls = np.full((16, 2), np.nan)
-    placed: list[np.ndarray] = []
-    for b in ids:
-        while True:
-            p = rng.uniform([R + 0.005, R + 0.005], [L - R - 0.005, W - R - 0.005])
-            if table_state.in_pocket(*p, params) >= 0 or _near_pocket(p, params):
-                continue
-            if all(np.linalg.norm(p - q) > 2 * R + 0.005 for q in placed):
-                break
-        placed.append(p)
-        balls[b] = p
-    return balls
-
-
-def _near_pocket(p: np.ndarray, params: Params) -> bool:
-    aims = position.pocket_aims(params)[0]
-    return bool((np.linalg.norm(aims - p, axis=1) < 2.5 * params.ball.radius).any())
-
-
-def respot(balls: np.ndarray, params: Params) -> np.ndarray:
-    """Put a pocketed cue ball back on the head spot (nearest free point)."""
-    balls = balls.copy()
-    if np.isnan(balls[0, 0]):
-        balls[0] = free_spot(balls, head_spot(params), params)
-    return balls
-
-
 def break_rack(params: Params, rng: np.random.Generator) -> np.ndarray:
     """Rack and break with noise; the table after the break (cue ball and eight re-spotted)."""
-    balls = rack(params, rng)
-    apex = foot_spot(params)
+    balls = layouts.rack(params, rng)
+    apex = layouts.foot_spot(params)
     aim = math.atan2(apex[1] - balls[0, 1], apex[0] - balls[0, 0])
-    aim += math.radians(params.noise.angle_deg * BREAK_AIM_SPREAD) * rng.standard_normal()
-    speed = params.power_speed(3) * (1 + params.noise.speed_rel * rng.standard_normal())
-    out = _simulate(balls, aim, speed, params)
-    after = out.final[0].copy()
-    if np.isnan(after[8, 0]):
-        after[8] = free_spot(after, foot_spot(params), params)
-    return respot(after, params)
+    aim, speed = noise.executed(aim, params.power_speed(3), params.noise, rng,
+                                aim_scale=BREAK_AIM_SPREAD)  # fmt: skip
+    after = _simulate(balls, aim, speed, params).final[0].copy()
+    final_ball = rules.get(params.planner.game).FINAL_BALL
+    after = layouts.respot(after, final_ball, layouts.foot_spot(params), params)
+    return layouts.respot_cue(after, params)
 
 
 def observe(balls: np.ndarray, params: Params, rng: np.random.Generator) -> np.ndarray:
-    """The table as the robot sees it: each ball displaced by the position noise (a valid state;
-    where the noise would make one invalid, the true state)."""
-    seen = balls + params.noise.position * rng.standard_normal(balls.shape)
-    R, L, W = params.ball.radius, params.table.length, params.table.width
-    seen[:, 0] = np.clip(seen[:, 0], R, L - R)
-    seen[:, 1] = np.clip(seen[:, 1], R, W - R)
+    """The table as the robot sees it: each ball displaced by the position noise
+    (:func:`physics.noise.perturbed`); where that leaves a ball in a pocket's mouth, the true
+    state."""
+    seen = noise.perturbed(balls, params.noise.position, rng, params)
     try:
         return table_state.validate(seen, params)
-    except Exception:  # noqa: BLE001 - any invalid noisy view falls back to the truth
+    except BadInput:  # an invalid noisy view falls back to the truth
         return balls
 
 
@@ -171,7 +83,7 @@ def baseline_shot(
     safe contact (``"safety"``) with the
     nearest legal ball whose straight cue-ball path meets it first (full, then ever thinner
     cuts, ``CUT_FRACTIONS`` of the widest); None when the robot can take none of these."""
-    game_rules = rules.get("eight_ball")
+    game_rules = rules.get(params.planner.game)
     legal = game_rules.targets(~np.isnan(balls[:, 0]), group)
     if not legal:
         return None
@@ -264,8 +176,8 @@ def play_rack(
     on the physics of ``table`` (default ``params``: the model is exact)."""
     from physics.planner import plan
 
-    game_rules = rules.get("eight_ball")
-    game = GameRecord()
+    game_rules = rules.get(params.planner.game)
+    game = GameRecord(rules=params.planner.game)
     balls = start.copy()
     alone = params.with_values({"planner": {"practice": True}})  # the table comes back
     game.observe(balls)
@@ -292,9 +204,8 @@ def play_rack(
             balls = _nudge_cue(balls, params, rng)
             continue
         angle, power, intent = choice
-        aim = angle + math.radians(params.noise.angle_deg) * rng.standard_normal()
-        speed = params.power_speed(power) * (1 + params.noise.speed_rel * rng.standard_normal())
-        out = _simulate(balls, aim % (2 * math.pi), max(speed, 0.0), table or params)
+        aim, speed = noise.executed(angle, params.power_speed(power), params.noise, rng)
+        out = _simulate(balls, aim, speed, table or params)
         present = ~np.isnan(balls[:, 0])
         v = game_rules.judge(out, present, game.group, params)
         stats.shots += 1
@@ -306,11 +217,10 @@ def play_rack(
             stats.successes += 1
             stats.attempt_successes += intent == "pot"
             visit_balls += int(v.own_pots[0]) + int(v.win[0])
-        game.observe(after if not np.isnan(after[0, 0]) else respot(after, params),
-                     shooter="robot", foul=bool(v.foul[0]))  # fmt: skip
+        balls = layouts.respot_cue(after, params)
+        game.observe(balls, shooter="robot", foul=bool(v.foul[0]))
         if log:
             log(player, out, v, game, intent)
-        balls = respot(after, params)
         if game.result is not None:
             break
         if not v.success[0]:
@@ -329,22 +239,19 @@ def _nudge_cue(balls: np.ndarray, params: Params, rng: np.random.Generator) -> n
     balls = balls.copy()
     cue = balls[0].copy()
     balls[0] = np.nan
-    target = cue + rng.uniform(-0.3, 0.3, 2)
-    target = np.clip(target, 0.1, [params.table.length - 0.1, params.table.width - 0.1])
-    balls[0] = free_spot(balls, target, params)
-    return balls
+    target = cue + rng.uniform(-NUDGE_REACH, NUDGE_REACH, 2)
+    far = [params.table.length - NUDGE_MARGIN, params.table.width - NUDGE_MARGIN]
+    return layouts.respot(balls, 0, np.clip(target, NUDGE_MARGIN, far), params)
 
 
 def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), log=None,
         model_error: float = 0.0):  # fmt: skip
     """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``. With
     ``model_error`` each rack is played on a table whose frictions and restitutions differ from
-    the players' model by that relative σ (:func:`physics.planner.model_variant`)."""
-    from physics.planner import model_variant
-
+    the players' model by that relative σ (:func:`physics.noise.model_variant`)."""
     stats = {p: Stats(p) for p in players}
     for k in range(racks):
-        table = model_variant(params, model_error, np.random.default_rng([seed, k, 99]))
+        table = noise.model_variant(params, model_error, np.random.default_rng([seed, k, 99]))
         start = break_rack(table, np.random.default_rng([seed, k]))
         for j, player in enumerate(players):
             t0 = time.perf_counter()

@@ -56,7 +56,7 @@ def rendered(params, photos: int, width: int, height: int, seed: int) -> dict:
     from scipy.optimize import linear_sum_assignment
 
     from physics.errors import BadInput
-    from vision.layouts import random_layout
+    from physics.layouts import crowded_layout
     from vision.pipeline import detect
     from vision.synthetic import render
 
@@ -65,7 +65,7 @@ def rendered(params, photos: int, width: int, height: int, seed: int) -> dict:
     n_true = n_found = n_match = id_ok = kind_ok = whole = failed = 0
     for i in range(photos):
         count = int(rng.integers(6, 17))
-        truth = random_layout(params, rng, count, touching=0.3)
+        truth = crowded_layout(params, rng, count)
         elevation = float(rng.uniform(35, 90))
         azimuth = float(-90 + rng.uniform(-35, 35))
         image = render(truth, params, elevation, azimuth, CLOTH_CYCLE[i % 4], seed + i, width,

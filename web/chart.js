@@ -1,6 +1,7 @@
 // <score-chart>: the planner's score of every candidate angle, one line per power, with the
-// chosen shot marked. Data: {angles: [deg...], scores: [[power 1...], [power 2...], [power 3...]]}
-// (null where the robot cannot take the shot).
+// chosen shot marked. Data: the plan's sweep, {angle_step_deg, scores: [[power 1...],
+// [power 2...], [power 3...]]}, angle i at i × angle_step_deg (null where the robot cannot take
+// the shot).
 
 const SVG = "http://www.w3.org/2000/svg";
 const WIDTH = 360, HEIGHT = 150, PAD = 26;
@@ -30,7 +31,7 @@ class ScoreChart extends HTMLElement {
                             role: "img", "aria-label": "score over angle per power" });
     this.appendChild(svg);
     const sweep = this.sweep;
-    if (!sweep || !sweep.angles || !sweep.angles.length) {
+    if (!sweep || !sweep.scores || !sweep.scores.length || !sweep.scores[0].length) {
       const t = el("text", { x: WIDTH / 2, y: HEIGHT / 2, "text-anchor": "middle",
                              class: "chart-empty" }, svg);
       t.textContent = "no sweep yet";
@@ -60,7 +61,7 @@ class ScoreChart extends HTMLElement {
       let d = "", pen = false;
       series.forEach((v, i) => {
         if (v === null || !Number.isFinite(v)) { pen = false; return; }
-        d += `${pen ? "L" : "M"}${x(sweep.angles[i]).toFixed(1)} ${y(v).toFixed(1)}`;
+        d += `${pen ? "L" : "M"}${x(i * sweep.angle_step_deg).toFixed(1)} ${y(v).toFixed(1)}`;
         pen = true;
       });
       el("path", { d, class: `series ${POWER_CLASSES[p]}`, "data-power": p + 1 }, svg);

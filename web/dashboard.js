@@ -64,8 +64,7 @@ function showPlan(plan) {
     ? "planner: " + Object.entries(t).map(([k, v]) => `${k} ${(v * 1000).toFixed(0)} ms`)
       .join(" · ") : "";
   $("table-caption").textContent = plan ? `planned for ${plan.group || "open"}` : "";
-  state.sweep = (plan && plan.sweep) || null; // else the server's chart event follows
-  showSweep(state.sweep);
+  showSweep((plan && plan.sweep) || null);
 }
 
 function showSweep(sweep) {
@@ -141,7 +140,6 @@ function hello(status) {
   showErrors();
   if (status.robot && status.robot.balls) $("table").setBalls(status.robot.balls);
   if (status.last_plan) showPlan(status.last_plan);
-  if (status.last_sweep) showSweep(status.last_sweep);
   if (status.timeline) $("timeline").setTimeline(status.timeline);
   if (status.photo) showPhoto(status.photo, status.last_detection, false);
   $("token-form").hidden = !(status.auth && !token());
@@ -151,7 +149,6 @@ const HANDLERS = {
   hello: (e) => hello(e.status),
   timeline: (e) => $("timeline").setTimeline(e.timeline),
   plan: (e) => showPlan(e.plan),
-  sweep: (e) => showSweep(e.sweep),
   photo: (e) => showPhoto(e.url, e.detection),
   error: (e) => addError(e),
   planner: (e) => showPlanner({ state: e.state, error: e.detail }),

@@ -28,6 +28,7 @@ from physics.params import Params
 
 GROUPS = ("open", "solids", "stripes")
 CUE, EIGHT = 0, 8
+FINAL_BALL = EIGHT  # the ball whose pot ends the game
 SOLIDS = tuple(range(1, 8))
 STRIPES = tuple(range(9, 16))
 
@@ -54,15 +55,6 @@ def group_balls(group: str) -> tuple[int, ...]:
 
 def other_group(group: str) -> str:
     return {"solids": "stripes", "stripes": "solids"}.get(group, "open")
-
-
-def group_of(ball: int) -> str | None:
-    """``"solids"``/``"stripes"`` for an object ball, None for the cue ball and the eight."""
-    if ball in SOLIDS:
-        return "solids"
-    if ball in STRIPES:
-        return "stripes"
-    return None
 
 
 def on_final(present: np.ndarray, group: str) -> bool:
@@ -187,6 +179,16 @@ def group_after(group: str, pocketed, foul: bool) -> str:
     if solids != stripes:
         return "solids" if solids else "stripes"
     return "open"
+
+
+def winner(pocketed, foul: bool, present: np.ndarray, group: str, on_break: bool) -> bool | None:
+    """The end of the game after a shot that pocketed ``pocketed`` (ball ids) from the table
+    ``present`` by a shooter of ``group``: None while the eight stays up; True when the shooter
+    wins (the eight pocketed legally while on it, not on the break), False when they lose."""
+    if EIGHT not in pocketed:
+        return None
+    was_on = not on_break and group != "open" and on_final(present, group)
+    return bool(was_on and not foul)
 
 
 def next_targets(final: np.ndarray, pocket: np.ndarray, foul: np.ndarray, group: str) -> np.ndarray:

@@ -14,12 +14,12 @@ import pytest
 from app.camera import CameraHub
 from app.events import EventHub, sse_format
 from app.links import LinkTimeout
-from app.racks import rack
 from app.settings import is_loopback, make_settings
 from app.storage import RunStore
 from app.timeline import STAGES, Timeline
 from physics import table_state
 from physics.errors import BadInput
+from physics.layouts import rack
 from physics.params import Params
 
 
@@ -157,11 +157,9 @@ def test_pipeline_close_waits_for_the_running_job_and_drops_the_waiting(tmp_path
         ran.append(data)
 
     pipeline._run_frame = slow_frame
-    pipeline._run_chart = lambda *args: ran.append("chart")
     pipeline.start()
     assert pipeline.frame(b"first") == "plan"
     assert started.wait(5)
-    pipeline._jobs.put(("chart", ("item", None, "open")))  # waiting behind the running one
     pipeline.close()
     assert ran == [b"first"]
     assert not pipeline.busy

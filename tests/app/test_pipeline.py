@@ -65,9 +65,8 @@ def test_take_shot_goes_through_every_hop_and_is_kept(services_factory, recorder
     assert (root / f"{item}-detections.jpg").stat().st_size > 0
     logged = [json.loads(line)["type"] for line in (root / "events.jsonl").open()]
     assert {"timeline", "plan", "photo", "mcu", "robot"} <= set(logged)
-    # The chart of score over angle follows the plan.
-    sweep = recorder.wait_for("sweep", PIPELINE_WAIT)
-    assert sweep is not None and len(sweep["sweep"]["scores"]) == 3
+    # The chart of score over angle comes with the plan: its sweep, per power.
+    assert len(plan["sweep"]["scores"]) == 3 and plan["sweep"]["angle_step_deg"] > 0
 
 
 def test_silent_camera_is_asked_five_times_then_the_user_is_told(services_factory, recorder):

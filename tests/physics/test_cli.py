@@ -7,6 +7,7 @@ import numpy as np
 
 from app.cli import main
 from physics import table_state
+from physics.layouts import random_layout
 from physics.params import Params
 
 R = Params().ball.radius
@@ -58,12 +59,12 @@ def test_bench_layouts_and_agreement():
     from physics import bench
 
     p = Params()
-    balls = bench.random_layout(16, np.random.default_rng(0), p)
+    balls = random_layout(p, np.random.default_rng(0), 16)
     on = ~np.isnan(balls[:, 0])
     assert on.sum() == 16
     d = np.linalg.norm(balls[:, None] - balls[None], axis=-1) + np.eye(16)
     assert d.min() > 2 * R
-    two = bench.random_layout(2, np.random.default_rng(0), p)
+    two = random_layout(p, np.random.default_rng(0), 2)
     assert (~np.isnan(two[:, 0])).sum() == 2 and not np.isnan(two[0, 0])
     angles, speeds = bench.candidates()
     assert len(angles) == 1080 and set(speeds) == {1.0, 2.5, 4.0}

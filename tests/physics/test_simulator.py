@@ -8,7 +8,7 @@ import pytest
 
 import physics
 from physics import kernel
-from physics.bench import random_layout
+from physics.layouts import random_layout
 from physics.params import Params
 from physics.trace import energy, trace, trace_from
 
@@ -179,7 +179,7 @@ def test_side_pocket_and_its_jaw():
 def test_no_overlap_no_tunnelling_energy_never_rises(seed):
     p = Params()
     rng = np.random.default_rng(seed)
-    balls = random_layout(16, rng, p)
+    balls = random_layout(p, rng, 16)
     L, W = p.table.length, p.table.width
     for angle, speed in [(rng.uniform(0, 2 * math.pi), 8.0), (rng.uniform(0, 2 * math.pi), 4.0)]:
         events = trace(balls, angle, speed, p)
@@ -200,7 +200,7 @@ def test_no_overlap_no_tunnelling_energy_never_rises(seed):
 
 def test_batch_equals_one_at_a_time():
     p = Params()
-    balls = random_layout(8, np.random.default_rng(3), p)
+    balls = random_layout(p, np.random.default_rng(3), 8)
     angles = np.linspace(0, 2 * math.pi, 5, endpoint=False)
     speeds = np.array([1.0, 2.5, 4.0, 6.0, 2.0])
     batch = physics.simulate(balls, angles, speeds, p)
@@ -250,7 +250,7 @@ def test_a_batch_split_over_cores_equals_one_queue(monkeypatch):
     monkeypatch.setenv("POOLBOT_SIM_DEVICES", "2")
     if simulator.split_devices() < 2:
         pytest.skip("one CPU device: nothing to split over")
-    balls = random_layout(12, np.random.default_rng(5), Params())
+    balls = random_layout(Params(), np.random.default_rng(5), 12)
     angles = np.linspace(0, 2 * math.pi, simulator.SPLIT_MIN + 3, endpoint=False)
     speeds = np.resize([1.0, 2.5, 4.5], len(angles))
     split = physics.simulate(balls, angles, speeds, Params())

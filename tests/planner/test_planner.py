@@ -124,24 +124,6 @@ def test_bad_input_is_refused_with_a_hint():
     assert e.value.hint
 
 
-def test_perturbed_tables_stay_valid_and_near_the_observed_one():
-    from physics import table_state
-    from physics.planner import perturbed
-
-    balls = straight_in()
-    balls[2] = balls[1] + (2 * R, 0.0)  # touching: noise must not push them into each other
-    balls[3] = (R, R + 0.3)  # on the cushion: noise must not push it off the cloth
-    rng = np.random.default_rng(0)
-    moved = []
-    for _ in range(50):
-        t = perturbed(balls, FAST.noise.position, rng, FAST)
-        table_state.validate(t, FAST)
-        assert np.array_equal(np.isnan(t), np.isnan(balls))
-        assert np.linalg.norm(t[1] - t[2]) >= 2 * R - 1e-12 and t[3, 0] >= R
-        moved.append(np.nanmax(np.abs(t - balls)))
-    assert 0 < np.median(moved) < 6 * FAST.noise.position
-
-
 def test_robust_stage_samples_several_table_states():
     p = plan(straight_in(), "solids", FAST, paths=False)
     assert p.counts["robust_tables"] > 1
@@ -185,19 +167,6 @@ def test_in_practice_a_long_odds_pot_gives_way_to_a_position_shot():
     p = plan(HARD_POT, "solids", alone, paths=False)
     assert p.intent == "safety" and p.message.startswith("position shot")
     assert p.position_value >= POSITION_LEAVE
-
-
-def test_model_variants_scale_the_table_constants_within_bounds():
-    from physics.planner import model_variant
-
-    assert model_variant(FAST, 0.0, np.random.default_rng(0)) is FAST
-    a = model_variant(FAST, 0.2, np.random.default_rng(4))
-    assert a == model_variant(FAST, 0.2, np.random.default_rng(4))  # seeded
-    for key in ("sliding_friction", "rolling_friction", "restitution_cushion",
-                "restitution_ball"):  # fmt: skip
-        assert getattr(a.physics, key) != getattr(FAST.physics, key) and getattr(a.physics, key) > 0
-    assert a.physics.restitution_cushion < 1 and a.physics.restitution_ball < 1
-    assert a.physics.gravity == FAST.physics.gravity and a.table == FAST.table
 
 
 def test_model_error_alone_spreads_the_samples_over_tables():

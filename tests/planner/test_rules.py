@@ -1,6 +1,6 @@
 """8-ball rules: each predicate and the judged outcome of hand-made simulator results."""
 
-from types import SimpleNamespace
+from types import ModuleType, SimpleNamespace
 
 import numpy as np
 import pytest
@@ -121,3 +121,141 @@ def test_opponent_targets_are_the_other_group_then_the_eight():
     assert set(np.flatnonzero(solids_shooter[1])) == {8}
     assert set(np.flatnonzero(eb.opponent_targets(final[:1], "open")[0])) == {1, 9}
     assert set(np.flatnonzero(eb.opponent_targets(final[2:], "stripes")[0])) == {8}
+
+
+# --- the contract every rules module keeps (physics.rules.Rules) ----------------------------
+
+
+def contract_violations(m) -> list[str]:
+    """What of the :class:`physics.rules.Rules` contract the module ``m`` breaks: its names, and
+    its behaviour on three hand-made shots from a full table (no contact, a scratch, a legal
+    pot of a target ball)."""
+    if not isinstance(m, rules.Rules):
+        return [f"lacks {n}" for n in rules.MEMBERS if not hasattr(m, n)]
+    bad = []
+    full = np.ones(16, bool)
+    unassigned = m.GROUPS[0]
+    legal = m.targets(full, unassigned)
+    if not (isinstance(legal, frozenset) and legal and legal <= set(range(1, 16))):
+        return [f"targets on a full table: {legal!r}"]
+    ball = min(legal)
+    pocket = np.full((3, 16), -1)
+    pocket[1, m.CUE] = 0
+    pocket[2, ball] = 3
+    shots = SimpleNamespace(first_contact=np.array([-1, ball, ball]), pocket=pocket,
+                            cushion_after_contact=np.array([False, True, True]))  # fmt: skip
+    v = m.judge(shots, full, unassigned, P)
+    for name in ("reason", "foul", "scratch", "own_pots", "win", "loss", "success", "score"):
+        if np.shape(getattr(v, name)) != (3,):
+            bad.append(f"Verdict.{name} is not one value per shot")
+    if bad:
+        return bad
+    if not (v.foul[0] and v.foul[1] and v.scratch[1] and not v.foul[2] and v.success[2]):
+        bad.append("judge: no contact and a scratch must foul, a legal pot succeed")
+    if (v.success & v.foul).any() or not np.isfinite(v.score).all():
+        bad.append("judge: a foul succeeded or a score is not finite")
+    if not all(0 <= r < len(m.REASONS) for r in v.reason):
+        bad.append("judge: a reason outside REASONS")
+    final = np.zeros((3, 16, 2))
+    final[pocket >= 0] = np.nan
+    nxt = m.next_targets(final, pocket, v.foul, unassigned)
+    if np.shape(nxt) != (3, 16) or nxt[:, m.CUE].any() or nxt[2, ball]:
+        bad.append("next_targets: (N, 16), never the cue ball or a pocketed ball")
+    if np.shape(m.opponent_targets(final, unassigned)) != (3, 16):
+        bad.append("opponent_targets: (N, 16)")
+    if m.group_after(unassigned, [ball], False) not in m.GROUPS:
+        bad.append("group_after: not one of GROUPS")
+    if m.other_group(unassigned) not in m.GROUPS:
+        bad.append("other_group: not one of GROUPS")
+    if m.winner([ball] if ball != m.FINAL_BALL else [], False, full, unassigned, False) is not None:
+        bad.append("winner: the game ended without its final ball")
+    if m.winner([m.FINAL_BALL], True, full, unassigned, False) is not False:
+        bad.append("winner: the final ball on a foul must lose")
+    return bad
+
+
+def test_eight_ball_keeps_the_rules_contract():
+    assert isinstance(eb, rules.Rules)
+    assert contract_violations(eb) == []
+    assert rules.get() is eb and rules.DEFAULT == P.planner.game == "eight_ball"
+
+
+def tiny_rotation():
+    """A test-only game, the least a rules module is: the lowest-numbered ball first, any ball
+    pocketed by a legal shot keeps the visit, the nine pocketed legally wins (rotation, 9-ball
+    style, with no push-out and no groups)."""
+    m = ModuleType("tiny_rotation")
+    m.GROUPS, m.CUE, m.FINAL_BALL, m.REASONS = ("open",), 0, 9, ("legal", "foul")
+
+    def lowest(present):
+        on = [b for b in range(1, 16) if present[b]]
+        return min(on) if on else -1
+
+    m.targets = lambda present, group: frozenset([lowest(present)] if lowest(present) > 0 else [])
+    m.on_final = lambda present, group: lowest(present) == m.FINAL_BALL
+
+    def judge(outcome, present, group, params):
+        first, pocket = np.asarray(outcome.first_contact), np.asarray(outcome.pocket)
+        scratch = pocket[:, 0] >= 0
+        foul = (first != lowest(present)) | scratch
+        pots = (pocket[:, 1:] >= 0).sum(axis=1)
+        nine = pocket[:, m.FINAL_BALL] >= 0
+        win, loss = nine & ~foul, nine & foul
+        w = params.planner
+        score = (w.weight_pot * np.where(foul, 0, pots) + w.weight_foul * foul
+                 + w.weight_win * win + w.weight_loss * loss)  # fmt: skip
+        return SimpleNamespace(reason=foul.astype(int), foul=foul, scratch=scratch, own_pots=pots,
+                               win=win, loss=loss, success=~foul & (pots > 0),
+                               score=score.astype(float))  # fmt: skip
+
+    def next_targets(final, pocket, foul, group):
+        on = ~np.isnan(np.asarray(final)[..., 0])
+        on[:, 0] = False
+        first = np.where(on.any(axis=1), on.argmax(axis=1), -1)
+        return (np.arange(16)[None] == first[:, None]) & on
+
+    m.judge, m.next_targets = judge, next_targets
+    m.opponent_targets = lambda final, group: next_targets(final, None, None, group)
+    m.other_group = lambda group: group
+    m.group_after = lambda group, pocketed, foul: group
+    m.winner = lambda pocketed, foul, present, group, on_break: (
+        None if m.FINAL_BALL not in pocketed else not foul and not on_break)
+    return m
+
+
+def test_a_new_game_is_one_module_and_its_registration(monkeypatch):
+    from physics.game import GameRecord
+    from physics.planner import plan
+
+    m = tiny_rotation()
+    assert contract_violations(m) == []
+    monkeypatch.setattr(rules, "REGISTRY", dict(rules.REGISTRY))
+    rules.register("tiny_rotation", m)
+    params = P.with_values({"planner": {"game": "tiny_rotation", "angle_step_deg": 10.0,
+                                        "robust_top": 4, "robust_samples": 8}})  # fmt: skip
+    # Ball 3 sits near the cue ball and a pocket, ball 1 far away: the rotation game must
+    # hit the 1 first.
+    balls = np.full((16, 2), np.nan)
+    balls[0], balls[3], balls[1], balls[9] = (1.2, 0.6), (1.6, 0.75), (0.3, 0.2), (0.5, 0.7)
+    p = plan(balls, "open", params, paths=False)
+    assert p.shot is not None and p.predicted["first_contact"] == 1
+    game = GameRecord(rules="tiny_rotation")
+    game.observe(balls)
+    game.observe(np.where(np.arange(16)[:, None] == 9, np.nan, balls), foul=False)
+    assert game.result == "won"
+
+
+def test_a_module_that_breaks_the_contract_is_not_registered(monkeypatch):
+    monkeypatch.setattr(rules, "REGISTRY", dict(rules.REGISTRY))
+    m = tiny_rotation()
+    del m.winner
+    assert not isinstance(m, rules.Rules)
+    with pytest.raises(TypeError, match="winner"):
+        rules.register("broken", m)
+    assert "broken" not in rules.REGISTRY
+
+
+def test_an_unknown_game_in_the_params_is_refused_with_the_known_ones():
+    with pytest.raises(BadInput) as e:
+        P.with_values({"planner": {"game": "snooker"}})
+    assert "eight_ball" in e.value.hint

@@ -5,38 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from physics import position, selfplay, table_state
+from physics import layouts, position, selfplay, table_state
 from physics.params import Params
 
 P = Params()
 R = P.ball.radius
 ANGLE = 1e-9  # rad
-
-
-def test_rack_is_a_valid_table_with_the_eight_in_the_middle():
-    balls = selfplay.rack(P, np.random.default_rng(3))
-    table_state.validate(balls, P)
-    assert (~np.isnan(balls[:, 0])).all()
-    centre = balls[1:].mean(axis=0)
-    others = np.delete(balls[1:], 7, axis=0)
-    assert np.linalg.norm(balls[8] - centre) < np.linalg.norm(others - centre, axis=1).min() + R
-
-
-def test_free_spot_avoids_balls_and_respot_fills_the_cue_ball():
-    balls = selfplay.rack(P, np.random.default_rng(0))
-    balls[0] = np.nan
-    spot = selfplay.free_spot(balls, selfplay.foot_spot(P), P)
-    others = balls[~np.isnan(balls[:, 0])]
-    assert np.linalg.norm(others - spot, axis=1).min() > 2 * R
-    table_state.validate(selfplay.respot(balls, P), P)
-
-
-def test_random_layouts_are_valid_and_seeded():
-    a = selfplay.random_layout(np.random.default_rng(5), P, 4, 3)
-    b = selfplay.random_layout(np.random.default_rng(5), P, 4, 3)
-    table_state.validate(a, P)
-    assert np.array_equal(a, b, equal_nan=True)
-    assert (~np.isnan(a[:, 0])).sum() == 1 + 4 + 3 + 1
 
 
 def test_baseline_aims_the_easiest_straight_pot():
@@ -76,7 +50,30 @@ def test_first_hit_is_the_nearest_ball_on_the_path():
 
 
 def test_observed_table_is_valid_and_close_to_the_truth():
-    balls = selfplay.rack(P, np.random.default_rng(1))
+    balls = layouts.rack(P, np.random.default_rng(1))
     seen = selfplay.observe(balls, P, np.random.default_rng(2))
     table_state.validate(seen, P)
     assert np.nanmax(np.abs(seen - balls)) < 6 * P.noise.position
+
+
+def test_a_view_with_a_ball_in_a_pocket_mouth_falls_back_to_the_truth():
+    from physics import position
+
+    balls = layouts.rack(P, np.random.default_rng(1))
+    aims, normals = position.pocket_aims(P)[:2]
+    for back in np.arange(0.0, 4 * R, 0.0005):  # the first place before pocket 2 off its mouth
+        balls[5] = aims[2] - back * normals[2]
+        if table_state.in_pocket(*balls[5], P) < 0:
+            break
+    shaky = P.with_values({"noise": {"position": 0.02}})
+    views = [selfplay.observe(balls, shaky, np.random.default_rng(k)) for k in range(20)]
+    assert any(v is balls for v in views)  # some noisy views put ball 5 in the pocket
+    for v in views:
+        table_state.validate(v, P)
+
+
+def test_a_break_leaves_a_valid_table_with_the_cue_ball_and_the_eight_up():
+    for k in range(3):
+        after = selfplay.break_rack(P, np.random.default_rng([1, k]))
+        table_state.validate(after, P)
+        assert not np.isnan(after[0, 0]) and not np.isnan(after[8, 0])

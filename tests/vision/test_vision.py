@@ -12,9 +12,9 @@ import pytest
 from app.cli import main as cli
 from physics import table_state
 from physics.errors import BadInput
+from physics.layouts import crowded_layout
 from physics.params import Params
 from vision.camera import pose_from_homography
-from vision.layouts import random_layout
 from vision.pipeline import decode_image, detect, draw
 from vision.synthetic import render, render_scene
 from vision.table import find_table, outline_points
@@ -86,7 +86,7 @@ def test_parallax_is_corrected(oblique):
 
 def test_top_down_blue_cloth():
     rng = np.random.default_rng(4)
-    truth = random_layout(PARAMS, rng, 9, touching=0.3)
+    truth = crowded_layout(PARAMS, rng, 9)
     image = render(truth, PARAMS, 90, -90, "blue", 3, WIDTH, HEIGHT)
     found = detect(image, PARAMS)
     present = ~np.isnan(truth[:, 0])
