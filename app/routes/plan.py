@@ -9,10 +9,9 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 
 from app.deps import Authorized, ServicesDep, read_body, read_image_upload
-from physics import table_state
+from physics import rules, table_state
 from physics.errors import BadInput
 
-GROUPS = ("open", "solids", "stripes")
 JSON_LIMIT = 100_000  # bytes: a table state is well under 1 kB
 
 router = APIRouter(prefix="/api", tags=["plan"])
@@ -37,9 +36,10 @@ async def plan(request: Request, services: ServicesDep) -> dict:
     item = services.store.next_item("api")
     if request.headers.get("content-type", "").startswith("application/json"):
         body = _json(await read_body(request, JSON_LIMIT))
-        group = body.get("group", "open")
-        if group not in GROUPS:
-            raise BadInput(f"unknown group {group!r}", hint="group is open, solids or stripes")
+        groups = rules.get(services.params.planner.game).GROUPS
+        group = body.get("group", groups[0])
+        if group not in groups:
+            raise BadInput(f"unknown group {group!r}", hint=f"group is one of {', '.join(groups)}")
         balls = table_state.from_json(body.get("balls"), services.params)
         services.store.save_state(item, balls)
         return await run_in_threadpool(pipeline.plan_state, balls, item, group)
