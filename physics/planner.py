@@ -281,7 +281,7 @@ class Sweep:
         rounded = np.round(self.by_angle, SWEEP_DECIMALS)
         return {
             "angle_step_deg": math.degrees(self.candidates.step),
-            "scores": [[None if np.isnan(v) else float(v) for v in row] for row in rounded],
+            "scores": [[None if v != v else v for v in row] for row in rounded.tolist()],  # NaN
         }
 
 
