@@ -15,8 +15,8 @@ warm-up (planner compiled or loaded from the persistent cache), each run presses
   should not wait for the machine to start moving);
 - ``receipt``: then the µC's 200 (not part of the total).
 
-Between runs it waits until the shot has been played on the virtual table and the chart sweep
-is done, so every run starts from an idle system on a new table.
+Between runs it waits until the shot has been played on the virtual table, so every run starts
+from an idle system on a new table.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def main(args) -> int:
                 return 1
             warm_s = time.perf_counter() - t0
             runs = [_one_run(services) for _ in range(args.runs)]
-            _wait_idle(services)  # the last chart sweep and stroke end before the stack closes
+            _wait_idle(services)  # the last stroke ends before the stack closes
         finally:
             services.close()
     figures = _summary(runs, warm_s)
