@@ -43,7 +43,7 @@ def add_common(p: argparse.ArgumentParser) -> None:
 def load_params(args):
     from physics.params import Params
 
-    return Params.load(getattr(args, "params", None))
+    return Params.from_args(args)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -71,7 +71,7 @@ def run(args) -> int:
     from physics.planner import plan
 
     params = load_params(args)
-    from physics.simulator import enable_compilation_cache
+    from physics.jaxconfig import enable_compilation_cache
 
     enable_compilation_cache()  # shared with ``poolbot serve``: a later run starts warm
     balls, warnings = load_balls(args.source, params)

@@ -32,7 +32,7 @@ def run(args) -> int:
 
     if args.racks < 1:
         raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
-    from physics.simulator import enable_compilation_cache
+    from physics.jaxconfig import enable_compilation_cache
 
     enable_compilation_cache()  # shared with ``poolbot serve``: a later run starts warm
     params = load_params(args)

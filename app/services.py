@@ -120,6 +120,8 @@ class Services:
         self.store.close()
 
     def status(self) -> dict:
+        from physics import geometry
+
         p = self.pipeline
         return {
             "links": {
@@ -139,11 +141,5 @@ class Services:
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
             "run_folder": str(self.store.root),
-            "table": {
-                "length": self.params.table.length,
-                "width": self.params.table.width,
-                "ball_radius": self.params.ball.radius,
-                "corner_mouth": self.params.table.corner_mouth,
-                "side_mouth": self.params.table.side_mouth,
-            },
+            "table": geometry.describe(self.params),  # what the dashboard draws
         }

@@ -28,7 +28,7 @@ PREVIEW_QUALITY = 80  # JPEG quality of that photo
 
 def enable_compilation_cache(cache_dir: str | Path | None = None) -> None:
     """JAX's persistent compilation cache (``physics.simulator``'s; None: its default folder)."""
-    from physics.simulator import enable_compilation_cache as enable
+    from physics.jaxconfig import enable_compilation_cache as enable
 
     enable(None if cache_dir is None else str(cache_dir))
 

@@ -102,10 +102,10 @@ def measure(config) -> dict:
 
 
 def main(args) -> int:
-    from app.cli import load_params
     from firmware.host import config_from_params
+    from physics.params import Params
 
-    config = config_from_params(load_params(args))
+    config = config_from_params(Params.from_args(args))
     figures = measure(config)
     if getattr(args, "micropython", False):
         figures.update(micropython_figures())

@@ -1,9 +1,12 @@
 """The machine's configuration: every number the µC program uses, with its unit and default.
 
 The firmware cannot import ``physics/`` (it runs on the board), so its parameters live here as
-one dict of SI values. The defaults agree with ``physics.params.Machine`` and ``Serial``
-(reachable ranges, park positions, receipt timeout, attempts); ``tests/firmware`` checks that,
-and ``firmware.host.config_from_params`` builds a config from a loaded ``Params``.
+one dict of SI values. The only table sizes are what the board must be told: the striker tip's
+travel (``x_range``, ``y_range``) and its two park positions, the machine limits that
+``physics.geometry`` derives from the default table (``[0, L] × [0, W]``, parks ``(0, 0)`` and
+``(L, W)``); with the receipt timeout and attempts (``physics.params.Serial``) they agree with
+the physics parameters, which ``tests/firmware`` checks. ``firmware.host.config_from_params``
+builds a config from a loaded ``Params`` (any table), the way a host configures the board.
 
 Defaults of the drive train (to be set from the real machine's parts):
 
@@ -23,7 +26,8 @@ integer µs, speeds in steps/s), failing early with a ``ValueError`` that names 
 import math
 
 DEFAULTS = {
-    # Reachable striker-tip positions in the table frame, m (physics.params.Machine).
+    # Reachable striker-tip positions in the table frame, m: the default table's nose rectangle
+    # (physics.geometry's machine limits; the board cannot derive them).
     "x_range": (0.0, 1.848),
     "y_range": (0.0, 0.921),
     # The two "move" set points; Move goes to whichever is farther (seed §5.4.1), m.

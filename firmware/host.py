@@ -80,7 +80,9 @@ def open_port(url: str, baudrate: int = 115200):
 
 def config_from_params(params, overrides: dict | None = None) -> Config:
     """The firmware config matching ``physics.Params`` (machine ranges, parks, serial)."""
-    m, s = params.machine, params.serial
+    from physics.geometry import table_geometry
+
+    m, s = table_geometry(params), params.serial  # the machine's limits, derived from the table
     values = {
         "x_range": tuple(m.x_range),
         "y_range": tuple(m.y_range),

@@ -4,8 +4,11 @@ Public API (DESIGN.md):
     physics.Params, physics.simulate(balls, angles, speeds, params, paths=False), physics.plan(...)
 """
 
+from physics import jaxconfig
 from physics.errors import BadInput
 from physics.params import Params
+
+jaxconfig.configure()  # the one place JAX is configured, before it loads
 
 __all__ = ["BadInput", "Params", "simulate", "plan"]
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from physics.errors import BadInput
+from physics.geometry import table_geometry
 from physics.params import Params
 
 ANGLES = 360
@@ -89,7 +90,9 @@ def run_pooltool(python: str, balls, angles, speeds, params: Params) -> dict:
         "ball": {"radius": params.ball.radius, "mass": params.ball.mass},
         "physics": {f: getattr(params.physics, f) for f in (
             "sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
-            "gravity")},
+            "gravity", "spinning_friction")},
+        # The driver cannot import poolbot: the derived geometry travels with the request.
+        "geometry": {"pockets": table_geometry(params).pockets.tolist()},
     }  # fmt: skip
     try:
         proc = subprocess.run(
@@ -130,9 +133,8 @@ def compare(ours, ref: dict, pick: np.ndarray) -> dict:
 
 def main(args) -> int:
     import physics
-    from app.cli import load_params
 
-    params = load_params(args)
+    params = Params.from_args(args)
     if args.pooltool:
         # pooltool sinks a ball at any speed: take poolbot's rattle-out out of the comparison.
         params = params.with_values({"physics": {"sink_speed": 1e3}})

@@ -79,10 +79,10 @@ def position_agreement(balls: np.ndarray, n: int, seed: int, params) -> dict:
 
 
 def main(args) -> int:
-    from app.cli import load_params
+    from physics.params import Params
     from physics.planner import plan
 
-    params = load_params(args)
+    params = Params.from_args(args)
     tables = layouts(max(1, args.layouts), args.seed, params)
     t0 = time.perf_counter()
     plan(tables[0], "solids", params)

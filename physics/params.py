@@ -49,6 +49,12 @@ class Physics:
     gravity: float = 9.807  # g, m/s^2
     sink_speed: float = 6.0  # v_sink, m/s: a faster ball rattles out; to be measured
     time_step: float = 0.01  # T, s: sampling of recorded paths (the simulator is event-driven)
+    # mu_sp, ball-cloth spinning friction (dimensionless): spin about the vertical decays at
+    # 5 mu_sp g / (2 R) rad/s^2. pooltool's default (u_sp = u_sp_proportionality * R with
+    # u_sp_proportionality = 10 * 2 / 5 / 9 per metre, for its R = 0.028575 m); to be measured.
+    spinning_friction: float = 0.0127
+    # Collision responses (physics.sim.collisions): "seed" = seed eqs. (1)-(3), frictionless.
+    model: str = "seed"
 
 
 @dataclass(frozen=True)
@@ -61,8 +67,10 @@ class Powers:
 class Machine:
     """The gantry robot: where the striker tip can be placed and what it occupies."""
 
-    x_range: tuple[float, float] = (0.0, 1.848)  # reachable striker-tip x, m (table frame)
-    y_range: tuple[float, float] = (0.0, 0.921)  # reachable striker-tip y, m
+    # Reachable striker-tip x and y, m (table frame); None: the cushion-nose rectangle, [0, L]
+    # and [0, W] (physics.geometry derives it).
+    x_range: tuple[float, float] | None = field(default=None, metadata={"like": (0.0, 0.0)})
+    y_range: tuple[float, float] | None = field(default=None, metadata={"like": (0.0, 0.0)})
     standoff: float = 0.01  # gap between striker tip and cue-ball surface before the stroke, m
     # The striker's low part (at ball-centre height, below the cushion tops) behind its tip,
     # along the shot line: it must clear every other ball and stay inside the cushion noses.
@@ -70,7 +78,10 @@ class Machine:
     striker_length: float = 0.06  # m
     striker_width: float = 0.03  # m
     clearance: float = 0.002  # least gap between the striker footprint and a ball, m
-    park_positions: tuple[tuple[float, float], ...] = ((0.0, 0.0), (1.848, 0.921))
+    # The two "move" set points, m; None: opposite corners of the nose rectangle, (0, 0), (L, W).
+    park_positions: tuple[tuple[float, float], ...] | None = field(
+        default=None, metadata={"like": ((0.0, 0.0),)}
+    )
 
 
 @dataclass(frozen=True)
@@ -199,6 +210,12 @@ class Params:
                     break
         return cls().with_values(data)
 
+    @classmethod
+    def from_args(cls, args) -> Params:
+        """The parameters a command was given: ``args.params`` (``--params FILE``) if any, then
+        ``POOLBOT_*`` variables. The one loader of the CLI and the benchmarks."""
+        return cls.load(getattr(args, "params", None))
+
     def with_values(self, data: dict[str, dict[str, Any]]) -> Params:
         """A copy with ``{section: {key: value}}`` applied, each value checked against its type."""
         sections = {}
@@ -215,7 +232,12 @@ class Params:
                         f"unknown parameter {f.name}.{key}",
                         hint=f"known keys of [{f.name}]: {', '.join(sorted(known))}",
                     )
-                changes[key] = _coerce(f"{f.name}.{key}", getattr(current, key), value)
+                like = known[key].metadata.get("like")
+                default = getattr(current, key)
+                changes[key] = (
+                    None if value is None and like is not None
+                    else _coerce(f"{f.name}.{key}", default if default is not None else like, value)
+                )
             sections[f.name] = dataclasses.replace(current, **changes)
         unknown = set(data) - set(sections)
         if unknown:
@@ -237,6 +259,7 @@ class Params:
             (ph.sliding_friction > 0 and ph.rolling_friction > 0, "friction must be positive"),
             (ph.cushion_friction >= 0, "cushion_friction must be >= 0"),
             (ph.gravity > 0 and ph.time_step > 0, "gravity and time_step must be positive"),
+            (ph.spinning_friction >= 0, "spinning_friction must be >= 0"),
             (t.corner_mouth >= 0 and t.side_mouth >= 0, "pocket mouths must be >= 0"),
             (len(self.powers.speeds) == 3, "powers.speeds needs three speeds (power 1, 2, 3)"),
             (all(s > 0 for s in self.powers.speeds), "power speeds must be positive"),

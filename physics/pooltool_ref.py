@@ -6,7 +6,9 @@ pooltool only)::
     PYTHON physics/pooltool_ref.py < request.json > result.json
 
 Request: ``{"balls": [[x, y] | null] * 16, "angles": [...], "speeds": [...], "table": {...},
-"ball": {...}, "physics": {...}}`` in poolbot's table frame (origin at the corner of the cushion
+"ball": {...}, "physics": {...}, "geometry": {"pockets": [[x, y]] * 6}}`` in poolbot's table
+frame (``geometry``: poolbot's derived table, ``physics.geometry``, which this script cannot
+import) (origin at the corner of the cushion
 noses of rails x=0 and y=0, x along the length L, y along the width W, ball 0 the cue ball).
 Every shot starts from the same layout: the cue ball leaves centre-struck (velocity at
 ``angle``, counter-clockwise from +x, no spin, so it slides first). Result: ``first_contact``
@@ -19,8 +21,8 @@ first ``error_messages``, ``version``, ``models``.
 
 Frame: pooltool's cushion noses run over ``0..w`` in x and ``0..l`` in y (the length along y).
 poolbot's frame is turned +90° onto it: ``X = W - y``, ``Y = x``, directions ``φ_pt = φ + π/2``.
-Pooltool's pockets are numbered by where their centres fall in poolbot's frame (nearest of
-poolbot's 0 (0,0), 1 (L/2,0), 2 (L,0), 3 (L,W), 4 (L/2,W), 5 (0,W)).
+Pooltool's pockets are numbered by where their centres fall in poolbot's frame (the nearest of
+the request's pocket centres, numbered as poolbot numbers them).
 
 Physics (pooltool's resolver, built here, not its default):
 - ball–ball ``FrictionalInelastic`` with a ball–ball friction of exactly 0 (an Alciatore fit with
@@ -29,8 +31,8 @@ Physics (pooltool's resolver, built here, not its default):
   restitution, so it is not used.)
 - cushions and jaws: ``UnrealisticLinear`` / ``UnrealisticCircular`` with ``restitution=True``:
   the normal velocity is reversed and scaled by ``e_c``, the parallel one and the spin kept.
-- ball parameters R, m, u_s, u_r, e_b, e_c, g from the request; spinning friction is pooltool's
-  default (irrelevant: no shot here makes spin about the vertical); u_b is unused.
+- ball parameters R, m, u_s, u_r, e_b, e_c, g and the spinning friction u_sp from the request
+  (irrelevant here: no shot makes spin about the vertical); u_b is unused.
 - trajectories (sliding, rolling) are pooltool's fixed ones; a shot ends when every ball rests.
 
 Table (a ``PocketTableSpecs``): playing surface l = L, w = W between the cushion noses.
@@ -126,9 +128,9 @@ def build_engine() -> Any:
     return PhysicsEngine(resolver=resolver)
 
 
-def pocket_numbers(table: Any, L: float, W: float) -> dict[str, int]:
-    """pooltool pocket id → poolbot pocket number, by the nearest poolbot pocket centre."""
-    ours = np.array([[0, 0], [L / 2, 0], [L, 0], [L, W], [L / 2, W], [0, W]], float)
+def pocket_numbers(table: Any, ours: np.ndarray, W: float) -> dict[str, int]:
+    """pooltool pocket id → poolbot pocket number, by the nearest of poolbot's pocket centres
+    ``ours`` (6, 2)."""
     numbers = {}
     for pid, pocket in table.pockets.items():
         X, Y = pocket.center[0], pocket.center[1]
@@ -148,6 +150,8 @@ def make_system(req: dict[str, Any], table: Any, angle: float, speed: float) -> 
         u_r=float(p["rolling_friction"]), e_b=float(p["restitution_ball"]),
         e_c=float(p["restitution_cushion"]), g=float(p["gravity"]),
     )
+    if "spinning_friction" in p:  # pooltool's u_sp = u_sp_proportionality * R
+        params["u_sp_proportionality"] = float(p["spinning_friction"]) / params["R"]
     balls = {}
     for i, xy in enumerate(req["balls"]):
         if xy is None:
@@ -187,7 +191,7 @@ def simulate_shot(req, table, engine, pockets, angle, speed) -> tuple[int, list[
 def check_request(req: Any) -> None:
     if not isinstance(req, dict):
         fail("the request must be a JSON object")
-    for key in ("balls", "angles", "speeds", "table", "ball", "physics"):
+    for key in ("balls", "angles", "speeds", "table", "ball", "physics", "geometry"):
         if key not in req:
             fail(f"the request lacks {key!r}")
     balls = req["balls"]
@@ -211,9 +215,15 @@ def check_request(req: Any) -> None:
         fail("'angles' and 'speeds' must be equally long")
     if any(v <= 0 for v in req["speeds"]):
         fail("every speed must be positive (m/s)")
-    for key in ("table", "ball", "physics"):
+    for key in ("table", "ball", "physics", "geometry"):
         if not isinstance(req[key], dict):
             fail(f"{key!r} must be a JSON object")
+    pockets = req["geometry"].get("pockets")
+    if not (isinstance(pockets, list) and len(pockets) == 6 and all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(c, int | float) for c in p)
+        for p in pockets
+    )):
+        fail("'geometry' needs 'pockets': six [x, y] pocket centres")
 
 
 def main() -> None:
@@ -229,8 +239,8 @@ def main() -> None:
         engine = build_engine()
     except (KeyError, TypeError, ValueError) as exc:
         fail(f"pooltool refused the table or parameters: {exc!r}")
-    L, W = float(req["table"]["length"]), float(req["table"]["width"])
-    pockets = pocket_numbers(table, L, W)
+    W = float(req["table"]["width"])
+    pockets = pocket_numbers(table, np.array(req["geometry"]["pockets"], float), W)
 
     angles = [float(a) for a in req["angles"]]
     speeds = [float(v) for v in req["speeds"]]

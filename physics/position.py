@@ -27,24 +27,15 @@ import numpy as np
 from scipy.special import erf
 
 from physics import robot
+from physics.geometry import table_geometry
 from physics.params import Params
-from physics.table import geometry
 
 
 def pocket_aims(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Aim points ``(6, 2)``, unit normals into the pockets ``(6, 2)``, mouth widths ``(6,)``
-    and which pockets exist ``(6,)``."""
-    g = geometry(params)
-    L, W, c = g.length, g.width, g.corner_cut
-    aims = np.array(
-        [[c / 2, c / 2], [L / 2, 0], [L - c / 2, c / 2], [L - c / 2, W - c / 2], [L / 2, W],
-         [c / 2, W - c / 2]]
-    )  # fmt: skip
-    s = 1 / math.sqrt(2)
-    normals = np.array([[-s, -s], [0, -1], [s, -s], [s, s], [0, 1], [-s, s]])
-    t = params.table
-    mouths = np.array([t.corner_mouth, t.side_mouth, t.corner_mouth] * 2)
-    return aims, normals, mouths, g.pocket_present
+    and which pockets exist ``(6,)`` (``physics.geometry``)."""
+    g = table_geometry(params)
+    return g.aims, g.aim_normals, g.mouths, g.pocket_present
 
 
 def _blocked(sx, sy, ex, ey, px, py, skip, reach) -> np.ndarray:

@@ -5,7 +5,8 @@ For a shot sent at angle ``θ`` the striker tip is placed behind the cue ball on
 the stand-off from the ball's surface: ``tip = cue − (R + standoff) · (cos θ, sin θ)``. A shot is
 *feasible* when
 
-- the gantry reaches the tip: ``x_range × y_range`` of ``params.machine``;
+- the gantry reaches the tip: ``x_range × y_range`` (``physics.geometry``: ``params.machine``'s,
+  or the cushion-nose rectangle);
 - the striker footprint fits: the rectangle from the cue ball's surface back through the
   stand-off gap and the striker's low part (``striker_length``, ``striker_width``) keeps
   ``clearance`` from every other ball and stays inside the cushion noses (that part is at
@@ -22,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from physics.geometry import table_geometry
 from physics.params import Params
 
 
@@ -54,9 +56,9 @@ def striker_tip(cue: np.ndarray, angles: np.ndarray, params: Params) -> np.ndarr
 
 def reachable(tips: np.ndarray, params: Params) -> np.ndarray:
     """``(..., N)`` True where the gantry can place the tip."""
-    m = params.machine
+    g = table_geometry(params)
     x, y = tips[..., 0], tips[..., 1]
-    return (m.x_range[0] <= x) & (x <= m.x_range[1]) & (m.y_range[0] <= y) & (y <= m.y_range[1])
+    return (g.x_range[0] <= x) & (x <= g.x_range[1]) & (g.y_range[0] <= y) & (y <= g.y_range[1])
 
 
 def _footprint_extent(params: Params) -> tuple[float, float, float]:

@@ -3,10 +3,10 @@
 Shapes never force a recompile: the table is always padded to 16 balls (NaN rows are absent
 balls); a batch goes into a work queue of a fixed capacity (``QUEUES``: a small one for a few
 shots, a large one for the rest), simulated a fixed number of lanes at a time, a lane taking the
-next queued shot as soon as its own is at rest (``kernel.run_queue``). On the CPU a large batch
-runs as one such queue per core, all in one compiled program (``split_devices``). The shot count
-is a traced value, so any batch up to a capacity runs on the same compiled code, and so do new
-parameters. Paths (``paths=True``, for a few shots) run in lockstep chunks of ``PATH_CHUNK``."""
+next queued shot as soon as its own is at rest (``physics.sim.run_queue``). On the CPU a large
+batch runs as one such queue per core, all in one compiled program (``split_devices``). The shot
+count is a traced value, so any batch up to a capacity runs on the same compiled code, and so do
+new parameters. Paths (``paths=True``, for a few shots) run in lockstep chunks of ``PATH_CHUNK``."""
 
 from __future__ import annotations
 
@@ -15,15 +15,19 @@ import os
 from dataclasses import dataclass
 from functools import cache, partial
 
+import jax
+import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
+from jax.sharding import PartitionSpec as P
 
-from physics import kernel
+from physics import sim
 from physics.errors import BadInput
 from physics.params import Params
 
 QUEUES = ((64, 16), (8192, 48))  # (capacity, lanes) of the compiled work queues
 # On the CPU a batch of at least SPLIT_MIN shots runs as one queue per core (a device each, see
-# physics.kernel), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
+# physics.jaxconfig), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
 SPLIT_MIN = QUEUES[0][0] + 1  # every batch too big for the small queue: two programs in all
 PATH_CHUNK = 8  # shots per compiled lockstep batch when paths are recorded
 MAX_EVENTS = 4000  # guard on events per shot; a break of 16 balls takes a few hundred
@@ -48,22 +52,13 @@ class SimResult:
         return len(self.first_contact)
 
 
-def _jax():
-    import jax
-
-    return jax
-
-
 @cache
 def _compiled_paths(max_events: int):
-    jax = _jax()
-    import jax.numpy as jnp
-
     def one(k, balls, angle, speed, sample_times):
-        s = kernel.initial_state(k, balls, angle, speed)
-        s, paths = kernel.run(k, s, max_events, sample_times)
-        final = jnp.where((s.mode != kernel.GONE)[:, None], s.r, jnp.nan)
-        outcome = kernel.Outcome(
+        s = sim.initial_state(k, balls, angle, speed)
+        s, paths = sim.run(k, s, max_events, sample_times)
+        final = jnp.where((s.mode != sim.GONE)[:, None], s.r, jnp.nan)
+        outcome = sim.Outcome(
             final, s.pocket, s.first_contact, s.cushion_after, s.rest_time, s.events, s.truncated
         )
         return outcome, paths
@@ -73,18 +68,14 @@ def _compiled_paths(max_events: int):
 
 @cache
 def _compiled_queue(lanes: int, max_events: int):
-    return _jax().jit(partial(kernel.run_queue, lanes=lanes, max_events=max_events))
+    return jax.jit(partial(sim.run_queue, lanes=lanes, max_events=max_events))
 
 
 @cache
 def _compiled_split(devices: int, lanes: int, max_events: int):
     """One queue per device (CPU cores as devices), compiled once: rows of (devices, capacity)."""
-    jax = _jax()
-    from jax.sharding import Mesh
-    from jax.sharding import PartitionSpec as P
-
     def local(k, balls, angles, speeds, n):
-        out = kernel.run_queue(k, balls, angles[0], speeds[0], n[0], lanes=lanes,
+        out = sim.run_queue(k, balls, angles[0], speeds[0], n[0], lanes=lanes,
                                max_events=max_events)  # fmt: skip
         return jax.tree.map(lambda x: x[None], out)
 
@@ -95,9 +86,8 @@ def _compiled_split(devices: int, lanes: int, max_events: int):
 
 
 def split_devices() -> int:
-    """Devices a large batch is split over: every CPU device (one per core, see physics.kernel),
+    """Devices a large batch is split over: every CPU device (one per core, see physics.jaxconfig),
     or POOLBOT_SIM_DEVICES (1: never split)."""
-    jax = _jax()
     devices = jax.devices()
     want = os.environ.get("POOLBOT_SIM_DEVICES", "")
     n = int(want) if want.strip().isdigit() else (len(devices) if devices[0].platform == "cpu"
@@ -161,7 +151,6 @@ def simulate(
     launch direction (rad, counter-clockwise from +x) and speed (m/s). With ``paths=True`` the
     result also holds every ball's centre every ``params.physics.time_step`` (use for a few shots).
     """
-    jax = _jax()
     params = params or Params()
     balls, angles, speeds = _check(balls, angles, speeds)
     k = _consts(params)
@@ -221,15 +210,6 @@ def _consts(params: Params):
     key = (params.table, params.ball, params.physics)
     if key not in _CONSTS_CACHE:
         _CONSTS_CACHE.clear()
-        _CONSTS_CACHE[key] = kernel.make_consts(params)
+        _CONSTS_CACHE[key] = sim.make_consts(params)
     return _CONSTS_CACHE[key]
 
-
-def enable_compilation_cache(path: str | None = None) -> None:
-    """Persist compiled kernels across runs (first plan of a new process is then fast)."""
-    jax = _jax()
-    path = path or os.environ.get(
-        "POOLBOT_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "poolbot-jax")
-    )
-    jax.config.update("jax_compilation_cache_dir", path)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)

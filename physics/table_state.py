@@ -2,8 +2,10 @@
 
 Reading validates the state against the table (DESIGN.md): wrong line count, text that is not two
 numbers, a centre off the table or inside a pocket mouth, two balls overlapping by more than
-2 mm, no cue ball. Each problem is a :class:`BadInput` naming the line and carrying the seed's
-troubleshooting hints (seed §8.2.1). JSON (``[[x, y] or null × 16]``) goes through the same checks.
+2 mm, no cue ball. Each problem is a :class:`BadInput` naming the line, with a hint about the
+state (a detected state adds the camera's troubleshooting hints, seed §8.2.1: ``vision``).
+JSON (``[[x, y] or null × 16]``) goes through the same checks. The mouths and pockets are
+``physics.geometry``'s.
 
 Decision (DESIGN.md says a resting centre lies in ``[R, L−R] × [R, W−R]``): a ball may also rest
 hanging in a pocket's mouth — past the cushion line, between the jaws, in front of the drop line,
@@ -18,16 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from physics.errors import BadInput
+from physics.geometry import EDGE_TOLERANCE, table_geometry
 from physics.params import Params
 
 N_BALLS = 16
 OVERLAP_TOLERANCE = 0.002  # m: two centres closer than 2R - this are "on top of each other"
-EDGE_TOLERANCE = 0.001  # m: a detected centre may sit this far past the cushion line
-
-HINT_VISION = (
-    "check the lighting (no glare or deep shadows), remove obstructions (cue, hands) from the "
-    "camera's view, and take balls that are in view but off the table out of the picture"
-)
 
 
 def parse(text: str, params: Params | None = None) -> np.ndarray:
@@ -102,38 +99,38 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
     if balls.shape != (N_BALLS, 2):
         raise BadInput(
             f"table state must hold 16 balls × (x, y), got shape {balls.shape}",
-            hint="more than 16 balls were found: " + HINT_VISION,
+            hint="a table state holds 16 balls (0-15), NaN rows for those not on the table",
             code="invalid_table_state",
         )
     present = ~np.isnan(balls[:, 0])
     if not present.any():
         raise BadInput(
-            "no balls on the table", hint=HINT_VISION, code="invalid_table_state"
+            "no balls on the table", hint="place at least the cue ball", code="invalid_table_state"
         )
     if not present[0]:
         raise BadInput(
             "no cue ball (ball 0) on the table",
-            hint="place the cue ball on the table; " + HINT_VISION,
+            hint="place the cue ball on the table",
             code="invalid_table_state",
         )
     R, L, W = params.ball.radius, params.table.length, params.table.width
+    g = table_geometry(params)
     for n in np.flatnonzero(present):
         x, y = balls[n]
         e = EDGE_TOLERANCE
-        pocket = in_pocket(x, y, params)
+        pocket = g.in_pocket(x, y)
         if pocket >= 0:
             raise BadInput(
                 f"ball {n} at ({x:.4f}, {y:.4f}) is inside the mouth of pocket {pocket}",
-                hint="a ball there has fallen in: take it out, or " + HINT_VISION,
+                hint="a ball there has fallen in: take it out of the state",
                 code="invalid_table_state",
             )
-        inside = R - e <= x <= L - R + e and R - e <= y <= W - R + e
-        if not inside and not in_mouth(x, y, params, e):
+        if not g.on_cloth(x, y, e) and not g.in_mouth(x, y, e):
             raise BadInput(
                 f"ball {n} at ({x:.4f}, {y:.4f}) is off the table "
                 f"(centres lie in [{R:.4f}, {L - R:.4f}] × [{R:.4f}, {W - R:.4f}] m, or hang "
                 "between the jaws of a pocket)",
-                hint="balls in view but off the table confuse the camera: " + HINT_VISION,
+                hint="give centres in metres in the table frame (DESIGN.md)",
                 code="invalid_table_state",
             )
     idx = np.flatnonzero(present)
@@ -147,7 +144,7 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
         raise BadInput(
             f"balls {a} and {b} overlap by {(2 * R - d[iu][k]) * 1000:.1f} mm "
             f"(centres {d[iu][k] * 1000:.1f} mm apart, a ball is {2 * R * 1000:.1f} mm wide)",
-            hint="two balls cannot be on top of each other: " + HINT_VISION,
+            hint="two balls cannot be on top of each other: check their centres",
             code="invalid_table_state",
         )
     return balls
@@ -155,44 +152,13 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
 
 def in_pocket(x: float, y: float, params: Params) -> int:
     """Pocket number whose mouth region holds centre (x, y) beyond its drop line, else -1."""
-    t = params.table
-    L, W = t.length, t.width
-    c = t.corner_mouth / math.sqrt(2)
-    if t.corner_mouth > 0:
-        for k, (px, py) in ((0, (0, 0)), (2, (L, 0)), (3, (L, W)), (5, (0, W))):
-            if abs(x - px) + abs(y - py) < c:
-                return k
-    if t.side_mouth > 0:
-        h = t.side_mouth / 2
-        if abs(x - L / 2) < h and (y < 0 or y > W):
-            return 1 if y < 0 else 4
-    return -1
+    return table_geometry(params).in_pocket(x, y)
 
 
 def in_mouth(x: float, y: float, params: Params, tol: float = EDGE_TOLERANCE) -> bool:
     """Whether centre (x, y) hangs in a pocket's mouth: between the jaws (touching neither, to
     ``tol``), in front of the drop line."""
-    t, R = params.table, params.ball.radius
-    L, W = t.length, t.width
-    if in_pocket(x, y, params) >= 0:
-        return False
-    c = t.corner_mouth / math.sqrt(2)
-    h = t.side_mouth / 2
-    mouths = []  # (jaw, jaw, inside the channel)
-    if t.corner_mouth > 0:
-        for px, py in ((0, 0), (L, 0), (L, W), (0, W)):
-            u, w = abs(x - px), abs(y - py)
-            sx, sy = (1 if px == 0 else -1), (1 if py == 0 else -1)
-            jaws = ((px + sx * c, py), (px, py + sy * c))
-            mouths.append((jaws, u <= c + tol and w <= c + tol))
-    if t.side_mouth > 0:
-        for py in (0.0, W):
-            jaws = ((L / 2 - h, py), (L / 2 + h, py))
-            mouths.append((jaws, abs(x - L / 2) < h and -tol <= y <= W + tol))
-    for jaws, channel in mouths:
-        if channel and all(math.hypot(x - jx, y - jy) >= R - tol for jx, jy in jaws):
-            return True
-    return False
+    return table_geometry(params).in_mouth(x, y, tol)
 
 
 def format_state(balls: np.ndarray) -> str:

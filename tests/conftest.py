@@ -1,14 +1,17 @@
-"""Shared test setup: JAX on the CPU, and a persistent compilation cache of this test run only
-(commands that enable the cache must neither read nor fill the user's own cache); the fast
-parameters and the server factory of the app and browser tests."""
+"""Shared test setup: JAX on the CPU, and a persistent compilation cache in ``.jax-cache/`` of
+the checkout (ignored by git; tests neither read nor fill the user's own cache, and a second run
+reuses the first one's programs); the fast parameters and the server factory of the app and
+browser tests."""
 
 import os
-import tempfile
+from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-os.environ.setdefault("POOLBOT_JAX_CACHE", tempfile.mkdtemp(prefix="poolbot-test-jax-"))
+os.environ.setdefault("POOLBOT_JAX_CACHE", str(Path(__file__).resolve().parents[1] / ".jax-cache"))
+
+import physics  # noqa: E402, F401  (physics.jaxconfig: JAX configured before any test imports it)
 
 # Link timings short enough for tests; the protocol logic is the same at any timeout.
 FAST_SERIAL = {"receipt_timeout": 0.15, "attempts": 5, "photo_timeout": 0.3}

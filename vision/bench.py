@@ -120,9 +120,9 @@ def frames(folder: Path) -> dict:
 
 
 def main(args) -> int:
-    from app.cli import load_params
+    from physics.params import Params
 
-    params = load_params(args)
+    params = Params.from_args(args)
     out = {"rendered": rendered(params, args.photos, args.width, args.height, args.seed)}
     folder = Path(args.frames) if args.frames else default_frames()
     if folder.is_dir():

@@ -16,10 +16,9 @@ import numpy as np
 from physics import table_state
 from physics.errors import BadInput
 from physics.params import Params
-from physics.table_state import HINT_VISION
 from vision.balls import BallFit, find_balls
 from vision.identify import UNIDENTIFIABLE_COST, describe, identify, sample_balls
-from vision.table import TableView, find_table
+from vision.table import HINT_VISION, TableView, find_table
 
 LOW_CONFIDENCE = 0.3  # a ball identified with less confidence gets a warning
 
@@ -80,7 +79,7 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
     try:
         table_state.validate(balls, params)
     except BadInput as exc:
-        raise BadInput(exc.detail, exc.hint, "invalid_table_state") from None
+        raise BadInput(exc.detail, f"{exc.hint}; {HINT_VISION}", "invalid_table_state") from None
     return Detection(balls, confidence, warnings, view.corners, fits, numbers, view)
 
 

@@ -19,6 +19,7 @@ import math
 import cv2
 import numpy as np
 
+from physics.geometry import table_geometry
 from physics.params import Params
 from vision.camera import Pinhole, phone_pose
 
@@ -245,15 +246,7 @@ def _diamonds(img, cam: Pinhole, params: Params) -> None:
 
 
 def _pocket_centres(params: Params) -> list[tuple[float, float]]:
-    t = params.table
-    L, W = t.length, t.width
-    o, s = CORNER_POCKET_OFFSET, SIDE_POCKET_OFFSET
-    out = []
-    if t.corner_mouth > 0:
-        out += [(-o, -o), (L + o, -o), (L + o, W + o), (-o, W + o)]
-    if t.side_mouth > 0:
-        out += [(L / 2, -s), (L / 2, W + s)]
-    return out
+    return table_geometry(params).pocket_points(CORNER_POCKET_OFFSET, SIDE_POCKET_OFFSET)
 
 
 def _random_rotation(rng) -> np.ndarray:

@@ -25,8 +25,12 @@ import numpy as np
 
 from physics.errors import BadInput
 from physics.params import Params
-from physics.table_state import HINT_VISION
 from vision.camera import Pinhole, pose_from_homography
+
+HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
+    "check the lighting (no glare or deep shadows), remove obstructions (cue, hands) from the "
+    "camera's view, and take balls that are in view but off the table out of the picture"
+)
 
 SEARCH_SIZE = 640  # px, longer side of the image the cloth is segmented in
 HUE_TOLERANCE = 8  # OpenCV hue units (of 180) around the cloth's hue

@@ -1,7 +1,9 @@
 // <pool-table>: the table drawn to scale in SVG (table frame, metres; y drawn upwards), its
 // balls in colour with their numbers, and a plan on top: cue line, ghost ball, end-effector,
 // predicted paths of every moving ball, and the runners-up as faint cue lines. When new balls
-// arrive after the plan (the shot was played), the plan stays drawn, faded.
+// arrive after the plan (the shot was played), the plan stays drawn, faded. The geometry
+// (sizes, pockets, striker) is the server's (physics.geometry, in /api/status "table"): nothing
+// is drawn before it arrives.
 
 import { ballColour, ghostBall, isStripe } from "./balls.js";
 
@@ -20,8 +22,7 @@ function el(name, attrs = {}, parent = null) {
 class PoolTable extends HTMLElement {
   constructor() {
     super();
-    this.geometry = { length: 1.848, width: 0.921, ball_radius: 0.0286,
-                      corner_mouth: 0.1, side_mouth: 0.114 };
+    this.geometry = null;
     this.balls = null;
     this.plan = null;
   }
@@ -31,7 +32,7 @@ class PoolTable extends HTMLElement {
   }
 
   setGeometry(g) {
-    this.geometry = { ...this.geometry, ...g };
+    this.geometry = { ...(this.geometry || {}), ...g };
     this.render();
   }
 
@@ -64,7 +65,8 @@ class PoolTable extends HTMLElement {
 
   drawGantry(svg) {
     const g = el("g", { class: "gantry", transform: this.gantryTransform(this.gantry) }, svg);
-    el("line", { x1: 0, y1: 0, x2: -0.06, y2: 0, class: "gantry-body" }, g);
+    const back = this.geometry.striker_length;
+    el("line", { x1: 0, y1: 0, x2: -back, y2: 0, class: "gantry-body" }, g);
     el("circle", { r: 0.006, class: "gantry-tip" }, g);
   }
 
@@ -78,8 +80,9 @@ class PoolTable extends HTMLElement {
   py(y) { return this.geometry.width - y; }
 
   render() {
-    const { length: L, width: W, ball_radius: R } = this.geometry;
     this.innerHTML = "";
+    if (!this.geometry) return;
+    const { length: L, width: W, ball_radius: R } = this.geometry;
     const svg = el("svg", {
       viewBox: `${-RAIL} ${-RAIL} ${L + 2 * RAIL} ${W + 2 * RAIL}`,
       role: "img", "aria-label": "pool table", class: "table-svg",
@@ -97,18 +100,13 @@ class PoolTable extends HTMLElement {
   }
 
   drawPockets(svg) {
-    const { length: L, width: W, corner_mouth: wc, side_mouth: ws } = this.geometry;
-    const corners = [[0, 0], [L, 0], [L, W], [0, W]];
-    if (wc > 0) {
-      for (const [x, y] of corners) {
-        el("circle", { cx: this.px(x), cy: this.py(y), r: wc * 0.5, class: "pocket" }, svg);
-      }
-    }
-    if (ws > 0) {
-      for (const y of [0, W]) {
-        el("circle", { cx: this.px(L / 2), cy: this.py(y), r: ws * 0.45, class: "pocket" }, svg);
-      }
-    }
+    const { pockets, pocket_present: present, corner_mouth: wc, side_mouth: ws } = this.geometry;
+    pockets.forEach(([x, y], p) => {
+      if (!present[p]) return;
+      const side = p === 1 || p === 4; // pocket numbers of DESIGN.md
+      el("circle", { cx: this.px(x), cy: this.py(y), r: side ? ws * 0.45 : wc * 0.5,
+                     class: "pocket" }, svg);
+    });
   }
 
   drawBalls(svg, balls, R) {
@@ -174,7 +172,7 @@ class PoolTable extends HTMLElement {
                      class: "ghost-ball" }, layer);
     }
     // The end-effector: the striker tip and its body behind it along the shot line.
-    const back = this.geometry.striker_length || 0.12;
+    const back = this.geometry.striker_length;
     el("line", { x1: this.px(shot.x), y1: this.py(shot.y),
                  x2: this.px(shot.x - back * Math.cos(shot.angle)),
                  y2: this.py(shot.y - back * Math.sin(shot.angle)), class: "striker" }, layer);

@@ -14,6 +14,7 @@ import serial
 from firmware import protocol
 from firmware.config import DEFAULTS, make_config
 from firmware.host import HostRobot, PtyLink, config_from_params
+from physics.geometry import table_geometry
 from physics.params import Params
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -212,10 +213,11 @@ def test_bench_firmware_worst_case_within_the_motion_budget():
 
 def test_firmware_defaults_match_the_physics_parameters():
     params = Params()
-    assert DEFAULTS["x_range"] == tuple(params.machine.x_range)
-    assert DEFAULTS["y_range"] == tuple(params.machine.y_range)
+    limits = table_geometry(params)  # the machine limits derived from the default table
+    assert DEFAULTS["x_range"] == tuple(limits.x_range)
+    assert DEFAULTS["y_range"] == tuple(limits.y_range)
     assert tuple(map(tuple, DEFAULTS["park_positions"])) == tuple(
-        map(tuple, params.machine.park_positions)
+        map(tuple, limits.park_positions)
     )
     assert DEFAULTS["receipt_timeout"] == params.serial.receipt_timeout
     assert DEFAULTS["attempts"] == params.serial.attempts
@@ -227,4 +229,4 @@ def test_config_from_params_follows_the_parameters_file(tmp_path):
     config = config_from_params(Params.load(toml))
     assert config.receipt_timeout_us == 250_000 and config.attempts == 3
     assert config.park_positions == make_config().park_positions
-    assert math.isclose(config.x_range[1], Params().machine.x_range[1])
+    assert math.isclose(config.x_range[1], table_geometry(Params()).x_range[1])

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from physics import kernel  # noqa: F401  (enables float64)
+import physics  # noqa: F401  (configures JAX: float64)
 from physics.roots import quartic_first_contact
 
 TIME_TOL = 1e-9  # s: contact times agree with the sampled crossing to the sampling step's error

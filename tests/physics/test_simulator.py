@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import physics
-from physics import kernel
+from physics import sim
 from physics.bench import random_layout
 from physics.params import Params
 from physics.trace import energy, trace, trace_from
@@ -115,7 +115,7 @@ def test_rolling_cue_ball_follows_the_30_degree_rule():
     v_after = hit.v[0]
     expected = 5 / 7 * v_after + 2 / 7 * v_before
     rolls = next(e for e in events[i + 1 :] if e.kind == "transition" and e.balls == (0,))
-    assert rolls.mode[0] == kernel.ROLLING
+    assert rolls.mode[0] == sim.ROLLING
     got = rolls.v[0]
     assert math.degrees(math.atan2(got[1], got[0])) == pytest.approx(
         math.degrees(math.atan2(expected[1], expected[0])), abs=CUT_ANGLE_TOL_DEG
@@ -159,8 +159,8 @@ def test_pocket_takes_a_ball_unless_too_fast():
     # 7.5 m/s at the drop line is over v_sink: it rattles out of pocket 0 (and may drop later).
     assert out.pocket[1, 0] != 0
     events = trace(table(start), to_corner, 7.5, p)
-    drop = next(e for e in events if e.kind == "wall" and e.wall == kernel.N_LINES + 0)
-    assert drop.mode[0] != kernel.GONE
+    drop = next(e for e in events if e.kind == "wall" and e.wall == sim.N_LINES + 0)
+    assert drop.mode[0] != sim.GONE
 
 
 def test_side_pocket_and_its_jaw():
@@ -185,7 +185,7 @@ def test_no_overlap_no_tunnelling_energy_never_rises(seed):
         events = trace(balls, angle, speed, p)
         e_prev = math.inf
         for ev in events:
-            on = ev.mode != kernel.GONE
+            on = ev.mode != sim.GONE
             pts = ev.r[on]
             d = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
             d[np.diag_indices(len(pts))] = np.inf
@@ -236,7 +236,7 @@ def test_a_ball_sliding_along_a_held_one_comes_to_rest():
     assert len(events) <= PRESSED_EVENTS_MAX
     e_prev = math.inf
     for ev in events:
-        pts = ev.r[ev.mode != kernel.GONE]
+        pts = ev.r[ev.mode != sim.GONE]
         gaps = np.linalg.norm(pts[:, None] - pts[None], axis=-1) + np.eye(len(pts))
         assert gaps.min() >= 2 * R - OVERLAP_TOL
         e_now = energy(ev)

@@ -1,0 +1,216 @@
+"""What an event does to a shot: ``apply_event`` dispatches on its kind to a small function per
+kind (a mode change, a cushion / pocket / jaw, a ball–ball contact), each giving the new
+velocities, slips and vertical spins of the balls involved; then the modes, the shot's record
+(pockets, first contact, cushion after contact) and the re-solved event times.
+
+Collisions go through the chosen model's responses (``physics.sim.collisions``). Around them
+sit the rules that keep an impulse model of balls pressed together finite (below): they are the
+event scheme's, not a collision model's, and apply to every model.
+
+A pocket takes a ball whose centre crosses its drop line at most ``v_sink`` fast; a faster one
+bounces back off the pocket's back.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from physics.roots import INF
+from physics.sim.collisions import MODELS
+from physics.sim.events import rail_in_mouth, refresh
+from physics.sim.motion import mode_of, norm, settle, slip_after, spin, unit
+from physics.sim.state import (
+    GONE,
+    KIND_PAIR,
+    KIND_TRANSITION,
+    KIND_WALL,
+    N_DROPS,
+    N_JAWS,
+    N_LINES,
+    PAIR_I,
+    PAIR_J,
+    SLIDING,
+    Consts,
+    State,
+)
+
+# Collisions of a ball again within this time of its last one are elastic (the "TC model" of
+# granular event-driven simulation): it stops inelastic collapse, an endless geometric series of
+# ever closer contacts of balls pressed together by friction, and never adds energy.
+T_COLLAPSE = 1e-3  # s
+# Two rolling balls pressed together (one pushing the other) meet again and again, ever closer
+# in time, in an impulse model. Below V_PRESS of approach speed, the slower ball, if it creeps
+# slower than V_CREEP (it would stop within 2 mm anyway), stops, and the other bounces off it.
+V_PRESS = 5e-3  # m/s
+V_CREEP = 2e-2  # m/s
+V_WEDGE = 5e-2  # m/s: see _pressed (a ball this slow stops within 13 mm anyway)
+
+
+def _transition(s: State, a):
+    """Ball ``a``'s mode change: its slip ends (rolling) or it stops. New ``(v, u)``."""
+    was_sliding = s.mode[a] == SLIDING
+    va = jnp.where(was_sliding, s.v[a], 0.0)
+    return s.v.at[a].set(va), s.u.at[a].set(0.0)
+
+
+def _collide_pair(k: Consts, s: State, a, b, recent):
+    """Balls ``a`` and ``b`` in contact, through the model's ``ball_ball``: new ``(v, u, w_z)``;
+    restitution 1 for a ``recent`` repeat (``T_COLLAPSE``)."""
+    model = MODELS[k.model]
+    v, u = s.v, s.u
+    n = unit(s.r[b] - s.r[a])
+    e = jnp.where(recent, 1.0, k.e_ball)
+    wa, wb = spin(v[a], u[a], s.w_z[a], k.R), spin(v[b], u[b], s.w_z[b], k.R)
+    va2, wa2, vb2, wb2 = model.ball_ball(k.replace(e_ball=e), v[a], wa, v[b], wb, n)
+    ua2 = slip_after(u[a], v[a], wa, va2, wa2, k.R)
+    ub2 = slip_after(u[b], v[b], wb, vb2, wb2, k.R)
+    return (
+        v.at[a].set(va2).at[b].set(vb2),
+        u.at[a].set(ua2).at[b].set(ub2),
+        s.w_z.at[a].set(wa2[2]).at[b].set(wb2[2]),
+    )
+
+
+def _pressed(k: Consts, s: State, a, b, recent, v_p, u_p):
+    """The rules for balls pressed together, applied over the collision ``(v_p, u_p)``.
+
+    - Resting contact: a creeping ball pressed by another at walking pace stops, and the other
+      bounces off it (``V_PRESS``, ``V_CREEP``).
+    - Pressed again within ``T_COLLAPSE`` with neither creeping (a sliding ball driven by its
+      slip into one it grazes): the impulse model has nothing to part them, so they part at
+      ``V_PRESS``, the energy that costs taken from their tangential relative motion (total
+      energy unchanged). Without enough tangential motion, and after a hold that recurs (a ball
+      sliding along one that stopped), their slips end at once, as sliding would end them.
+    - Held again within ``T_COLLAPSE`` while slower than ``V_WEDGE``: a ball wedged between held
+      ones (it would bounce to and fro between them, thousands of times in no time) stops too.
+    """
+    v, u = s.v, s.u
+    pair = jnp.stack([a, b])
+    n = unit(s.r[b] - s.r[a])
+    vn = jnp.dot(v[a] - v[b], n)
+    e = jnp.where(recent, 1.0, k.e_ball)
+    speed_a, speed_b = norm(v[a]), norm(v[b])
+    pressed = vn < V_PRESS
+    hold_b = pressed & (speed_b < V_CREEP) & (speed_b <= speed_a)
+    hold_a = pressed & (speed_a < V_CREEP) & (speed_a < speed_b)
+    rebound = (1.0 + e) * jnp.maximum(vn, 0.0) * n
+    v_hb = v.at[a].add(-rebound).at[b].set(0.0)
+    u_hb = u.at[a].add(-rebound).at[b].set(0.0)
+    v_ha = v.at[b].add(rebound).at[a].set(0.0)
+    u_ha = u.at[b].add(rebound).at[a].set(0.0)
+    t_hat = jnp.stack([-n[1], n[0]])
+    vt = jnp.dot(v[a] - v[b], t_hat)
+    dke = 0.25 * (V_PRESS * V_PRESS - vn * vn)  # per unit mass, for equal masses
+    disc = vt * vt - 4.0 * dke
+    jn = 0.5 * (vn + V_PRESS)
+    jt = 0.5 * (vt - jnp.sign(vt) * jnp.sqrt(jnp.maximum(disc, 0.0)))
+    glide = pressed & recent & ~hold_a & ~hold_b & (disc >= 0)
+    dv = jn * n + jt * t_hat
+    v_g, u_g = v.at[a].add(-dv).at[b].add(dv), u.at[a].add(-dv).at[b].add(dv)
+    v_p = jnp.where(hold_b, v_hb, jnp.where(hold_a, v_ha, v_p))
+    u_p = jnp.where(hold_b, u_hb, jnp.where(hold_a, u_ha, u_p))
+    v_p = jnp.where(glide, v_g, v_p)
+    u_p = jnp.where(glide, u_g, u_p)
+    wedged = (hold_a | hold_b) & recent & (jnp.maximum(speed_a, speed_b) < V_WEDGE)
+    snap = pressed & recent & ~glide
+    v_p = jnp.where(snap, v_p.at[pair].add(-(2.0 / 7.0) * u_p[pair]), v_p)
+    u_p = jnp.where(snap, u_p.at[pair].set(0.0), u_p)
+    v_p = jnp.where(wedged, v_p.at[pair].set(0.0), v_p)
+    u_p = jnp.where(wedged, u_p.at[pair].set(0.0), u_p)
+    return v_p, u_p
+
+
+def _pair_contact(k: Consts, s: State, a, b):
+    """A ball–ball contact of ``a`` and ``b``: new ``(v, u, w_z)``."""
+    recent = (s.t - s.last_hit[a] < T_COLLAPSE) | (s.t - s.last_hit[b] < T_COLLAPSE)
+    v_p, u_p, wz_p = _collide_pair(k, s, a, b, recent)
+    v_p, u_p = _pressed(k, s, a, b, recent, v_p, u_p)
+    return v_p, u_p, wz_p
+
+
+class _Wall:
+    """What ball ``a``'s wall event is: its code split into line / drop line / jaw."""
+
+    def __init__(self, k: Consts, s: State, a):
+        code = s.wall_kind[a]
+        self.is_line = code < N_LINES
+        self.is_drop = (code >= N_LINES) & (code < N_LINES + N_DROPS)
+        self.is_jaw = code >= N_LINES + N_DROPS
+        self.line = jnp.clip(code, 0, N_LINES - 1)
+        self.drop = jnp.clip(code - N_LINES, 0, N_DROPS - 1)
+        self.jaw = jnp.clip(code - N_LINES - N_DROPS, 0, N_JAWS - 1)
+        s_rail = jnp.where(self.line % 2 == 0, s.r[a, 0], s.r[a, 1])
+        self.mouth = self.is_line & rail_in_mouth(k, self.line, s_rail)
+        self.normal = jnp.where(
+            self.is_line, k.line_n[self.line],
+            jnp.where(self.is_drop, k.drop_n[self.drop], unit(s.r[a] - k.jaws[self.jaw])),
+        )  # fmt: skip
+        self.sinks = self.is_drop & (norm(s.v[a]) <= k.v_sink)
+        self.bounces = (self.is_line & ~self.mouth) | self.is_jaw | (self.is_drop & ~self.sinks)
+
+
+def _wall_contact(k: Consts, s: State, a, wall: _Wall):
+    """Ball ``a`` at a cushion line (a bounce, or nothing in a mouth), a drop line (it sinks, or
+    rattles back off the pocket's back) or a jaw (a bounce): new ``(v, u, w_z)``."""
+    w = spin(s.v[a], s.u[a], s.w_z[a], k.R)
+    vb, wb = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal)
+    ub = slip_after(s.u[a], s.v[a], w, vb, wb, k.R)
+    vb = jnp.where(wall.bounces, vb, jnp.where(wall.sinks, 0.0, s.v[a]))
+    ub = jnp.where(wall.bounces, ub, jnp.where(wall.sinks, 0.0, s.u[a]))
+    wz = jnp.where(wall.bounces, wb[2], jnp.where(wall.sinks, 0.0, s.w_z[a]))
+    return s.v.at[a].set(vb), s.u.at[a].set(ub), s.w_z.at[a].set(wz)
+
+
+def apply_event(k: Consts, s: State, kind, index) -> State:
+    """Apply the event ``(kind, index)`` at the current time; re-solve what it changed.
+
+    Every kind is computed and the one that happened selected (the shot is traced once for all
+    kinds). A *recheck* (a lower bound come due) changes nothing but the re-solved times.
+    """
+    a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
+    b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
+    pair = jnp.stack([a, b])
+    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
+                        (kind == KIND_WALL) & s.wall_bound[a])  # fmt: skip
+
+    v_t, u_t = _transition(s, a)
+    v_p, u_p, wz_p = _pair_contact(k, s, a, b)
+    wall = _Wall(k, s, a)
+    v_w, u_w, wz_w = _wall_contact(k, s, a, wall)
+
+    is_t, is_w, is_p = kind == KIND_TRANSITION, kind == KIND_WALL, kind == KIND_PAIR
+    is_w, is_p = is_w & ~recheck, is_p & ~recheck
+    v_w = jnp.where(recheck, s.v, v_w)
+    u_w = jnp.where(recheck, s.u, u_w)
+    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, s.v)))
+    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, s.u)))
+    w_z = jnp.where(is_w, wz_w, jnp.where(is_p, wz_p, s.w_z))
+    return _record(k, s, kind, index, a, b, pair, recheck, is_w, is_p, wall, v, u, w_z)
+
+
+def _record(k: Consts, s: State, kind, index, a, b, pair, recheck, is_w, is_p, wall, v, u, w_z):
+    """The new motion into the state: settled slips and modes of the event's balls, the shot's
+    record, and their events re-solved."""
+    # Only the balls of this event change: settling or re-moding any other ball here would leave
+    # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
+    vs, us = settle(v[pair], u[pair])
+    v, u = v.at[pair].set(vs), u.at[pair].set(us)
+    present = s.mode != GONE
+    gone = is_w & wall.sinks
+    present = present.at[a].set(present[a] & ~gone)
+    pocket = s.pocket.at[a].set(jnp.where(gone, wall.drop, s.pocket[a]))
+    mode = s.mode.at[pair].set(mode_of(v[pair], u[pair], present[pair]))
+
+    last_hit = jnp.where(is_p, s.last_hit.at[a].set(s.t).at[b].set(s.t), s.last_hit)
+    cue_hit = is_p & (a == 0) & (s.first_contact < 0)
+    first = jnp.where(cue_hit, b, s.first_contact)
+    cushion = s.cushion_after | (is_w & (wall.bounces & ~wall.is_drop) & (s.first_contact >= 0))
+    s = s._replace(
+        v=v, u=u, w_z=w_z, mode=mode, pocket=pocket, first_contact=first, cushion_after=cushion,
+        last_hit=last_hit, events=s.events + 1,
+    )  # fmt: skip
+    # A pair event touches two balls; a single-ball event re-solves that ball only.
+    s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
+    force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
+    force_jaws = recheck & (kind == KIND_WALL)
+    return refresh(k, s, pair, force_pair, force_jaws)

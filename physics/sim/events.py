@@ -1,0 +1,224 @@
+"""Event times: when each ball next changes mode, meets a cushion line, a drop line or a jaw,
+and when each pair of balls next touches, and the re-solving of the cached times an event
+changed (``refresh``).
+
+Between events each centre follows its parabola exactly, so every event time is solved in closed
+form or bracketed to float64 precision (``physics.roots``). After an event only what changed is
+re-solved: the events of the one or two balls involved (their 15 pairs each, their cushions and
+jaws). Every other cached time stays valid, because the other parabolas did not change. Pair and
+jaw contacts are first screened exactly (``_chord_screen``); the ``EXACT_CONTACTS`` earliest are
+solved exactly, any other keeps a marked lower bound and is solved when that time comes (a
+"recheck" event).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from physics.roots import INF, quadratic_first_crossing, quartic_first_contact
+from physics.sim.motion import accelerations, norm, transition_delay
+from physics.sim.state import (
+    GONE,
+    N_BALLS,
+    N_DROPS,
+    N_LINES,
+    PAIR_I,
+    PAIR_INDEX,
+    PAIR_J,
+    PAIRS_OF,
+    ROLLING,
+    SLIDING,
+    Consts,
+    State,
+)
+
+TOUCH_TOL = 1e-9  # m: bodies this close count as touching
+LINE_TOL = 1e-10  # m: a centre this close to a line is on it
+T_MIN = 1e-12  # s: roots closer than this to now are the contact just handled
+EXACT_CONTACTS = 2  # contacts solved exactly per event; the rest of those possible wait
+
+
+def rail_in_mouth(k: Consts, line, s):
+    """Whether rail coordinate ``s`` along cushion line ``line`` lies in a pocket mouth."""
+    length = jnp.where(line % 2 == 0, k.L, k.W)
+    corner = (s < k.corner_cut) | (s > length - k.corner_cut)
+    side = (line % 2 == 0) & (jnp.abs(s - 0.5 * k.L) < k.side_half)
+    return corner | side
+
+
+def in_mouth_region(k: Consts, r):
+    """Whether a centre is on or past a cushion line: only then can it reach a jaw."""
+    d0 = k.line_n @ r - k.line_o
+    return jnp.any(d0 < LINE_TOL)
+
+
+def nearest_jaws(k: Consts, r):
+    """Jaw indices (2,) of the pocket nearest to centre ``r``."""
+    return 2 * jnp.argmin(norm(k.pockets - r)) + jnp.arange(2)
+
+
+def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
+    """Next cushion-line, drop-line or jaw event of one ball: ``(delay, code, bound)``.
+
+    ``t_jaw`` (2,): contact delays with the jaws of the nearest pocket, solved with the pairs
+    (``contact_delays``); ``jaw_bound`` (2,) marks a delay that is only a lower bound.
+    """
+    moving = (mode == ROLLING) | (mode == SLIDING)
+    # Lines: cushions (0-3) and pocket drop lines (4-9).
+    n = jnp.concatenate([k.line_n, k.drop_n])
+    o = jnp.concatenate([k.line_o, k.drop_o])
+    d0 = n @ r - o
+    dv = n @ v
+    da = n @ a
+    t_line = quadratic_first_crossing(d0, dv, da, horizon, T_MIN)
+    # A centre on a cushion line heading out: a bounce now, unless it is entering a mouth.
+    s0 = jnp.where(jnp.arange(4) % 2 == 0, r[0], r[1])
+    on_line = (jnp.abs(d0[:4]) <= LINE_TOL) & (dv[:4] < 0)
+    bounce_now = on_line & ~rail_in_mouth(k, jnp.arange(4), s0)
+    t_line = t_line.at[:4].set(jnp.where(bounce_now, 0.0, t_line[:4]))
+    on_drop = (jnp.abs(d0[4:]) <= LINE_TOL) & (dv[4:] < 0)
+    t_line = t_line.at[4:].set(jnp.where(on_drop, 0.0, t_line[4:]))
+    t_line = t_line.at[4:].set(jnp.where(k.drop_on, t_line[4:], INF))
+    times = jnp.concatenate([t_line, t_jaw])
+    codes = jnp.concatenate([jnp.arange(N_LINES + N_DROPS), N_LINES + N_DROPS + nearest_jaws(k, r)])
+    bound = jnp.concatenate([jnp.zeros(N_LINES + N_DROPS, bool), jaw_bound])
+    best = jnp.argmin(times)
+    delay = jnp.where(moving, times[best], INF)
+    return delay, codes[best], bound[best]
+
+
+def _chord_screen(p0, p1, p2, dist, horizon):
+    """Exact "no contact in [0, H]" test and a lower bound on the contact time.
+
+    The relative path ``p0 + p1 t + p2 t²`` stays within ``|p2| H² / 4`` of its chord, so it can
+    only come within ``dist`` of the origin if the chord does within ``dist + |p2| H² / 4``.
+    """
+    h = jnp.where(jnp.isfinite(horizon), horizon, 0.0)
+    end = p0 + p1 * h[..., None] + p2 * (h * h)[..., None]
+    seg = end - p0
+    seg2 = jnp.sum(seg * seg, -1)
+    lam = jnp.clip(-jnp.sum(p0 * seg, -1) / jnp.where(seg2 > 0, seg2, 1.0), 0.0, 1.0)
+    closest = p0 + seg * lam[..., None]
+    reach = dist + norm(p2) * h * h / 4.0 + TOUCH_TOL
+    possible = jnp.sum(closest * closest, -1) <= reach * reach
+    # Lower bound: the gap closes at most at |p1| + 2|p2| t.
+    d0 = norm(p0)
+    gap = jnp.maximum(d0 - dist, 0.0)
+    b, a = norm(p1), norm(p2)
+    t_lb = 2.0 * gap / (b + jnp.sqrt(b * b + 4.0 * a * gap) + 1e-300)
+    # A second exact test and bound: the distance is at least the projection on the first line of
+    # centres, d0 + ṙ t + q t². It matters for bodies touching now and moving apart, which the
+    # bound above puts at 0: they cannot meet before that projection falls back to ``dist``.
+    n0 = p0 / jnp.where(d0 > 0, d0, 1.0)[..., None]
+    rdot = jnp.sum(n0 * p1, -1)
+    q = jnp.sum(n0 * p2, -1)
+    closing_now = (d0 - dist <= TOUCH_TOL) & (rdot <= 0)
+    t_proj = jnp.where(
+        closing_now, 0.0, quadratic_first_crossing(d0 - dist, rdot, 2.0 * q, h, 0.0)
+    )
+    possible = possible & jnp.isfinite(t_proj)
+    return possible, jnp.minimum(jnp.maximum(t_lb, jnp.where(possible, t_proj, 0.0)), h)
+
+
+def _smallest(x, count: int):
+    """Indices of the ``count`` smallest entries of ``x`` (1-D), by repeated argmin: on the CPU
+    this is several times faster than ``lax.top_k`` for a few of a few dozen."""
+    ids = jnp.arange(x.shape[-1])
+    picks = []
+    for _ in range(count):
+        i = jnp.argmin(x)
+        picks.append(i)
+        x = jnp.where(ids == i, INF, x)
+    return jnp.stack(picks)
+
+
+def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, force):
+    """Delays of the pair contacts ``pidx`` (M,) and of the jaws of ``balls`` (2,).
+
+    Every candidate is screened exactly (``_chord_screen``); the ``EXACT_CONTACTS`` with the
+    earliest lower bounds are solved exactly, any other candidate that passed keeps its lower
+    bound, marked, and is solved when that time comes (a "recheck" event, no collision).
+    Returns ``(t_pairs (M,), bound_pairs (M,), t_jaws (2, 2), bound_jaws (2, 2))``.
+    """
+    i = jnp.asarray(PAIR_I)[pidx]
+    j = jnp.asarray(PAIR_J)[pidx]
+    moving = (s.mode == ROLLING) | (s.mode == SLIDING)
+    valid_pair = (s.mode[i] != GONE) & (s.mode[j] != GONE) & (moving[i] | moving[j]) & keep_pair
+    jaw_ids = jax.vmap(lambda r: nearest_jaws(k, r))(s.r[balls])  # (2, 2)
+    jaw_pts = k.jaws[jaw_ids].reshape(-1, 2)
+    owner = jnp.repeat(balls, 2)
+    near_mouth = jax.vmap(lambda r: in_mouth_region(k, r))(s.r[owner])
+    valid_jaw = (
+        moving[owner] & near_mouth & jnp.repeat(k.drop_on[jaw_ids[:, 0] // 2] & keep_ball, 2)
+    )
+    p0 = jnp.concatenate([s.r[j] - s.r[i], s.r[owner] - jaw_pts])
+    p1 = jnp.concatenate([s.v[j] - s.v[i], s.v[owner]])
+    p2 = jnp.concatenate([0.5 * (a_v[j] - a_v[i]), 0.5 * a_v[owner]])
+    dist = jnp.concatenate([jnp.full(i.shape, 2.0 * k.R), jnp.full(owner.shape, k.R)])
+    horizon = jnp.concatenate(
+        [jnp.minimum(s.t_trans[i], s.t_trans[j]), s.t_trans[owner]]
+    ) - s.t
+    valid = jnp.concatenate([valid_pair, valid_jaw])
+    possible, t_lb = _chord_screen(p0, p1, p2, dist, horizon)
+    possible = possible & valid & (horizon > 0)
+    # A candidate whose bound has come due (``force``) is solved now, whatever the others' bounds:
+    # among equal bounds it might lose again and again.
+    pick = _smallest(jnp.where(possible, jnp.where(force, -1.0, t_lb), INF), EXACT_CONTACTS)
+    t_exact = quartic_first_contact(
+        p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick], TOUCH_TOL
+    )
+    chosen = jnp.zeros(possible.shape, bool).at[pick].set(possible[pick])
+    t = jnp.where(possible, t_lb, INF).at[pick].set(jnp.where(possible[pick], t_exact, INF))
+    bound = possible & ~chosen
+    m = i.shape[0]
+    return t[:m], bound[:m], t[m:].reshape(2, 2), bound[m:].reshape(2, 2)
+
+
+def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False) -> State:
+    """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs.
+
+    ``force_pair`` (a pair index) or ``force_jaws`` (the jaws of ``balls[0]``): a lower bound that
+    has come due, to be solved exactly in this refresh."""
+    a_v, _ = accelerations(k, s.v, s.u, s.mode)
+    t_trans = s.t_trans.at[balls].set(
+        s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls])
+    )
+    s = s._replace(t_trans=t_trans)
+    # Each candidate once: a single-ball event names its ball twice, and a pair event's pair is
+    # among the pairs of both its balls. Duplicates would waste exact solves and make the scatter
+    # below pick between differing copies.
+    pidx = jnp.asarray(PAIRS_OF)[balls].reshape(-1)
+    dup = balls[0] == balls[1]
+    ab = jnp.asarray(PAIR_INDEX)[balls[0], balls[1]]
+    n_of = N_BALLS - 1
+    keep_pair = jnp.concatenate([jnp.ones(n_of, bool), ~dup & (pidx[n_of:] != ab)])
+    keep_ball = jnp.stack([jnp.array(True), ~dup])
+    force = jnp.concatenate([pidx == force_pair, jnp.stack([force_jaws, force_jaws]),
+                             jnp.zeros(2, bool)])
+    t_pairs, bound_pairs, t_jaws, bound_jaws = contact_delays(
+        k, s, a_v, pidx, balls, keep_pair, keep_ball, force
+    )
+    horizon = s.t_trans[balls] - s.t
+    delay, code, wall_bound = jax.vmap(
+        lambda r, v, a, m, h, tj, bj: wall_event(k, r, v, a, m, h, tj, bj)
+    )(s.r[balls], s.v[balls], a_v[balls], s.mode[balls], horizon, t_jaws, bound_jaws)
+    prow = jnp.where(keep_pair, pidx, len(PAIR_I))  # out of range: dropped
+    brow = jnp.where(keep_ball, balls, N_BALLS)
+    return s._replace(
+        t_wall=s.t_wall.at[brow].set(s.t + delay, mode="drop"),
+        wall_kind=s.wall_kind.at[brow].set(code, mode="drop"),
+        wall_bound=s.wall_bound.at[brow].set(wall_bound, mode="drop"),
+        t_pair=s.t_pair.at[prow].set(s.t + t_pairs, mode="drop"),
+        pair_bound=s.pair_bound.at[prow].set(bound_pairs, mode="drop"),
+    )
+
+
+def next_event(s: State):
+    """``(time, kind, index)`` of the earliest pending event."""
+    cands = jnp.stack([jnp.min(s.t_trans), jnp.min(s.t_wall), jnp.min(s.t_pair)])
+    kind = jnp.argmin(cands)
+    index = jnp.stack([jnp.argmin(s.t_trans), jnp.argmin(s.t_wall), jnp.argmin(s.t_pair)])[kind]
+    return cands[kind], kind, index
+
+
