@@ -33,9 +33,7 @@ import numpy as np
 
 from physics.params import Params
 
-N_POCKETS = 6
 CORNERS = (0, 2, 3, 5)
-SIDES = (1, 4)
 EDGE_TOLERANCE = 0.001  # m: a detected centre may sit this far past a cushion line / jaw
 
 
