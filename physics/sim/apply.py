@@ -185,12 +185,18 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, s.v)))
     u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, s.u)))
     w_z = jnp.where(is_w, wz_w, jnp.where(is_p, wz_p, s.w_z))
-    return _record(k, s, kind, index, a, b, pair, recheck, is_w, is_p, wall, v, u, w_z)
+    s = _record(s, pair, is_w, is_p, wall, v, u, w_z)
+    # A pair event touches two balls; a single-ball event re-solves that ball only.
+    s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
+    force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
+    force_jaws = recheck & (kind == KIND_WALL)
+    return refresh(k, s, pair, force_pair, force_jaws)
 
 
-def _record(k: Consts, s: State, kind, index, a, b, pair, recheck, is_w, is_p, wall, v, u, w_z):
-    """The new motion into the state: settled slips and modes of the event's balls, the shot's
-    record, and their events re-solved."""
+def _record(s: State, pair, is_w, is_p, wall: _Wall, v, u, w_z) -> State:
+    """The event's new motion ``(v, u, w_z)`` into the state: settled slips and modes of its
+    balls ``pair`` (2,), and the shot's record (pockets, first contact, cushion after it)."""
+    a, b = pair[0], pair[1]
     # Only the balls of this event change: settling or re-moding any other ball here would leave
     # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
     vs, us = settle(v[pair], u[pair])
@@ -205,12 +211,7 @@ def _record(k: Consts, s: State, kind, index, a, b, pair, recheck, is_w, is_p, w
     cue_hit = is_p & (a == 0) & (s.first_contact < 0)
     first = jnp.where(cue_hit, b, s.first_contact)
     cushion = s.cushion_after | (is_w & (wall.bounces & ~wall.is_drop) & (s.first_contact >= 0))
-    s = s._replace(
+    return s._replace(
         v=v, u=u, w_z=w_z, mode=mode, pocket=pocket, first_contact=first, cushion_after=cushion,
         last_hit=last_hit, events=s.events + 1,
     )  # fmt: skip
-    # A pair event touches two balls; a single-ball event re-solves that ball only.
-    s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
-    force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
-    force_jaws = recheck & (kind == KIND_WALL)
-    return refresh(k, s, pair, force_pair, force_jaws)
