@@ -133,7 +133,9 @@ def compare(ours, ref: dict, pick: np.ndarray) -> dict:
 
 def main(args) -> int:
     import physics
+    from physics.jaxconfig import disable_compilation_cache
 
+    disable_compilation_cache()  # the compile figure is a compile, not a cache read
     params = Params.from_args(args)
     if args.pooltool:
         # pooltool sinks a ball at any speed: take poolbot's rattle-out out of the comparison.

@@ -63,3 +63,11 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> None:
         return
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_S)
+
+
+def disable_compilation_cache() -> None:
+    """Compile afresh in this process (for a benchmark's compile time): the persistent cache
+    is neither read nor written."""
+    import jax
+
+    jax.config.update("jax_enable_compilation_cache", False)
