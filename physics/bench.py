@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from physics.errors import BadInput
+from physics.geometry import table_geometry
 from physics.layouts import random_layout
 from physics.params import Params
 
@@ -74,7 +75,9 @@ def run_pooltool(python: str, balls, angles, speeds, params: Params) -> dict:
         "ball": {"radius": params.ball.radius, "mass": params.ball.mass},
         "physics": {f: getattr(params.physics, f) for f in (
             "sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
-            "gravity")},
+            "gravity", "spinning_friction")},
+        # The driver cannot import poolbot: the derived geometry travels with the request.
+        "geometry": {"pockets": table_geometry(params).pockets.tolist()},
     }  # fmt: skip
     try:
         proc = subprocess.run(
@@ -115,9 +118,10 @@ def compare(ours, ref: dict, pick: np.ndarray) -> dict:
 
 def main(args) -> int:
     import physics
-    from app.cli import load_params
+    from physics.jaxconfig import disable_compilation_cache
 
-    params = load_params(args)
+    disable_compilation_cache()  # the compile figure is a compile, not a cache read
+    params = Params.from_args(args)
     if args.pooltool:
         # pooltool sinks a ball at any speed: take poolbot's rattle-out out of the comparison.
         params = params.with_values({"physics": {"sink_speed": 1e3}})

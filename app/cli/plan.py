@@ -33,9 +33,7 @@ def run(args) -> int:
     from physics.planner import plan
 
     params = load_params(args)
-    from app.server.settings import enable_jax_cache
 
-    enable_jax_cache()  # shared with ``poolbot serve``: a later run starts warm
     balls, warnings = read_file(args.source, params)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)

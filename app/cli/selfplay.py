@@ -35,9 +35,7 @@ def run(args) -> int:
 
     if args.racks < 1:
         raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
-    from app.server.settings import enable_jax_cache
 
-    enable_jax_cache()  # shared with ``poolbot serve``: a later run starts warm
     params = load_params(args)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None

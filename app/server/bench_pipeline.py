@@ -43,11 +43,12 @@ def register(parser) -> None:
 
 def main(args) -> int:
     from app.server.services import Services
-    from app.server.settings import load_params, make_settings
+    from app.server.settings import make_settings
+    from physics.params import Params
 
     if args.runs < 1:
         raise BadInput(f"--runs {args.runs}: at least one run is needed", hint="--runs 3")
-    params = load_params(args.params)
+    params = Params.from_args(args)
     with tempfile.TemporaryDirectory(prefix="poolbot-bench-") as data:
         settings = make_settings(data_dir=data, params=params, seed=args.seed)
         t0 = time.perf_counter()

@@ -17,7 +17,7 @@ from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
-from app.server.settings import Settings, enable_jax_cache
+from app.server.settings import Settings
 from app.server.stages import PlannerStage, VisionStage
 from app.server.storage import RunStore
 
@@ -52,7 +52,6 @@ class Services:
         return self
 
     def _start(self) -> None:
-        enable_jax_cache()  # before anything is compiled
         url = self.settings.serial
         if self.settings.virtual:
             from app.robot.virtual_robot import VirtualRobot
@@ -113,6 +112,8 @@ class Services:
         self.store.close()
 
     def status(self) -> dict:
+        from physics import geometry
+
         p = self.pipeline
         return {
             "links": {
@@ -131,11 +132,5 @@ class Services:
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
             "run_folder": str(self.store.root),
-            "table": {
-                "length": self.params.table.length,
-                "width": self.params.table.width,
-                "ball_radius": self.params.ball.radius,
-                "corner_mouth": self.params.table.corner_mouth,
-                "side_mouth": self.params.table.side_mouth,
-            },
+            "table": geometry.describe(self.params),  # what the dashboard draws
         }

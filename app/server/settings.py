@@ -1,11 +1,9 @@
 """The settings, and the one place the PC controller (``app/``) reads the process environment.
 
 What it reads from outside the command line, and where that lands:
-- ``POOLBOT_<SECTION>_<KEY>`` (and the ``--params`` file): :func:`load_params`, for every command
-  and the server (``physics.params.Params.load`` applies them over the defaults);
-- ``POOLBOT_JAX_CACHE``: :func:`enable_jax_cache`, the persistent JAX compilation cache of
-  ``physics.simulator`` (default ``~/.cache/poolbot-jax``), one for the server and the command
-  line, so that a restart or a later ``poolbot plan`` loads the compiled planner from disk;
+- ``POOLBOT_<SECTION>_<KEY>`` (and the ``--params`` file) are ``physics.params.Params``'s
+  (``Params.from_args`` / ``Params.load``), and ``POOLBOT_JAX_CACHE`` (the persistent compile
+  cache, shared by the server and the command line) is ``physics.jaxconfig``'s;
 - ``POOLBOT_TOKEN`` and ``POOLBOT_DATA``: :func:`make_settings`, the server's access token and data
   folder when ``--token`` / ``--data`` are not given.
 (The simulator's ``POOLBOT_SIM_DEVICES`` and the vision benchmark's ``POOLBOT_FRAMES`` belong to
@@ -60,18 +58,6 @@ class Settings:
     @property
     def upload_limit(self) -> int:
         return self.params.serial.upload_limit
-
-
-def load_params(path: str | os.PathLike | None = None) -> Params:
-    """The parameters: defaults, then the TOML file at ``path``, then ``POOLBOT_*`` variables."""
-    return Params.load(path)
-
-
-def enable_jax_cache() -> None:
-    """Switch on JAX's persistent compilation cache (``POOLBOT_JAX_CACHE`` or its default)."""
-    from physics.simulator import enable_compilation_cache
-
-    enable_compilation_cache()
 
 
 def is_loopback(host: str) -> bool:

@@ -6,9 +6,8 @@ downscaled photo with the detections drawn on it (the dashboard's "last photo").
 big batch computation that already uses every core), warmed at start so the first shot is fast.
 
 Warm-up: one plan is made on the table, which compiles every kernel a real plan will use, or
-loads it from JAX's persistent compilation cache, which the services switch on first
-(:func:`app.server.settings.enable_jax_cache`, shared with ``poolbot plan``), so that a restarted
-server does not compile the planner again.
+loads it from JAX's persistent compilation cache (``physics.jaxconfig``, shared with ``poolbot
+plan``), so that a restarted server does not compile the planner again.
 """
 
 from __future__ import annotations
