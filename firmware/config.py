@@ -43,6 +43,7 @@ DEFAULTS = {
     "attempts": 5,  # 55s sent before giving up (physics Serial)
     "shot_timeout": 90.0,  # s to wait for the shot after the receipt (seed §10.1 total budget)
     "frame_timeout": 0.2,  # s a partial shot frame may wait for its remaining bytes
+    "protocol": 2,  # highest protocol version announced: 2 (framed, negotiated) or 1 (seed only)
     "cooldown": 1.0,  # s after cancel during which commands are ignored (seed §8.1.3)
     "debounce": 0.01,  # s a button must read pressed (then released) to count
     "check_period": 0.02,  # s between flag checks: presses within one check are simultaneous
@@ -137,6 +138,10 @@ class Config:
         self.attempts = attempts
         self.shot_timeout_us = _us(_number(values, "shot_timeout"))
         self.frame_timeout_us = _us(_number(values, "frame_timeout"))
+        protocol = values["protocol"]
+        if protocol not in (1, 2) or type(protocol) is not int:
+            raise ValueError(f"config protocol = {protocol!r} must be 1 or 2")
+        self.protocol = protocol
         self.cooldown_us = _us(_number(values, "cooldown", positive=False))
         self.debounce_us = _us(_number(values, "debounce", positive=False))
         self.check_period_us = _us(_number(values, "check_period"))

@@ -31,7 +31,9 @@ Rules (seed §2, §5.4, §8.1; where the seed is silent the decision is written 
 
 Every event goes to ``emit(kind, data)`` with the machine time ``t`` (s) added; kinds:
 ``state``, ``position``, ``sent``, ``received``, ``button``, ``presses_ignored``,
-``press_ignored``, ``cancel``, ``shot_ignored``, ``shot_executed``, ``error``.
+``press_ignored``, ``cancel``, ``shot_ignored``, ``shot_executed``, ``error``, ``link`` (the
+protocol version spoken, or the count of garbage bytes from the PC). An error is also reported
+to the PC when the link speaks v2.
 """
 
 from firmware.communicator import Communicator
@@ -97,12 +99,14 @@ class Controller:
         self.last_error = {"code": code, "detail": detail}
         self.signals.error_indicator.set(True)
         self.emit("error", {"code": code, "detail": detail})
+        self.comm.report_error(code)
         self._set_mode(ERROR, code)
 
     # -- main loop ---------------------------------------------------------------------------
     def start(self) -> None:
         """Power-on: home the machine."""
         self.emit("state", {"state": self.mode})
+        self.comm.start()
         self._home()
 
     def run_once(self) -> None:

@@ -228,6 +228,10 @@ class SimMachine:
         return [e for e in self.recording.entries if e[1].startswith("crash_")]
 
 
+def _is_hello(data):
+    return data == protocol.encode_hello(False) or data == protocol.encode_hello(True)
+
+
 class FakeLink:
     """A UART on a fake clock: bytes for the µC are delivered at set times; what the µC writes
     is kept in ``written`` as ``(t_us, bytes)`` and passed to ``peer(link, data)`` if given."""
@@ -272,39 +276,86 @@ class FakeLink:
             self.peer(self, data)
         return len(data)
 
-    def sent(self) -> bytes:
-        """Everything the µC wrote, joined."""
-        return b"".join(d for _, d in self.written)
+    def sent(self, hellos=True) -> bytes:
+        """Everything the µC wrote, joined (``hellos=False``: without its v2 hello frames)."""
+        return b"".join(d for _, d in self.written if hellos or not _is_hello(d))
 
 
 class ScriptedPC:
-    """A PC stand-in for ``FakeLink(peer=...)``: answers each 55 with 200 after
-    ``receipt_delay_us`` (except the first ``drop_receipts``), then sends ``shot`` (a
-    ``protocol.Shot`` or raw frame bytes; None: never) after ``shot_delay_us``. Counts the µC's
-    200s in ``receipts``."""
+    """A PC stand-in for ``FakeLink(peer=...)``, on the PC end of ``firmware.link``: receipts
+    each shot request after ``receipt_delay_us`` (except the first ``drop_receipts``
+    receipts), then sends ``shot`` (a ``protocol.Shot`` or raw frame bytes; None: never)
+    ``shot_delay_us`` later, once. ``v2``: announce and speak protocol v2 (False: a seed-only
+    PC). Counts the requests it accepted in ``requests`` and the µC's receipts in
+    ``receipts``; ``pc`` is its ``link.PcLink``."""
 
-    def __init__(self, shot=None, receipt_delay_us=20000, shot_delay_us=300000, drop_receipts=0):
+    def __init__(
+        self,
+        shot=None,
+        receipt_delay_us=20000,
+        shot_delay_us=300000,
+        drop_receipts=0,
+        v2=False,
+    ):
+        from firmware.link import PcLink
+
         self.shot = shot
         self.receipt_delay_us = receipt_delay_us
         self.shot_delay_us = shot_delay_us
         self.drop_receipts = drop_receipts
-        self.requests = 0
         self.receipts = 0
-        self._parser = protocol.Parser(protocol.FROM_MCU)
+        self.dropped = 0
+        self._link = None
+        self._now = 0  # the time of the bytes being answered
+        self._shot_sent = False
+        self.pc = PcLink(self._write, v2=v2, request_cooldown_us=0, receipt_interval_us=0)
+        self._delay = receipt_delay_us
+
+    @property
+    def requests(self):
+        return self.pc.requests
+
+    def _write(self, data):
+        receipt = data == protocol.RECEIPT_BYTES or (
+            len(data) == protocol.V2_MIN_LENGTH and data[3] == protocol.TYPE_RECEIPT
+        )
+        if receipt and self.dropped < self.drop_receipts:
+            self.dropped += 1
+            return
+        if self._link is not None:
+            self._link.deliver(data, self._now + self._delay)
+        else:
+            pass  # not attached yet: nobody to hear it
+
+    def start(self, link):
+        """Attach to ``link`` and announce (v2), as a PC opening its port does."""
+        self._link = link
+        self._now = link.clock.now_us()
+        self.pc.start()
 
     def __call__(self, link, data):
-        now = link.clock.now_us()
-        for message in self._parser.feed(data):
+        self._link = link
+        self._now = now = link.clock.now_us()
+        self._delay = self.receipt_delay_us
+        dropped = self.dropped
+        for message in self.pc.receive(data, now):
             if message.kind == protocol.KIND_RECEIPT:
                 self.receipts += 1
-                continue
-            self.requests += 1
-            if self.requests <= self.drop_receipts:
-                continue
-            link.deliver(protocol.RECEIPT_BYTES, now + self.receipt_delay_us)
-            if self.shot is not None and self.requests == self.drop_receipts + 1:
-                frame = self.shot if isinstance(self.shot, bytes) else self.shot.to_bytes()
-                link.deliver(frame, now + self.receipt_delay_us + self.shot_delay_us)
+            elif message.kind == protocol.KIND_REQUEST:
+                if self.dropped > dropped:  # its receipt was lost: the µC will ask again
+                    dropped = self.dropped
+                    continue
+                if self.shot is not None and not self._shot_sent:
+                    self._shot_sent = True
+                    self._delay = self.receipt_delay_us + self.shot_delay_us
+                    if isinstance(self.shot, bytes):
+                        self._write(self.shot)
+                    else:
+                        shot = self.shot
+                        self.pc.send_shot(shot.x, shot.y, shot.angle, shot.power)
+                    self._delay = self.receipt_delay_us
+        self.receipts += self.pc.stray_receipts
+        self.pc.stray_receipts = 0
 
 
 def build(config=None, start_pose=None, peer=None, emit=None, stop_buttons=2):

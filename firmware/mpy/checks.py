@@ -122,7 +122,7 @@ def check_simultaneous_presses():
     machine.press("move")
     machine.press("shot")
     c.run_for(500 * MS)
-    assert c.mode == "idle" and link.written == []
+    assert c.mode == "idle" and link.sent(hellos=False) == b""
     machine.press("move")
     machine.press("stop2")
     c.run_for(100 * MS)

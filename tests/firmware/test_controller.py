@@ -64,7 +64,7 @@ def test_take_a_shot_moves_turns_and_strikes():
     assert abs(x - 1.2) < POSITION_TOLERANCE_M and abs(y - 0.6) < POSITION_TOLERANCE_M
     assert abs(angle - math.pi / 2) < ANGLE_TOLERANCE_RAD
     assert rig.machine.strikes()[0][1] == 110 * MS  # power 3's pulse
-    assert rig.link.sent() == b"\x37\xc8"  # one request, one receipt of the shot
+    assert rig.link.sent(hellos=False) == b"\x37\xc8"  # one request, one receipt of the shot
     assert rig.states()[-4:] == ["requesting", "awaiting_shot", "executing", "idle"]
     (done,) = rig.kinds("shot_executed")
     assert done["power"] == 3 and done["pulse_ms"] == 110
@@ -145,7 +145,7 @@ def test_presses_during_a_motion_are_ignored_not_kept():
     rig.machine.press("shot", at_us=rig.clock.now_us() + 1 * S)  # mid-way to the far park
     rig.run_until(lambda: any(d.get("reason") == "parked" for d in rig.kinds("state")))
     rig.c.run_for(500 * MS)
-    assert rig.c.mode == "idle" and rig.link.written == []
+    assert rig.c.mode == "idle" and rig.link.sent(hellos=False) == b""
     assert [d["button"] for d in rig.kinds("press_ignored")] == ["shot"]
 
 
@@ -191,7 +191,8 @@ def test_simultaneous_move_and_shot_do_nothing():
     rig.machine.press("move")
     rig.machine.press("shot")
     rig.c.run_for(1 * S)
-    assert rig.c.mode == "idle" and rig.link.written == [] and rig.machine.steps() == (0, 0, 0)
+    assert rig.c.mode == "idle" and rig.link.sent(hellos=False) == b""
+    assert rig.machine.steps() == (0, 0, 0)
     (ignored,) = rig.kinds("presses_ignored")
     assert sorted(ignored["buttons"]) == ["move", "shot"]
 
@@ -201,7 +202,7 @@ def test_simultaneous_presses_with_cancel_still_cancel():
     rig.machine.press("shot")
     rig.machine.press("stop1")
     rig.c.run_for(200 * MS)
-    assert rig.c.mode == "cooldown" and rig.link.written == []
+    assert rig.c.mode == "cooldown" and rig.link.sent(hellos=False) == b""
 
 
 def test_presses_in_separate_checks_are_not_simultaneous():
@@ -229,7 +230,7 @@ def test_unrequested_shot_is_receipted_and_ignored():
     rig = Rig()
     rig.link.deliver(protocol.encode_shot(0.5, 0.5, 1.0, 1))
     rig.c.run_for(200 * MS)
-    assert rig.link.sent() == b"\xc8" and rig.machine.steps() == (0, 0, 0)
+    assert rig.link.sent(hellos=False) == b"\xc8" and rig.machine.steps() == (0, 0, 0)
     assert rig.kinds("shot_ignored")[0]["reason"] == "not requested"
 
 

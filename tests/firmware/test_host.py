@@ -37,12 +37,12 @@ class Events:
             self.items.append((kind, dict(data)))
             self.cond.notify_all()
 
-    def wait_for(self, kind, timeout=WAIT_S):
+    def wait_for(self, kind, timeout=WAIT_S, **fields):
         end = time.monotonic() + timeout
         with self.cond:
             while True:
                 for k, d in self.items:
-                    if k == kind:
+                    if k == kind and all(d.get(f) == v for f, v in fields.items()):
                         return d
                 left = end - time.monotonic()
                 assert left > 0, f"no {kind} event; got {[k for k, _ in self.items]}"
@@ -72,7 +72,7 @@ def test_firmware_over_a_pseudo_terminal_with_pyserial():
         robot = HostRobot(link.paths[0], PATIENT, events, time_scale=FAST).start()
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
-            events.wait_for("position")  # homed
+            events.wait_for("state", state="idle")  # homed: a press now is not ignored
             robot.press("shot")
             pc_serves_one_shot(pc, protocol.encode_shot(0.8, 0.45, 2.5, 2))
             done = events.wait_for("shot_executed")
@@ -99,7 +99,7 @@ def test_lost_receipt_on_the_link_makes_the_firmware_resend():
         robot = HostRobot(link.paths[0], PATIENT, events, time_scale=FAST).start()
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
-            events.wait_for("position")
+            events.wait_for("state", state="idle")
             robot.press("shot")
             parser = protocol.Parser(protocol.FROM_MCU)
             read_messages(pc, parser, 1)
@@ -120,6 +120,15 @@ def pc_serves_one_shot_after_request(pc, parser):
     assert receipt.kind == "receipt"
 
 
+def recv_messages(conn, parser, want):
+    got = []
+    while len(got) < want:
+        data = conn.recv(64)
+        assert data, f"only {got} from the µC"
+        got += parser.feed(data)
+    return got
+
+
 def test_firmware_over_socket_url():
     server = socket.create_server(("127.0.0.1", 0))
     port = server.getsockname()[1]
@@ -128,11 +137,12 @@ def test_firmware_over_socket_url():
     conn, _ = server.accept()
     conn.settimeout(WAIT_S)
     try:
-        events.wait_for("position")
+        events.wait_for("state", state="idle")
         robot.press("shot")
-        assert conn.recv(1) == b"\x37"
+        parser = protocol.Parser(protocol.FROM_MCU)  # a seed-only PC: the hellos are garbage
+        assert [m.kind for m in recv_messages(conn, parser, 1)] == ["request"]
         conn.sendall(protocol.RECEIPT_BYTES + protocol.encode_shot(0.5, 0.5, 0.0, 3))
-        assert conn.recv(1) == b"\xc8"
+        assert [m.kind for m in recv_messages(conn, parser, 1)] == ["receipt"]
         events.wait_for("shot_executed")
     finally:
         robot.stop()
@@ -168,6 +178,8 @@ def test_cli_firmware_on_a_pty_prints_json_events(tmp_path):
         first = json.loads(proc.stdout.readline())
         assert first["event"] == "port"
         pc = serial.serial_for_url(first["path"], baudrate=115200, timeout=0.05)
+        while not (lines and lines[-1]["event"] == "state" and lines[-1]["state"] == "idle"):
+            lines.append(json.loads(proc.stdout.readline()))  # homed: a press now counts
         proc.stdin.write("dance\nshot\n")
         proc.stdin.flush()
         pc_serves_one_shot(pc, protocol.encode_shot(float("nan"), 0.5, 1.0, 2))
