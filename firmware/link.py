@@ -285,8 +285,10 @@ class PcLink(Link):
                 self.requests += 1
                 out.append(message)
             elif kind == protocol.KIND_RECEIPT:
-                if self.pending is not None and not self.pending.receipted and self.answers(
-                    message, self.pending
+                if (
+                    self.pending is not None
+                    and not self.pending.receipted
+                    and self.answers(message, self.pending)
                 ):
                     self.pending.receipted = True
                     out.append(message)

@@ -183,9 +183,7 @@ class Hello:
 
     def __eq__(self, other):
         return (
-            isinstance(other, Hello)
-            and other.version == self.version
-            and other.heard == self.heard
+            isinstance(other, Hello) and other.version == self.version and other.heard == self.heard
         )
 
     def __hash__(self):
@@ -244,9 +242,7 @@ class Shot:
 
     def __repr__(self):
         tail = "" if self.seq is None else f", seq={self.seq}"
-        return (
-            f"Shot(x={self.x!r}, y={self.y!r}, angle={self.angle!r}, power={self.power!r}{tail})"
-        )
+        return f"Shot(x={self.x!r}, y={self.y!r}, angle={self.angle!r}, power={self.power!r}{tail})"
 
     def to_bytes(self):
         """The frame of this shot: v1's 26 bytes, or the v2 frame when ``seq`` is set."""
