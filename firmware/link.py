@@ -33,8 +33,10 @@ PC end (``PcLink``): every request is receipted by the link itself; a request wi
 ``request_cooldown_us`` of the last accepted one is the same request (``requests_merged``), and
 v1 receipts are sent at most once per ``receipt_interval_us`` (a real resend comes only after
 the µC's receipt timeout), so a flood of 55s gives a bounded number of requests and receipts.
-``noisy(now)`` is true while ``noisy_bytes`` or more garbage bytes arrived in the last
-``noisy_window_us``; ``status(now)`` is the link's counters for the dashboard.
+``noisy(now)`` is true while ``noisy_bytes`` or more bytes of noise arrived in the last
+``noisy_window_us``: garbage bytes, plus requests merged by the cooldown and receipts that
+answer nothing (a seed link's noise looks like 55s and 200s). ``status(now)`` is the link's
+counters for the dashboard.
 """
 
 from firmware import protocol
@@ -261,8 +263,8 @@ class PcLink(Link):
         self.last_heard_us = None  # time of the last valid message
         self._last_request_us = None
         self._last_v1_receipt_us = None
-        self._noise = []  # [t_us, garbage bytes] buckets of at most 0.5 s
-        self._garbage_seen = 0
+        self._noise = []  # [t_us, bytes of noise] buckets of at most 0.5 s
+        self._noise_seen = 0
 
     def send_shot(self, x, y, angle, power) -> Outgoing:
         """Send a shot and make it the one in flight; resend with ``send(link.pending)``."""
@@ -311,11 +313,16 @@ class PcLink(Link):
         self.receipts_sent += 1
         self.receipt(message)
 
+    def noise(self) -> int:
+        """Bytes of noise so far: garbage, merged requests, receipts that answer nothing."""
+        return self.parser.garbage + self.requests_merged + self.stray_receipts
+
     def _count_noise(self, now):
-        added = self.parser.garbage - self._garbage_seen
+        total = self.noise()
+        added = total - self._noise_seen
         if added <= 0:
             return
-        self._garbage_seen = self.parser.garbage
+        self._noise_seen = total
         if self._noise and now - self._noise[-1][0] < 500000:
             self._noise[-1][1] += added
         else:
@@ -323,8 +330,8 @@ class PcLink(Link):
         while self._noise and now - self._noise[0][0] > self.noisy_window_us:
             self._noise.pop(0)
 
-    def recent_garbage(self, now_us) -> int:
-        """Garbage bytes that arrived in the last ``noisy_window_us``."""
+    def recent_noise(self, now_us) -> int:
+        """Bytes of noise that arrived in the last ``noisy_window_us``."""
         total = 0
         for t, count in self._noise:
             if now_us - t <= self.noisy_window_us:
@@ -332,7 +339,7 @@ class PcLink(Link):
         return total
 
     def noisy(self, now_us) -> bool:
-        return self.recent_garbage(now_us) >= self.noisy_bytes
+        return self.recent_noise(now_us) >= self.noisy_bytes
 
     def status(self, now_us) -> dict:
         """The link's figures: protocol version, garbage, noise warning, requests, receipts."""
@@ -340,7 +347,7 @@ class PcLink(Link):
             "protocol": self.version,
             "agreed": self.agreed,
             "garbage": self.parser.garbage,
-            "garbage_recent": self.recent_garbage(now_us),
+            "noise_recent": self.recent_noise(now_us),
             "noisy": self.noisy(now_us),
             "bad_frames": self.parser.bad_frames,
             "duplicates": self.duplicates,

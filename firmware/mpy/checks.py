@@ -220,6 +220,130 @@ def check_board_binding():
     assert len(controller.monitor.home_pins) == 3
 
 
+class _Lcg:
+    """Deterministic pseudo-random bytes (no dependence on a port's ``random`` module)."""
+
+    def __init__(self, seed):
+        self.state = seed
+
+    def byte(self):
+        self.state = (self.state * 1103515245 + 12345) & 0x7FFFFFFF
+        return (self.state >> 16) & 0xFF
+
+    def bytes(self, n):
+        return bytes(self.byte() for _ in range(n))
+
+
+def _v2_parser(accept):
+    parser = protocol.Parser(accept, v2=True)
+    parser.v1 = False
+    return parser
+
+
+def check_v2_frame_bytes():
+    assert protocol.crc16(b"123456789") == 0x29B1
+    crc = protocol.crc16(bytes([7, 5, 2]))
+    assert protocol.encode_request(5) == bytes([0x7E, 7, 5, 2, crc >> 8, crc & 0xFF, 0x7F])
+    assert protocol.encode_hello(False) == bytes.fromhex("7e0b00015042020070247f")
+    assert protocol.encode_hello(True) == bytes.fromhex("7e0b00015042020160057f")
+    frame = protocol.encode_shot_v2(9, 1.0, 0.5, math.pi, 2)
+    assert len(frame) == 32 and frame[4:12] == b"\x00\x00\x00\x00\x00\x00\xf0\x3f"
+    (shot,) = protocol.Parser(protocol.FROM_PC, v2=True).feed(frame)
+    assert shot == protocol.Shot(1.0, 0.5, math.pi, 2, seq=9) and shot.version == 2
+    for heard in (False, True):  # garbage to a seed end
+        assert protocol.Parser(protocol.FROM_MCU).feed(protocol.encode_hello(heard)) == []
+
+
+def check_v2_parser_noise_flips_truncation():
+    rng = _Lcg(12345)
+    parser = _v2_parser(protocol.ANY)
+    for _ in range(20):
+        assert parser.feed(rng.bytes(500), now_us=0) == []
+    assert parser.feed(b"", now_us=10 * S) == [] and not parser.in_frame
+    frame = protocol.encode_shot_v2(3, 0.4, 0.3, 1.5, 2)
+    good = protocol.encode_receipt(77)
+    for bit in range(8 * len(frame)):  # every single-bit flip is caught, and resync follows
+        flipped = bytearray(frame)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        p = _v2_parser(protocol.ANY)
+        got = p.feed(bytes(flipped) + good, now_us=0) + p.feed(b"", now_us=S)
+        assert [m.kind for m in got] == ["receipt"] and got[0].seq == 77, (bit, got)
+    for cut in range(1, len(frame)):  # truncated, then the next frame after the timeout
+        p = _v2_parser(protocol.FROM_PC)
+        assert p.feed(frame[:cut], now_us=0) == []
+        got = p.feed(good, now_us=500 * MS)
+        assert len(got) == 1 and got[0].seq == 77, cut
+    stream = b""
+    frames = []
+    for k in range(20):  # interleaved with garbage (START bytes included)
+        f = protocol.encode_shot_v2(k, k * 0.01, 0.5, 1.0, 1)
+        frames.append(f)
+        stream += rng.bytes(k) + b"\x7e" + f
+    p = _v2_parser(protocol.FROM_PC)
+    got = []
+    for i in range(0, len(stream), 7):
+        got += p.feed(stream[i : i + 7], now_us=0)
+    got += p.feed(b"", now_us=S)
+    assert [m.to_bytes() for m in got] == frames
+
+
+def check_v2_negotiated_shot():
+    pc = sim.ScriptedPC(shot=protocol.Shot(1.2, 0.6, math.pi / 2, 2), v2=True)
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    c.run_for(100 * MS)
+    assert c.comm.link.version == 2
+    machine.press("shot")
+    assert c.run_until(lambda: len(machine.strikes()) == 1 and c.mode == "idle", 20 * S)
+    assert c.comm.link.agreed and pc.pc.agreed and pc.receipts == 1
+    assert b"\x37" not in link.sent(hellos=False)
+
+
+def check_v2_board_with_seed_pc_and_seed_board_with_v2_pc():
+    for board, pc_v2 in ((2, False), (1, True)):
+        pc = sim.ScriptedPC(shot=protocol.Shot(0.5, 0.5, 1.0, 1), v2=pc_v2)
+        c, machine, link, clock = sim.build(config=make_config({"protocol": board}), peer=pc)
+        c.start()
+        c.run_for(100 * MS)
+        machine.press("shot")
+        done = lambda c=c, m=machine: len(m.strikes()) == 1 and c.mode == "idle"  # noqa: E731
+        assert c.run_until(done, 20 * S)
+        assert link.sent(hellos=False) == b"\x37\xc8", (board, link.sent())
+
+
+def check_v2_duplicate_and_noise():
+    pc = sim.ScriptedPC(v2=True)
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    c.run_for(100 * MS)
+    machine.press("shot")
+    assert c.run_until(lambda: c.mode == "awaiting_shot", S)
+    link.deliver(_Lcg(99).bytes(3000) + protocol.encode_shot(0.5, 0.5, 1.0, 1) * 5)
+    c.run_for(500 * MS)
+    assert c.mode == "awaiting_shot" and machine.strikes() == []
+    frame = protocol.encode_shot_v2(40, 0.4, 0.4, 1.0, 1)
+    link.deliver(frame)
+    link.deliver(frame, clock.now_us() + 600 * MS)
+    assert c.run_until(lambda: len(machine.strikes()) == 1 and c.mode == "idle", 20 * S)
+    c.run_for(S)
+    assert len(machine.strikes()) == 1 and c.comm.link.duplicates == 1
+
+
+def check_pc_link_rate_limits():
+    from firmware.link import PcLink
+
+    written = []
+    pc = PcLink(written.append)
+    got = []
+    for k in range(100):  # 100,000 bytes of 55 over one second
+        got += pc.receive(b"\x37" * 1000, k * 10 * MS)
+    assert len(got) <= 2 and written.count(b"\xc8") <= 5, (len(got), len(written))
+    assert pc.noisy(S) and pc.requests_merged == 100000 - len(got)
+    assert not pc.noisy(20 * S)  # the warning clears once the noise has stopped
+    pc.receive(_Lcg(5).bytes(2000), 20 * S)
+    assert pc.noisy(20 * S) and pc.status(20 * S)["garbage"] > 1000
+
+
 def measure_step_rate():
     config = make_config({"park_positions": ((0.0, 0.0), (0.4, 0.2))})  # a 6000-step move
     c, machine, link, clock = sim.build(config=config)

@@ -23,6 +23,9 @@ FAST = 20.0  # machine time runs this many times faster than real time in these 
 # At FAST, a receipt timeout this long (machine time) gives the test's PC 2 s of wall time to
 # answer, so a loaded machine never makes the firmware resend where a test does not expect it.
 PATIENT = make_config({"receipt_timeout": 40.0})
+# A press held 1 s of machine time (50 ms of wall time at FAST): a loaded machine that leaves
+# the firmware thread unscheduled for a few ms must not miss it.
+HOLD_US = 1_000_000
 
 
 class Events:
@@ -73,7 +76,7 @@ def test_firmware_over_a_pseudo_terminal_with_pyserial():
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
             events.wait_for("state", state="idle")  # homed: a press now is not ignored
-            robot.press("shot")
+            robot.machine.press("shot", hold_us=HOLD_US)
             pc_serves_one_shot(pc, protocol.encode_shot(0.8, 0.45, 2.5, 2))
             done = events.wait_for("shot_executed")
         finally:
@@ -100,7 +103,7 @@ def test_lost_receipt_on_the_link_makes_the_firmware_resend():
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
             events.wait_for("state", state="idle")
-            robot.press("shot")
+            robot.machine.press("shot", hold_us=HOLD_US)
             parser = protocol.Parser(protocol.FROM_MCU)
             read_messages(pc, parser, 1)
             pc.write(protocol.RECEIPT_BYTES)  # lost on the way
@@ -138,7 +141,7 @@ def test_firmware_over_socket_url():
     conn.settimeout(WAIT_S)
     try:
         events.wait_for("state", state="idle")
-        robot.press("shot")
+        robot.machine.press("shot", hold_us=HOLD_US)
         parser = protocol.Parser(protocol.FROM_MCU)  # a seed-only PC: the hellos are garbage
         assert [m.kind for m in recv_messages(conn, parser, 1)] == ["request"]
         conn.sendall(protocol.RECEIPT_BYTES + protocol.encode_shot(0.5, 0.5, 0.0, 3))

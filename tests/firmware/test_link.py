@@ -326,6 +326,7 @@ def test_a_flood_of_55_gives_bounded_requests_and_receipts():
     assert len(got) <= span_s / 1.0 + 1  # one request per 1 s cooldown
     assert written.count(b"\xc8") <= span_s / 0.25 + 1  # one receipt per 0.25 s
     assert pc.requests_merged == 100_000 - len(got)
+    assert pc.noisy(span_s * S) and not pc.noisy(20 * S)  # a flood of 55s is noise too
 
 
 def test_random_noise_gives_bounded_requests_and_a_noisy_warning():
@@ -351,8 +352,11 @@ def test_stray_receipts_answer_nothing():
 def test_a_quiet_link_is_not_noisy():
     pc, _ = pc_end()
     pc.receive(b"\x01\x02\x03", 0)
-    status = pc.status(0)
-    assert status["garbage"] == 3 and not status["noisy"] and status["protocol"] == 1
+    pc.receive(b"\x37", 0)
+    pc.receive(b"\x37", 600 * MS)  # one resend after a lost receipt: not noise enough
+    status = pc.status(S)
+    assert status["garbage"] == 3 and status["requests_merged"] == 1
+    assert status["noise_recent"] == 4 and not status["noisy"] and status["protocol"] == 1
 
 
 @settings(max_examples=60, deadline=None)
