@@ -31,6 +31,7 @@ from firmware.sim import SimMachine
 from firmware.wiring import build_controller
 
 _MIN_SLEEP_US = 1000
+_READ_CHUNK = 4096  # bytes a non-blocking read may take at once
 
 
 class RealClock:
@@ -55,7 +56,12 @@ class RealClock:
 
 
 class SerialUart:
-    """The firmware's UART interface over an open pyserial port (non-blocking reads)."""
+    """The firmware's UART interface over an open pyserial port (non-blocking reads).
+
+    ``read`` takes everything the port holds, at least ``n`` bytes' worth: pyserial's
+    ``socket://`` reports ``in_waiting`` as 1 whenever anything is there, and reading one byte
+    a pass would stretch a frame over many passes.
+    """
 
     def __init__(self, port):
         self.port = port
@@ -64,7 +70,7 @@ class SerialUart:
         return self.port.in_waiting
 
     def read(self, n: int = -1) -> bytes | None:
-        data = self.port.read(n if n and n > 0 else self.port.in_waiting)
+        data = self.port.read(max(n if n else 0, self.port.in_waiting, _READ_CHUNK))
         return data or None
 
     def write(self, data: bytes) -> int:

@@ -21,8 +21,9 @@ WAIT_S = 20  # generous bound on real-time waits (a loaded CI machine); not a ti
 POSITION_TOLERANCE_M = 1e-4
 FAST = 20.0  # machine time runs this many times faster than real time in these tests
 # At FAST, a receipt timeout this long (machine time) gives the test's PC 2 s of wall time to
-# answer, so a loaded machine never makes the firmware resend where a test does not expect it.
-PATIENT = make_config({"receipt_timeout": 40.0})
+# answer, so a loaded machine never makes the firmware resend where a test does not expect it;
+# the frame timeout likewise gives a frame split over reads 0.2 s of wall time.
+PATIENT = make_config({"receipt_timeout": 40.0, "frame_timeout": 4.0})
 # A press held 1 s of machine time (50 ms of wall time at FAST): a loaded machine that leaves
 # the firmware thread unscheduled for a few ms must not miss it.
 HOLD_US = 1_000_000
