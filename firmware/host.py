@@ -147,9 +147,11 @@ class HostRobot:
     def running(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
-    def press(self, button: str) -> None:
-        """Press a button (move, shot, cancel, stop, stop1, stop2) for 0.1 s of machine time."""
-        self.machine.press(button)
+    def press(self, button: str, hold_s: float = 0.1) -> None:
+        """Press a button (move, shot, cancel, stop, stop1, stop2) for ``hold_s`` of real time,
+        as a finger does, however fast the machine runs (a press of a few ms of real time can
+        fall between two passes of a loaded PC's firmware thread). A held button counts once."""
+        self.machine.press(button, hold_us=int(hold_s * 1e6 * self.clock.time_scale))
 
     def stop(self) -> None:
         """Stop the program (a stop button ends any motion at once) and close the port."""
