@@ -6,7 +6,10 @@ the simulated machine with the fake clock — the µC program itself issues ever
 is that of the real step schedule — and compared with the seed's 20 s motion budget. Also
 printed: the analytic duration of the planned profile, the peak step rate of each axis, and how
 many steps per second of wall time this PC's CPython runs the firmware and simulated machine
-(a board must sustain at least the peak total step rate).
+(a board must sustain at least the peak total step rate). Then board noise: 100,000 bytes of
+55 and of random bytes at line rate through the PC end of the link (``firmware.link.PcLink``),
+on v1 and once v2 is agreed: the requests and receipts they cause per second, whether the link
+reads as noisy, and how fast the PC parses noise.
 """
 
 from __future__ import annotations
@@ -51,6 +54,53 @@ def micropython_figures() -> dict:
         "micropython_checks_failed": len(summary["failed"]),
         "micropython_step_rate": summary["step_rate"],
     }
+
+
+LINE_RATE = 11520  # bytes/s of a 115200 8N1 link
+NOISE_BYTES = 100_000
+
+
+def noise_figures(n_bytes: int = NOISE_BYTES, seed: int = 1) -> dict:
+    """The PC end of the link under board noise arriving at line rate: what reaches the
+    application (requests, receipts written back) per second, on v1 and once v2 is agreed.
+
+    Noises: ``n_bytes`` of 55 (a shot-request byte stuck on the line) and random bytes; events
+    are the accepted requests plus the receipts written, what the bridge publishes.
+    """
+    import random
+
+    from firmware import protocol
+    from firmware.link import PcLink
+
+    rng = random.Random(seed)
+    noises = {"55": b"\x37" * n_bytes, "random": bytes(rng.randrange(256) for _ in range(n_bytes))}
+    duration = n_bytes / LINE_RATE
+    out = {"noise_bytes": n_bytes, "noise_duration_s": round(duration, 3)}
+    chunk = 64
+    for name, noise in noises.items():
+        for version in (1, 2):
+            written = []
+            pc = PcLink(written.append)
+            if version == 2:  # agree v2 first: the board's hello and one v2 request
+                pc.receive(protocol.encode_hello(False) + protocol.encode_request(1), 0)
+                written.clear()
+                pc.requests = 0
+            start = 10 * pc.request_cooldown_us  # past the cooldown of that request
+            requests = 0
+            wall = time.perf_counter()
+            for i in range(0, n_bytes, chunk):
+                now = start + int(i * 1e6 / LINE_RATE)
+                requests += len(pc.receive(noise[i : i + chunk], now))
+            wall = time.perf_counter() - wall
+            key = f"noise_{name}_v{version}"
+            out[key] = {
+                "requests": requests,
+                "receipts": len(written),
+                "events_per_s": round((requests + len(written)) / duration, 2),
+                "noisy": pc.noisy(start + int(duration * 1e6)),
+                "parse_bytes_per_s": round(n_bytes / wall) if wall > 0 else None,
+            }
+    return out
 
 
 def measure(config) -> dict:
@@ -107,6 +157,7 @@ def main(args) -> int:
 
     config = config_from_params(load_params(args))
     figures = measure(config)
+    figures.update(noise_figures())
     if getattr(args, "micropython", False):
         figures.update(micropython_figures())
     if getattr(args, "json", False):
@@ -129,6 +180,19 @@ def main(args) -> int:
     )
     print(f"  steps            {figures['steps']}")
     print(f"  host step rate   {figures['host_step_rate']} steps/s (CPython, firmware + sim)")
+    print(
+        f"board noise: {figures['noise_bytes']:,} bytes at 115200 baud "
+        f"({figures['noise_duration_s']:.1f} s) into the PC end of the link"
+    )
+    for name, label in (("55", "bytes of 55"), ("random", "random bytes")):
+        for version in (1, 2):
+            n = figures[f"noise_{name}_v{version}"]
+            print(
+                f"  {label:<13} v{version}: {n['requests']} requests, {n['receipts']} receipts "
+                f"= {n['events_per_s']:.2f} events/s; noisy link: "
+                + ("yes" if n["noisy"] else "no")
+                + f"; parsed at {n['parse_bytes_per_s']:,} bytes/s"
+            )
     if "micropython_step_rate" in figures:
         print(
             f"  MicroPython {figures['micropython_version']} (WebAssembly, Node.js): "
