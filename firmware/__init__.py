@@ -9,11 +9,12 @@ MicroPython 1.27):
   numbers, resent frames; ``PcLink``, the PC's end, adds the request rate limit, bounded
   receipts and the noisy-link warning.
 - ``config``: every machine number (ranges, park positions, steps, speeds, timeouts, pulses).
-- ``controller``: the state machine and main loop; ``sensors``: buttons and home sensors → flags;
-  ``communicator``: request and receipt with timeout and retries; ``interpreter``: shot validation, motion
-  plan, strike; ``motion``: trapezoidal straight-line moves step by step; ``signals``: stepper,
-  striker and lamp pins; ``state``: the position; ``hal``: the hardware interfaces and the board
-  clock; ``wiring``: all of it assembled from pins; ``main``: the board binding (``machine``).
+- ``controller``: the state machine and main loop; ``sensors``: buttons and home sensors →
+  flags; ``communicator``: request and receipt with timeout and retries; ``interpreter``: shot
+  validation, motion plan, strike; ``motion``: trapezoidal straight-line moves step by step;
+  ``signals``: stepper, striker and lamp pins; ``state``: the position; ``hal``: the hardware
+  interfaces and the board clock; ``wiring``: all of it assembled from pins; ``main``: the
+  board binding (``machine``).
 - ``sim``: the simulated machine, fake clock and fake link; ``host``: the firmware on the
   simulated machine over a real serial port (pyserial), and joined pseudo-terminals;
   ``bench``: ``poolbot bench firmware``.

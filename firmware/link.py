@@ -206,7 +206,6 @@ class Link:
                 continue
             if message.version == 2 and self.v2:
                 self.heard = True  # it sends v2 only after hearing us, and parses v2
-                self.parser.v1 = False
                 if kind != protocol.KIND_RECEIPT:
                     if self._seen.get(kind) == message.seq:
                         self.duplicates += 1
@@ -224,9 +223,8 @@ class Link:
             return
         first = not self.heard
         self.heard = True
-        if not hello.heard:
-            self.parser.v1 = True  # it speaks v1 until it hears our answer
-            self._seen = {}  # and numbers afresh
+        if not hello.heard:  # it (re)started: the parser reads v1 again, and
+            self._seen = {}  # its numbers start afresh
             self._send_hello(True)
         elif first:
             self._send_hello(True)

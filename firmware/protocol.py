@@ -38,7 +38,7 @@ API::
     encode_frame(type, seq, payload) -> bytes       # any v2 frame; encode_hello/_request/
                                                     # _receipt/_shot_v2/_error for each message
     p = Parser(accept=FROM_PC, v2=True)             # the µC's receiver (FROM_MCU on the PC)
-    p.v1 = False                                    # v1 bytes are garbage from now (link's call)
+    p.v1                                            # v1 bytes read as messages (see below)
     for message in p.feed(chunk, now_us):           # any chunk of bytes, any split
         message.kind       # "request" | "receipt" | "shot" | "hello" | "error"
         message.version    # 1 or 2; message.seq: the v2 SEQ (None in v1)
@@ -70,6 +70,10 @@ How the parser decides (these are this codec's rules):
   looked at (default 0.2 s: a whole frame takes at most 5.6 ms at 115200 baud, and a resend
   comes only after the 0.5 s receipt timeout, so a resent frame never completes a stale one).
   ``feed(b"", now_us)`` applies the timeout alone.
+- Mode changes take effect at the frame that causes them, so the rest of the same chunk is
+  read in the new mode: a v2 data frame (not a hello) turns ``v1`` off, since a peer that sends
+  v2 data has heard our hello and its seed-looking bytes are noise from then on; a hello with
+  heard = 0 turns ``v1`` on again, since its sender (re)started and speaks v1 until it hears us.
 - The hello frames (both flags) hold no byte 55, 170 or 200, so a v1-only peer drops them as
   garbage; ``clean_for_v1`` tests that for any frame.
 
@@ -428,9 +432,13 @@ class Parser:
                 i += length
                 if message is _NOT_FOR_US:
                     self.garbage += length
-                else:
-                    self.frames += 1
-                    out.append(message)
+                    continue
+                self.frames += 1
+                out.append(message)
+                if message.kind != KIND_HELLO:
+                    self.v1 = False  # the peer speaks v2 now: its seed bytes are noise
+                elif not message.heard:
+                    self.v1 = True  # the peer (re)started: it speaks v1 until it hears us
                 continue
             if self.v1:
                 if b == SHOT_HEADER and self._accept_shot:

@@ -38,17 +38,19 @@ class Wire:
             (self.up if direction == "up" else self.down).append(bytes(data))
 
     def pump(self, rounds=10):
+        """Deliver what is in flight, each direction's writes joined in one read (as a real
+        port does: a hello and a request arrive together), until both ends are quiet."""
         for _ in range(rounds):
             if not self.up and not self.down:
                 return
-            up, self.up = self.up, []
-            down, self.down = self.down, []
-            for data in up:
-                self.log.append(("up", data))
-                self.at_pc += self.pc.receive(data, self.now)
-            for data in down:
-                self.log.append(("down", data))
-                self.at_mcu += self.mcu.receive(data, self.now)
+            up, self.up = b"".join(self.up), []
+            down, self.down = b"".join(self.down), []
+            if up:
+                self.log.append(("up", up))
+                self.at_pc += self.pc.receive(up, self.now)
+            if down:
+                self.log.append(("down", down))
+                self.at_mcu += self.mcu.receive(down, self.now)
         raise AssertionError("the ends never fell quiet (hellos ping-pong?)")
 
     def kinds(self, where):

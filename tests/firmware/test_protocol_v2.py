@@ -101,7 +101,7 @@ def test_bad_inputs_to_the_encoders():
     assert encode_error(1, "no_such_code")[4] == 0  # "other"
 
 
-def test_v1_off_makes_seed_bytes_garbage():
+def test_v1_off_makes_seed_bytes_garbage():  # until a hello heard = 0 turns it on again
     parser = v2_parser(FROM_PC)
     seed = b"\xc8" + protocol.encode_shot(0.5, 0.5, 1.0, 1) + b"\x37"
     assert parser.feed(seed) == [] and parser.garbage == len(seed)
@@ -144,7 +144,10 @@ v2_frames = st.one_of(
     st.builds(encode_error, seqs, st.sampled_from(protocol.ERROR_CODES)),
     st.builds(encode_hello, st.booleans()),
 )
-start_free = st.binary(max_size=40).map(lambda b: bytes(c for c in b if c != 0x7E))
+# Garbage for the framing tests: no seed message bytes (a hello with heard = 0 turns v1 on,
+# and then 55, 170 and 200 are messages again: that is tested apart).
+seedless = st.binary(max_size=30).map(lambda b: bytes(c for c in b if c not in (55, 170, 200)))
+start_free = seedless.map(lambda b: bytes(c for c in b if c != 0x7E))
 
 
 def chunked(data, cuts):
@@ -229,8 +232,8 @@ def test_a_truncated_frame_is_dropped_and_the_next_one_found(frame, data):
 
 @settings(max_examples=200)
 @given(
-    st.lists(st.tuples(st.binary(max_size=30), v2_frames), max_size=6),
-    st.binary(max_size=30),
+    st.lists(st.tuples(seedless, v2_frames), max_size=6),
+    seedless,
     st.lists(st.integers(0, 600), max_size=20),
 )
 def test_every_frame_among_any_garbage_is_found(parts, tail, cuts):
@@ -264,12 +267,34 @@ def wire_any(message):
 
 
 @given(st.lists(st.one_of(v1_messages, v2_frames), max_size=10), st.lists(st.integers()))
-def test_v1_and_v2_interleaved_both_come_out(messages, cuts):
-    # Before v2 is agreed a receiver reads both: a v1 frame's bytes and a v2 frame's bytes are
-    # each the frame's, whatever their values.
+def test_v1_and_v2_interleaved_come_out_by_the_mode_rules(messages, cuts):
+    # A v1 frame's bytes and a v2 frame's bytes are each the frame's, whatever their values.
+    # Seed messages count until a v2 data frame arrives, and again after a hello heard = 0.
+    expected, v1 = [], True
+    for m in messages:
+        if m[0] == 0x7E:
+            expected.append(m)
+            if m[3] != protocol.TYPE_HELLO:
+                v1 = False
+            elif not m[-4] & protocol.HELLO_HEARD:
+                v1 = True
+        elif v1:
+            expected.append(m)
+        elif m[0] == protocol.SHOT_HEADER:
+            break  # garbage now: its float bytes are read as bytes outside any frame
     parser = Parser(ANY, v2=True)
     got = feed_all(parser, b"".join(messages), cuts, flush=False)
-    assert [wire_any(m) for m in got] == messages
+    assert [wire_any(m) for m in got][: len(expected)] == expected
+
+
+def test_mode_changes_apply_within_one_chunk():
+    # A restarted board's hello and its seed request arrive in one read: the request counts.
+    parser = Parser(FROM_MCU, v2=True)
+    parser.v1 = False
+    got = parser.feed(encode_hello(False) + protocol.REQUEST_BYTES)
+    assert [m.kind for m in got] == ["hello", "request"] and parser.v1
+    got = parser.feed(encode_request(4) + protocol.REQUEST_BYTES)  # v2 data: v1 off at once
+    assert [m.kind for m in got] == ["request"] and not parser.v1
 
 
 @given(st.binary(max_size=300))
