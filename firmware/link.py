@@ -22,6 +22,11 @@ Negotiation (v1 is the seed's protocol, v2 the framed one of ``protocol``):
   no longer speaks (a reflashed board, a PC restarted on older software).
 - The µC's v2 frames (requests, error reports) take the next sequence number whose frame holds
   no byte 55, 170 or 200, so even a peer that stopped speaking v2 never misreads them.
+- The PC only answers, so a board reflashed with seed firmware behind a port that stayed open
+  would go unheard: its 55s are garbage once v2 is agreed. So when a 55 is dropped for that
+  reason, the PC end probes (a hello asking for a hello back, at most once per
+  ``probe_interval_us``); no v2 frame within ``probe_timeout_us`` forgets the negotiation, and
+  the board's next resend is heard in v1. A v2 board answers the probe and nothing changes.
 
 Sequence numbers: each end numbers its new requests, shots and error reports 0..255 (wrapping);
 a resend keeps its number; a receipt carries the number it answers, and only that receipt
@@ -226,7 +231,7 @@ class Link:
         if not hello.heard:  # it (re)started: the parser reads v1 again, and
             self._seen = {}  # its numbers start afresh
             self._send_hello(True)
-        elif first:
+        elif first or hello.probe:
             self._send_hello(True)
 
 
@@ -246,12 +251,21 @@ class PcLink(Link):
         receipt_interval_us=250000,
         noisy_bytes=32,
         noisy_window_us=10000000,
+        probe_timeout_us=500000,
+        probe_interval_us=2000000,
     ):
         Link.__init__(self, ROLE_PC, write, v2, frame_timeout_us)
         self.request_cooldown_us = request_cooldown_us
         self.receipt_interval_us = receipt_interval_us
         self.noisy_bytes = noisy_bytes
         self.noisy_window_us = noisy_window_us
+        self.probe_timeout_us = probe_timeout_us
+        self.probe_interval_us = probe_interval_us
+        self.probes = 0  # probes sent
+        self.fallbacks = 0  # negotiations forgotten for want of an answer to a probe
+        self._probe_us = None  # when the unanswered probe went out
+        self._last_probe_us = None
+        self._seed_seen = 0
         self.pending = None  # the Outgoing shot waiting for its receipt
         self.requests = 0  # accepted (delivered) requests
         self.requests_merged = 0  # requests within the cooldown of the last accepted one
@@ -269,10 +283,38 @@ class PcLink(Link):
         self.pending = self.shot(x, y, angle, power)
         return self.pending
 
+    def tick(self, now_us) -> None:
+        """Time passes: an unanswered probe that is older than ``probe_timeout_us`` means the
+        board no longer speaks v2 (call this regularly, as ``receive`` does)."""
+        if self._probe_us is not None and now_us - self._probe_us > self.probe_timeout_us:
+            self._probe_us = None
+            self.fallbacks += 1
+            self.forget()
+
+    def _probe(self, now):
+        seed = self.parser.seed_ignored
+        if seed == self._seed_seen:
+            return
+        self._seed_seen = seed
+        if not self.agreed or self._probe_us is not None:
+            return
+        if self._last_probe_us is not None and now - self._last_probe_us < self.probe_interval_us:
+            return
+        self._probe_us = self._last_probe_us = now
+        self.probes += 1
+        self.hellos_sent += 1
+        self._write(protocol.encode_hello(True, probe=True))
+
     def receive(self, data, now_us=None) -> list:
         now = 0 if now_us is None else now_us
         out = []
-        for message in Link.receive(self, data, now_us):
+        self.tick(now)  # first: a probe that went unanswered turns v1 on for these bytes
+        frames = self.parser.frames
+        messages = Link.receive(self, data, now_us)
+        if self.parser.frames != frames:
+            self._probe_us = None  # any v2 frame answers a probe
+        self._probe(now)
+        for message in messages:
             self.last_heard_us = now
             kind = message.kind
             if kind == protocol.KIND_REQUEST:
@@ -355,4 +397,6 @@ class PcLink(Link):
             "receipts_withheld": self.receipts_withheld,
             "stray_receipts": self.stray_receipts,
             "board_error": self.board_error,
+            "probes": self.probes,
+            "fallbacks": self.fallbacks,
         }

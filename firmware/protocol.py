@@ -25,7 +25,7 @@ v2 (one frame layout for every message; 7 to 64 bytes)::
     LEN-1   1      END    127 (0x7f)
 
     payloads  hello    80 66 ("PB"), highest version spoken (2), flags (bit 0: "I have heard
-                       your hello"): LEN 11, SEQ 0
+                       your hello"; bit 1: "answer me", a probe): LEN 11, SEQ 0
               request  none: LEN 7 (µC → PC)
               receipt  none: LEN 7 (both ways; SEQ = the SEQ receipted)
               shot     x, y, angle float64 little-endian, power byte: LEN 32 (PC → µC)
@@ -74,8 +74,9 @@ How the parser decides (these are this codec's rules):
   read in the new mode: a v2 data frame (not a hello) turns ``v1`` off, since a peer that sends
   v2 data has heard our hello and its seed-looking bytes are noise from then on; a hello with
   heard = 0 turns ``v1`` on again, since its sender (re)started and speaks v1 until it hears us.
-- The hello frames (both flags) hold no byte 55, 170 or 200, so a v1-only peer drops them as
-  garbage; ``clean_for_v1`` tests that for any frame.
+- The hello frames (every flag) hold no byte 55, 170 or 200, so a v1-only peer drops them as
+  garbage; ``clean_for_v1`` tests that for any frame. ``seed_ignored`` counts the 55s (PC) or
+  170s (µC) dropped while v1 is off: a sign that the peer may speak v1 again.
 
 Runs on MicroPython unchanged (``struct``, no dataclasses, no typing at run time). On a board
 whose MicroPython floats are single precision, ``struct`` still reads and writes float64 on the
@@ -118,6 +119,7 @@ TYPE_ERROR = const(5)
 HELLO_MAGIC = b"PB"
 VERSION = const(2)  # the highest version this codec speaks
 HELLO_HEARD = const(1)  # hello flag bit: the sender has heard the receiver's hello
+HELLO_PROBE = const(2)  # hello flag bit: answer with a hello (do you still speak v2?)
 # Error report codes (µC → PC): the controller's error codes, by their byte on the wire.
 ERROR_CODES = ("other", "bad_shot", "no_receipt", "no_shot", "homing_failed")
 
@@ -175,26 +177,30 @@ RECEIPT_MESSAGE = Signal(KIND_RECEIPT, RECEIPT)
 
 
 class Hello:
-    """A v2 version announcement: the highest version spoken and whether the sender has heard
-    the receiver's hello."""
+    """A v2 version announcement: the highest version spoken, whether the sender has heard the
+    receiver's hello, and whether it asks for a hello back (a probe)."""
 
     kind = KIND_HELLO
     seq = 0
 
-    def __init__(self, version, heard):
+    def __init__(self, version, heard, probe=False):
         self.version = version
         self.heard = heard
+        self.probe = probe
 
     def __eq__(self, other):
-        return (
-            isinstance(other, Hello) and other.version == self.version and other.heard == self.heard
+        return isinstance(other, Hello) and (other.version, other.heard, other.probe) == (
+            self.version,
+            self.heard,
+            self.probe,
         )
 
     def __hash__(self):
-        return self.version * 2 + (1 if self.heard else 0)
+        return self.version * 4 + (1 if self.heard else 0) + (2 if self.probe else 0)
 
     def __repr__(self):
-        return f"Hello(version={self.version}, heard={self.heard})"
+        tail = ", probe=True" if self.probe else ""
+        return f"Hello(version={self.version}, heard={self.heard}{tail})"
 
 
 class ErrorReport:
@@ -290,9 +296,9 @@ def encode_frame(frame_type: int, seq: int, payload: bytes = b"") -> bytes:
     return bytes([V2_START]) + body + bytes([crc >> 8, crc & 0xFF, V2_END])
 
 
-def encode_hello(heard: bool, version: int = VERSION) -> bytes:
-    """The hello frame: "PB", the highest version spoken, the heard flag."""
-    flags = HELLO_HEARD if heard else 0
+def encode_hello(heard: bool, version: int = VERSION, probe: bool = False) -> bytes:
+    """The hello frame: "PB", the highest version spoken, the heard and probe flags."""
+    flags = (HELLO_HEARD if heard else 0) | (HELLO_PROBE if probe else 0)
     return encode_frame(TYPE_HELLO, 0, HELLO_MAGIC + bytes([version, flags]))
 
 
@@ -358,6 +364,7 @@ class Parser:
         self.garbage = 0  # bytes dropped so far (unexpected bytes, bad or abandoned frames)
         self.bad_frames = 0  # v2 candidates rejected (length, END, CRC, type or payload)
         self.frames = 0  # v2 frames decoded
+        self.seed_ignored = 0  # bytes that would be v1 messages, dropped because v1 is off
 
     @property
     def in_frame(self) -> bool:
@@ -455,6 +462,10 @@ class Parser:
                     out.append(REQUEST_MESSAGE)
                     i += 1
                     continue
+            elif (b == SHOT_REQUEST and self._accept_request) or (
+                b == SHOT_HEADER and self._accept_shot
+            ):
+                self.seed_ignored += 1
             self.garbage += 1
             i += 1
         if i:
@@ -476,7 +487,8 @@ class Parser:
                 return None
             if buf[p + 2] < 2:
                 return None  # a hello must announce version 2 or higher
-            return Hello(buf[p + 2], bool(buf[p + 3] & HELLO_HEARD))
+            flags = buf[p + 3]
+            return Hello(buf[p + 2], bool(flags & HELLO_HEARD), bool(flags & HELLO_PROBE))
         if frame_type == TYPE_RECEIPT:
             if size:
                 return None

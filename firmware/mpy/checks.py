@@ -329,6 +329,22 @@ def check_v2_duplicate_and_noise():
     assert len(machine.strikes()) == 1 and c.comm.link.duplicates == 1
 
 
+def check_pc_probes_a_board_that_went_seed_only():
+    from firmware.link import ROLE_MCU, Link, PcLink
+
+    to_board = []
+    pc = PcLink(to_board.append)
+    board = Link(ROLE_MCU, pc.receive)
+    pc.start()
+    board.receive(b"".join(to_board), 0)  # hello → the board answers, the PC answers back
+    board.request()  # v2 data: the PC agrees
+    assert pc.agreed and pc.requests == 1
+    pc.receive(b"\x37", 2 * S)  # a seed 55 now: dropped, so the PC probes
+    assert pc.probes == 1 and pc.requests == 1
+    assert [m.kind for m in pc.receive(b"\x37", 3 * S)] == ["request"]  # unanswered: v1 again
+    assert pc.fallbacks == 1 and pc.version == 1
+
+
 def check_pc_link_rate_limits():
     from firmware.link import PcLink
 

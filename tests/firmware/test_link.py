@@ -232,6 +232,40 @@ def test_a_pc_that_went_seed_only_is_reached_after_one_failed_round():
     assert (request.version, shot.version) == (1, 1)
 
 
+def test_a_board_reflashed_with_seed_firmware_behind_an_open_port_is_heard_again():
+    wire = Wire()
+    wire.pc.start()
+    wire.pump()
+    exchange(wire)
+    assert wire.pc.agreed  # a seed 55 is garbage to the PC now
+    wire.mcu = Link(ROLE_MCU, lambda d: wire._send("up", d), v2=False)  # reflashed, same port
+    wire.now += 2 * S
+    out = wire.mcu.request()
+    wire.pump()
+    assert wire.pc.requests == 1 and wire.pc.probes == 1  # not heard, but probed
+    wire.now += 500 * MS + 1  # the board's receipt timeout: no answer to the probe either
+    wire.mcu.send(out)
+    wire.pump()
+    assert wire.pc.fallbacks == 1 and wire.pc.requests == 2  # the resend is heard in v1
+    request, shot = exchange(wire)
+    assert (request.version, shot.version) == (1, 1)
+
+
+def test_a_v2_board_answers_the_probe_and_nothing_changes():
+    wire = Wire()
+    wire.pc.start()
+    wire.pump()
+    exchange(wire)
+    for _ in range(10):  # line noise that looks like seed requests, for 5 s
+        wire.now += 500 * MS
+        wire.at_pc += wire.pc.receive(b"\x37", wire.now)
+        wire.pump()
+    assert wire.pc.probes == 3  # at most one probe per 2 s
+    assert wire.pc.fallbacks == 0 and wire.pc.agreed
+    request, shot = exchange(wire)
+    assert (request.version, shot.version) == (2, 2)
+
+
 def test_board_frames_never_hold_a_seed_byte():
     sent = []
     mcu = Link(ROLE_MCU, sent.append)

@@ -29,5 +29,5 @@ def test_firmware_checks_pass_on_micropython():
     assert summary["implementation"] == "micropython"
     assert summary["version"].startswith("1.27"), summary["version"]
     assert summary["failed"] == [], result.stdout
-    assert summary["passed"] >= 17
+    assert summary["passed"] >= 18
     assert result.returncode == 0, result.stderr

@@ -54,9 +54,13 @@ def test_shot_frame_layout():
 
 
 def test_hello_frames_are_garbage_to_a_seed_peer():
+    assert encode_hello(True, probe=True).hex() == "7e0b00015042020340477f"
     for heard in (False, True):
         hello = encode_hello(heard)
         assert hello.hex() == ("7e0b00015042020" + ("160057f" if heard else "070247f"))
+        probe = encode_hello(heard, probe=True)
+        assert Parser(ANY, v2=True).feed(probe) == [Hello(2, heard, probe=True)]
+        assert protocol.clean_for_v1(probe)
         assert protocol.clean_for_v1(hello)
         for accept in (FROM_PC, FROM_MCU):
             seed = Parser(accept)  # a v1-only end
