@@ -1,6 +1,6 @@
 """The ``poolbot`` command line: one subcommand per module, dispatched lazily.
 
-Each subcommand lives in its own module (``app/cli_<name>.py``) exposing
+Each subcommand lives in its own module of this package (``app/cli/<name>.py``) exposing
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``. Modules import
 their heavy dependencies (JAX, OpenCV) inside ``func`` so that ``poolbot firmware`` starts fast.
 
@@ -25,9 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"app.cli_{name}")
+            module = importlib.import_module(f"app.cli.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"app.cli_{name}":
+            if exc.name != f"app.cli.{name}":
                 raise
             continue
         module.register(sub)
@@ -41,9 +41,13 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def load_params(args):
-    from physics.params import Params
+    """The parameters of a command: its ``--params`` file, then the environment.
 
-    return Params.load(getattr(args, "params", None))
+    The benchmarks of ``physics``, ``vision`` and ``firmware`` still import this name; they are
+    to load their parameters themselves, after which only the commands here use it."""
+    from app.server.settings import load_params as load
+
+    return load(getattr(args, "params", None))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,7 +65,3 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
