@@ -54,13 +54,15 @@ def firmware_config(params: Params, time_scale: float = 1.0):
     """The firmware's config for a machine running ``time_scale`` × faster than life.
 
     Motion is sped up, but the protocol's timeouts stay in real seconds — the PC on the other end
-    of the link runs in real time — so they are scaled up by ``time_scale`` in machine time."""
+    of the link runs in real time — so they are scaled up by ``time_scale`` in machine time (the
+    frame timeout too: a frame split over two reads may arrive a few real ms apart)."""
     from firmware.config import DEFAULTS
     from firmware.host import config_from_params
 
     return config_from_params(params, {
         "receipt_timeout": params.serial.receipt_timeout * time_scale,
         "shot_timeout": DEFAULTS["shot_timeout"] * time_scale,
+        "frame_timeout": DEFAULTS["frame_timeout"] * time_scale,
     })
 
 

@@ -65,12 +65,23 @@ def test_request_is_receipted_and_the_shot_executed(firmware_link, test_params):
         bridge.close()
 
 
+def is_shot_frame(data: bytes) -> bool:
+    """A shot frame of either protocol version (v2 is what the bridge and firmware agree)."""
+    v1 = data[:1] == bytes([protocol.SHOT_HEADER])
+    return v1 or (data[:1] == bytes([protocol.V2_START]) and data[3:4] == b"\x04")
+
+
+def is_receipt(data: bytes) -> bool:
+    v2 = data[:1] == bytes([protocol.V2_START]) and data[3:4] == b"\x03" and len(data) == 7
+    return data == protocol.RECEIPT_BYTES or v2
+
+
 def test_lost_shot_frame_is_resent(firmware_link, test_params):
     dropped = {"frames": 0}
 
     def lose_first_frame(direction, data):
         # direction 1: bytes the PC wrote. Drop the first whole shot frame in flight.
-        if direction == 1 and data[:1] == bytes([protocol.SHOT_HEADER]) and not dropped["frames"]:
+        if direction == 1 and is_shot_frame(data) and not dropped["frames"]:
             dropped["frames"] += 1
             return b""
         return data
@@ -102,7 +113,7 @@ def test_garbled_bytes_before_a_request_are_ignored(firmware_link, test_params):
         assert events.wait_for("state", REQUEST_WAIT, lambda d: d["state"] == "awaiting_shot")
         assert bridge.send_shot(*SHOT) == 1
         assert events.wait_for("shot_executed", SHOT_WAIT) is not None
-        assert bridge._parser.garbage >= 4
+        assert bridge.garbage >= 4
     finally:
         bridge.close()
 
@@ -111,7 +122,7 @@ def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link
     lost = {"receipts": 0}
 
     def lose_first_receipt(direction, data):
-        if direction == 1 and data == protocol.RECEIPT_BYTES and not lost["receipts"]:
+        if direction == 1 and is_receipt(data) and not lost["receipts"]:
             lost["receipts"] += 1
             return b""
         return data
@@ -122,8 +133,11 @@ def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link
     try:
         robot.press("shot")
         assert events.wait_for("state", REQUEST_WAIT, lambda d: d["state"] == "awaiting_shot")
-        # The µC resent its 55; the bridge receipted both and reported both.
-        assert requests.count == 2
+        # The µC resent its request; the bridge receipted both but it is one request (v2: the
+        # same sequence number; v1: within the request cooldown).
+        sent = [d for d in events.of("sent") if d["message"] == "request"]
+        assert len(sent) == 2
+        assert requests.count == 1
         assert lost["receipts"] == 1
         assert bridge.send_shot(*SHOT) == 1
         assert events.wait_for("shot_executed", SHOT_WAIT) is not None
