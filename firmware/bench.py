@@ -65,12 +65,12 @@ def noise_figures(n_bytes: int = NOISE_BYTES, seed: int = 1) -> dict:
     application (requests, receipts written back) per second, on v1 and once v2 is agreed.
 
     Noises: ``n_bytes`` of 55 (a shot-request byte stuck on the line) and random bytes; events
-    are the accepted requests plus the receipts written, what the bridge publishes.
+    are the accepted requests plus the receipts written, what the bridge publishes. On v2 a
+    board (``firmware.link``) is on the line too and answers the PC's hellos and probes.
     """
     import random
 
-    from firmware import protocol
-    from firmware.link import PcLink
+    from firmware.link import ROLE_MCU, Link, PcLink
 
     rng = random.Random(seed)
     noises = {"55": b"\x37" * n_bytes, "random": bytes(rng.randrange(256) for _ in range(n_bytes))}
@@ -79,28 +79,49 @@ def noise_figures(n_bytes: int = NOISE_BYTES, seed: int = 1) -> dict:
     chunk = 64
     for name, noise in noises.items():
         for version in (1, 2):
-            written = []
-            pc = PcLink(written.append)
-            if version == 2:  # agree v2 first: the board's hello and one v2 request
-                pc.receive(protocol.encode_hello(False) + protocol.encode_request(1), 0)
-                written.clear()
-                pc.requests = 0
+            to_board, from_board = [], []
+            pc = PcLink(to_board.append)
+            board = Link(ROLE_MCU, from_board.append, v2=version == 2)
+            board.start()
+            pc.start()
+            for _ in range(3):  # the hellos cross; on v2 one request makes the PC agree
+                pc.receive(b"".join(from_board), 0)
+                from_board.clear()
+                board.receive(b"".join(to_board), 0)
+                to_board.clear()
+            if version == 2:
+                board.request()
+                pc.receive(b"".join(from_board), 0)
+                from_board.clear()
+                board.receive(b"".join(to_board), 0)
+                to_board.clear()
             start = 10 * pc.request_cooldown_us  # past the cooldown of that request
-            requests = 0
+            requests = receipts = pc.requests = 0
             wall = time.perf_counter()
             for i in range(0, n_bytes, chunk):
                 now = start + int(i * 1e6 / LINE_RATE)
-                requests += len(pc.receive(noise[i : i + chunk], now))
+                requests += len(pc.receive(b"".join(from_board) + noise[i : i + chunk], now))
+                from_board.clear()
+                receipts += sum(1 for frame in to_board if _is_receipt(frame))
+                board.receive(b"".join(to_board), now)  # probes are answered
+                to_board.clear()
             wall = time.perf_counter() - wall
-            key = f"noise_{name}_v{version}"
-            out[key] = {
+            out[f"noise_{name}_v{version}"] = {
                 "requests": requests,
-                "receipts": len(written),
-                "events_per_s": round((requests + len(written)) / duration, 2),
+                "receipts": receipts,
+                "events_per_s": round((requests + receipts) / duration, 2),
                 "noisy": pc.noisy(start + int(duration * 1e6)),
+                "protocol_after": pc.version,
                 "parse_bytes_per_s": round(n_bytes / wall) if wall > 0 else None,
             }
     return out
+
+
+def _is_receipt(frame: bytes) -> bool:
+    from firmware import protocol
+
+    v2 = frame[:1] == bytes([protocol.V2_START]) and frame[3:4] == bytes([protocol.TYPE_RECEIPT])
+    return frame == protocol.RECEIPT_BYTES or v2
 
 
 def measure(config) -> dict:
@@ -191,7 +212,7 @@ def main(args) -> int:
                 f"  {label:<13} v{version}: {n['requests']} requests, {n['receipts']} receipts "
                 f"= {n['events_per_s']:.2f} events/s; noisy link: "
                 + ("yes" if n["noisy"] else "no")
-                + f"; parsed at {n['parse_bytes_per_s']:,} bytes/s"
+                + f"; v{n['protocol_after']} after; parsed at {n['parse_bytes_per_s']:,} bytes/s"
             )
     if "micropython_step_rate" in figures:
         print(

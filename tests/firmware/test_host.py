@@ -224,6 +224,14 @@ def test_bench_firmware_worst_case_within_the_motion_budget():
     assert figures["worst_case_motion_s"] + figures["strike_s"] <= figures["motion_budget_s"]
     assert figures["final_pose_error_m"] < POSITION_TOLERANCE_M
     assert figures["peak_step_rate"]["total"] > 0
+    # Board noise: bounded on v1 (one request a second, one receipt a quarter second), nothing
+    # once v2 is agreed, and the link reads as noisy either way.
+    span = figures["noise_duration_s"]
+    for name in ("55", "random"):
+        v1, v2 = figures[f"noise_{name}_v1"], figures[f"noise_{name}_v2"]
+        assert 0 < v1["requests"] <= span / 1.0 + 1 and v1["receipts"] <= span / 0.25 + 1
+        assert v2["requests"] == v2["receipts"] == 0 and v2["protocol_after"] == 2
+        assert v1["noisy"] and v2["noisy"]
 
 
 def test_firmware_defaults_match_the_physics_parameters():
