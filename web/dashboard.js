@@ -26,7 +26,9 @@ function setPill(id, up, text) {
 function showLinks(links) {
   if (!links) return;
   const mcu = links.mcu || {};
-  setPill("link-mcu", mcu.connected, mcu.error || mcu.url);
+  // A board that let a shot time out is "silent" though its port is open; noise is a warning.
+  setPill("link-mcu", mcu.connected && !mcu.silent, mcu.error || mcu.warning || mcu.url);
+  $("link-mcu").textContent = mcu.silent ? "µC: silent" : mcu.noisy ? "µC: noisy link" : "µC";
   const cam = links.camera || {};
   setPill("link-camera", cam.connected, `${cam.kind} camera, ${cam.pages || 0} page(s)`);
 }
