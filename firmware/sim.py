@@ -10,7 +10,8 @@ Runs on CPython and on MicroPython (the MicroPython checks use it too).
   ``recording`` of every signal as ``(t_us, name, value)``: every output pin change, every
   button press and release. Its ``pins`` dict plugs into ``wiring.build_controller``.
 - ``FakeLink``: a UART whose far end is a script on the same clock (``ScriptedPC``: a PC that
-  answers 55 with 200 and then sends a shot, with knobs for lost and late bytes).
+  receipts requests and then sends a shot, on protocol v1 or v2 through ``firmware.link``,
+  with knobs for lost and late bytes).
 
 The machine's starting pose is at home (the low corner, angle 0) unless ``start_pose`` is given;
 a stepper driven past its axis ends records a ``crash`` (a real machine would hit its frame).
@@ -322,10 +323,8 @@ class ScriptedPC:
         if receipt and self.dropped < self.drop_receipts:
             self.dropped += 1
             return
-        if self._link is not None:
+        if self._link is not None:  # else not attached yet: nobody hears it
             self._link.deliver(data, self._now + self._delay)
-        else:
-            pass  # not attached yet: nobody to hear it
 
     def start(self, link):
         """Attach to ``link`` and announce (v2), as a PC opening its port does."""
