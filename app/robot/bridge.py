@@ -258,7 +258,11 @@ class MicroBridge:
     def _receive(self, data: bytes) -> None:
         now = _now_us()
         with self._link_lock:
-            messages = self.link.receive(data, now) if data or self.link.parser.in_frame else []
+            if data or self.link.parser.in_frame:
+                messages = self.link.receive(data, now)
+            else:
+                messages = []
+                self.link.tick(now)  # an unanswered probe times out without new bytes too
             noisy = self.link.noisy(now)
             heard = self.link.last_heard_us
             version = self.link.version
