@@ -273,3 +273,21 @@ def test_board_error_reports_are_published(bridges):
     board.link.report_error("bad_shot")
     wait_until(lambda: any(e.get("message") == "error" for e in events))
     assert bridge.status()["link"]["board_error"] == "bad_shot"
+
+
+def test_a_board_reflashed_to_the_seed_protocol_behind_an_open_port_is_heard(bridges):
+    board = V2Board()
+    bridge, requests, events = bridges(board.board)
+    wait_until(lambda: bridge.status()["protocol"] == 2)
+    board.link.request()
+    assert requests.event.wait(WAIT_S)
+    wait_until(lambda: bridge.status()["link"]["agreed"])
+    requests.event.clear()
+    board.board.answer = None  # reflashed: a seed board that ignores hellos
+    time.sleep(1.1)  # past the request cooldown
+    board.board.send(protocol.REQUEST_BYTES)  # dropped (v1 is off) but probed
+    wait_until(lambda: bridge.status()["link"]["probes"] == 1)
+    time.sleep(0.6)  # the seed board's receipt timeout; the probe went unanswered
+    board.board.send(protocol.REQUEST_BYTES)  # its resend
+    assert requests.event.wait(WAIT_S) and requests.count == 2
+    assert bridge.status()["protocol"] == 1 and bridge.status()["link"]["fallbacks"] == 1
