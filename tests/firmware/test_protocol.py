@@ -184,3 +184,29 @@ def test_encode_decode_exact(x, y, angle, power):
     frame = encode_shot(x, y, angle, power)
     assert frame == struct.pack("<Bddd", 170, x, y, angle) + bytes([power])
     assert protocol.decode_shot(frame) == Shot(x, y, angle, power)
+
+
+@given(frames, st.data())
+def test_a_bit_flip_in_a_seed_frame_is_caught_only_in_the_header(frame, data):
+    # v1 has no checksum: a flip in the header loses the frame, a flip in the numbers gives a
+    # different shot (for the interpreter to validate). Either way, after 25 header-free bytes
+    # the parser is out of any frame and finds the next one.
+    bit = data.draw(st.integers(0, 8 * len(frame) - 1))
+    flipped = bytearray(frame)
+    flipped[bit // 8] ^= 1 << (bit % 8)
+    good = encode_shot(0.5, 0.5, 1.0, 2)
+    got = Parser(FROM_PC).feed(bytes(flipped) + bytes(25) + good)
+    shots = [m.to_bytes() for m in got if m.kind == "shot"]
+    assert shots[-1] == good
+    if bit < 8:
+        assert bytes(flipped) not in shots
+    else:
+        assert shots[0] == bytes(flipped)
+
+
+@given(frames, st.integers(1, 25), frames)
+def test_a_truncated_seed_frame_is_dropped_after_the_frame_timeout(frame, cut, good):
+    parser = Parser(FROM_PC, frame_timeout_us=200_000)
+    assert parser.feed(frame[:cut], now_us=0) == []
+    got = parser.feed(good, now_us=300_000)
+    assert [m.to_bytes() for m in got] == [good]
