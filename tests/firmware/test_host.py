@@ -22,8 +22,12 @@ WAIT_S = 20  # generous bound on real-time waits (a loaded CI machine); not a ti
 POSITION_TOLERANCE_M = 1e-4
 FAST = 20.0  # machine time runs this many times faster than real time in these tests
 # At FAST, a receipt timeout this long (machine time) gives the test's PC 2 s of wall time to
-# answer, so a loaded machine never makes the firmware resend where a test does not expect it.
-PATIENT = make_config({"receipt_timeout": 40.0})
+# answer, so a loaded machine never makes the firmware resend where a test does not expect it;
+# the frame timeout likewise gives a frame split over reads 0.2 s of wall time.
+PATIENT = make_config({"receipt_timeout": 40.0, "frame_timeout": 4.0})
+# A press held 1 s of machine time (50 ms of wall time at FAST): a loaded machine that leaves
+# the firmware thread unscheduled for a few ms must not miss it.
+HOLD_US = 1_000_000
 
 
 class Events:
@@ -38,12 +42,12 @@ class Events:
             self.items.append((kind, dict(data)))
             self.cond.notify_all()
 
-    def wait_for(self, kind, timeout=WAIT_S):
+    def wait_for(self, kind, timeout=WAIT_S, **fields):
         end = time.monotonic() + timeout
         with self.cond:
             while True:
                 for k, d in self.items:
-                    if k == kind:
+                    if k == kind and all(d.get(f) == v for f, v in fields.items()):
                         return d
                 left = end - time.monotonic()
                 assert left > 0, f"no {kind} event; got {[k for k, _ in self.items]}"
@@ -73,8 +77,8 @@ def test_firmware_over_a_pseudo_terminal_with_pyserial():
         robot = HostRobot(link.paths[0], PATIENT, events, time_scale=FAST).start()
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
-            events.wait_for("position")  # homed
-            robot.press("shot")
+            events.wait_for("state", state="idle")  # homed: a press now is not ignored
+            robot.machine.press("shot", hold_us=HOLD_US)
             pc_serves_one_shot(pc, protocol.encode_shot(0.8, 0.45, 2.5, 2))
             done = events.wait_for("shot_executed")
         finally:
@@ -100,8 +104,8 @@ def test_lost_receipt_on_the_link_makes_the_firmware_resend():
         robot = HostRobot(link.paths[0], PATIENT, events, time_scale=FAST).start()
         pc = serial.serial_for_url(link.paths[1], baudrate=115200, timeout=0.05)
         try:
-            events.wait_for("position")
-            robot.press("shot")
+            events.wait_for("state", state="idle")
+            robot.machine.press("shot", hold_us=HOLD_US)
             parser = protocol.Parser(protocol.FROM_MCU)
             read_messages(pc, parser, 1)
             pc.write(protocol.RECEIPT_BYTES)  # lost on the way
@@ -121,6 +125,15 @@ def pc_serves_one_shot_after_request(pc, parser):
     assert receipt.kind == "receipt"
 
 
+def recv_messages(conn, parser, want):
+    got = []
+    while len(got) < want:
+        data = conn.recv(64)
+        assert data, f"only {got} from the µC"
+        got += parser.feed(data)
+    return got
+
+
 def test_firmware_over_socket_url():
     server = socket.create_server(("127.0.0.1", 0))
     port = server.getsockname()[1]
@@ -129,11 +142,12 @@ def test_firmware_over_socket_url():
     conn, _ = server.accept()
     conn.settimeout(WAIT_S)
     try:
-        events.wait_for("position")
-        robot.press("shot")
-        assert conn.recv(1) == b"\x37"
+        events.wait_for("state", state="idle")
+        robot.machine.press("shot", hold_us=HOLD_US)
+        parser = protocol.Parser(protocol.FROM_MCU)  # a seed-only PC: the hellos are garbage
+        assert [m.kind for m in recv_messages(conn, parser, 1)] == ["request"]
         conn.sendall(protocol.RECEIPT_BYTES + protocol.encode_shot(0.5, 0.5, 0.0, 3))
-        assert conn.recv(1) == b"\xc8"
+        assert [m.kind for m in recv_messages(conn, parser, 1)] == ["receipt"]
         events.wait_for("shot_executed")
     finally:
         robot.stop()
@@ -169,6 +183,8 @@ def test_cli_firmware_on_a_pty_prints_json_events(tmp_path):
         first = json.loads(proc.stdout.readline())
         assert first["event"] == "port"
         pc = serial.serial_for_url(first["path"], baudrate=115200, timeout=0.05)
+        while not (lines and lines[-1]["event"] == "state" and lines[-1]["state"] == "idle"):
+            lines.append(json.loads(proc.stdout.readline()))  # homed: a press now counts
         proc.stdin.write("dance\nshot\n")
         proc.stdin.flush()
         pc_serves_one_shot(pc, protocol.encode_shot(float("nan"), 0.5, 1.0, 2))
@@ -209,6 +225,14 @@ def test_bench_firmware_worst_case_within_the_motion_budget():
     assert figures["worst_case_motion_s"] + figures["strike_s"] <= figures["motion_budget_s"]
     assert figures["final_pose_error_m"] < POSITION_TOLERANCE_M
     assert figures["peak_step_rate"]["total"] > 0
+    # Board noise: bounded on v1 (one request a second, one receipt a quarter second), nothing
+    # once v2 is agreed, and the link reads as noisy either way.
+    span = figures["noise_duration_s"]
+    for name in ("55", "random"):
+        v1, v2 = figures[f"noise_{name}_v1"], figures[f"noise_{name}_v2"]
+        assert 0 < v1["requests"] <= span / 1.0 + 1 and v1["receipts"] <= span / 0.25 + 1
+        assert v2["requests"] == v2["receipts"] == 0 and v2["protocol_after"] == 2
+        assert v1["noisy"] and v2["noisy"]
 
 
 def test_firmware_defaults_match_the_physics_parameters():
