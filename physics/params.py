@@ -154,7 +154,6 @@ class Camera:
     cushion_width: float = 0.05  # m
     cushion_height: float = 0.036  # m, nose height (WPA: 63.5 % of the ball diameter)
     rail_width: float = 0.12  # m
-    rectified_scale: float = 1.0  # px per mm of the rectified top view balls are found in
     max_image_pixels: int = 50_000_000  # larger photos are refused (decompression bombs)
 
 
