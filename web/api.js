@@ -48,7 +48,10 @@ export async function post(path, body = null) {
 
 // The live event stream; `onEvent(event)` gets every parsed event. EventSource reconnects itself.
 export function connectEvents(role, onEvent, onLink) {
-  const source = new EventSource(`/api/events?role=${role}`);
+  // EventSource sends no headers: the token goes in the query (the server then sets a cookie).
+  const t = token();
+  const auth = t ? `&token=${encodeURIComponent(t)}` : "";
+  const source = new EventSource(`/api/events?role=${role}${auth}`);
   source.onmessage = (msg) => onEvent(JSON.parse(msg.data));
   source.onopen = () => onLink && onLink(true);
   source.onerror = () => onLink && onLink(false);

@@ -112,6 +112,8 @@ class VirtualRobot:
         self._played = threading.Condition()
         self._threads: list[threading.Thread] = []  # strokes being played, racks being broken
         self._closed = False
+        self._rack_lock = threading.Lock()
+        self._racks_wanted = 0  # "new rack" presses not yet served: 0, 1 (running) or 2 (queued)
 
     # -- life cycle --------------------------------------------------------------------------
     @property
@@ -150,11 +152,35 @@ class VirtualRobot:
     # -- the controls -------------------------------------------------------------------------
     def press(self, button: str) -> None:
         if button == "rack":
-            self._spawn(self.break_rack, name="new-rack")
+            self.new_rack()
             return
         if button not in BUTTONS:
             raise ValueError(f"unknown button {button!r}")
         press_held(self.machine, button, self.time_scale)
+
+    def new_rack(self) -> None:
+        """The "new rack" control: one rack broken at a time and one more queued at most (a
+        hundred presses are two racks, not a hundred threads)."""
+        with self._rack_lock:
+            if self._racks_wanted >= 2:
+                return
+            self._racks_wanted += 1
+            if self._racks_wanted == 2:
+                return  # the running thread breaks it next
+        self._spawn(self._rack_worker, name="new-rack")
+
+    def _rack_worker(self) -> None:
+        while True:
+            try:
+                self.break_rack()
+            except Exception as exc:  # a failed stroke is reported; the control keeps working
+                self.hub.publish("robot", event="error", code="rack_failed",
+                                 detail=f"the new rack failed: {type(exc).__name__}")
+            with self._rack_lock:
+                self._racks_wanted -= 1
+                if self._racks_wanted == 0 or self._closed:
+                    self._racks_wanted = 0
+                    return
 
     def status(self) -> dict:
         with self._lock:

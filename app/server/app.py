@@ -4,7 +4,13 @@
 the lifespan and closes them after; ``create_app(services=...)`` serves services a caller already
 started (tests, the pipeline benchmark). Every error leaves as ``{"error", "detail", "hint"}``:
 :class:`BadInput` with the status its code names, request-validation errors as 422, unknown routes
-as 404, and anything unexpected as 500 with the same shape (and its traceback in the log).
+as 404, and anything unexpected as 500 with the same shape (and its traceback in the log; the
+detail never shows a file-system path).
+
+In front of the routes (issue 15): :class:`app.server.security.Guard` (the token off loopback on
+every ``/api/`` route, Origin and Host of every state-changing request, JSON bodies that cannot
+hurt the parser) and :class:`app.server.admission.HeavyGateMiddleware` (plans and photos in hand
+bounded, 429 + ``Retry-After`` past the bound).
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.server.admission import HeavyGateMiddleware
 from app.server.routes import camera, events, pages, plan, robot, status
+from app.server.security import Guard, allowed_hosts, scrub
 from app.server.services import Services
 from app.server.settings import Settings
 from physics.errors import BadInput
@@ -38,6 +46,7 @@ STATUS_OF_CODE = {
     "busy": 409,
     "no_robot": 409,
     "not_found": 404,
+    "bad_name": 400,
 }
 
 
@@ -64,6 +73,17 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         app.include_router(module.router)
     pages.mount_static(app)
 
+    hosts: set[str] = set()
+
+    def hosts_of() -> set[str]:
+        if not hosts:
+            hosts.update(allowed_hosts(app.state.services.settings.host))
+        return hosts
+
+    app.add_middleware(HeavyGateMiddleware, gate_of=lambda: app.state.services.gate)
+    app.add_middleware(Guard, token_of=lambda: app.state.services.settings.token,
+                       hosts_of=hosts_of)
+
     @app.exception_handler(BadInput)
     async def bad_input(request: Request, exc: BadInput):
         return JSONResponse(exc.to_json(), status_code=STATUS_OF_CODE.get(exc.code, 400))
@@ -87,7 +107,8 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
     @app.exception_handler(Exception)
     async def unexpected(request: Request, exc: Exception):
         log.exception("unexpected error on %s", request.url.path)
-        return JSONResponse({"error": "internal", "detail": f"{type(exc).__name__}: {exc}",
+        detail = scrub(f"{type(exc).__name__}: {exc}")
+        return JSONResponse({"error": "internal", "detail": detail,
                              "hint": "a bug in poolbot: the traceback is in the server log"},
                             status_code=500)
 

@@ -17,10 +17,10 @@ from typing import Annotated
 from fastapi import Depends, Request
 from starlette.requests import Request as StarletteRequest
 
+from app.server.security import given_token
 from app.server.services import Services
 from physics.errors import BadInput
 
-TOKEN_HEADER = "x-poolbot-token"
 MULTIPART = "multipart/form-data"
 
 
@@ -32,13 +32,12 @@ ServicesDep = Annotated[Services, Depends(get_services)]
 
 
 def require_token(request: Request, services: ServicesDep) -> None:
+    """The token check (``app.server.security.Guard`` also applies it to every ``/api/`` route,
+    reads included)."""
     expected = services.settings.token
     if expected is None:
         return
-    given = request.headers.get(TOKEN_HEADER) or request.query_params.get("token") or ""
-    auth = request.headers.get("authorization", "")
-    if not given and auth.lower().startswith("bearer "):
-        given = auth[7:].strip()
+    given, _ = given_token(request.scope, {k.lower(): v for k, v in request.headers.items()})
     if not given or not secrets.compare_digest(given.encode(), expected.encode()):
         raise BadInput(
             "this route needs the access token" if not given else "wrong access token",

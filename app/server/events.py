@@ -7,6 +7,9 @@ loop with ``call_soon_threadsafe``. Each event is a JSON object with a ``type`` 
 monotonically increasing ``id``; the hub also logs every event to the run folder (see
 ``app.server.storage``) so that a session's history survives the server.
 
+``publish`` never raises to its caller (the µC bridge, the pipeline, the robot's threads): an
+event that cannot be logged or converted is reported in the server log and the caller goes on.
+
 Decision (DESIGN.md leaves the transport open): server-sent events, not WebSocket — they need no
 extra dependency, reconnect on their own in the browser, and every message flows server → browser
 (browsers talk back through the plain HTTP routes).
@@ -55,14 +58,22 @@ class EventHub:
         self._listeners: list[Callable[[dict], None]] = []
 
     def publish(self, type_: str, **data: Any) -> dict:
-        """Send one event to every subscriber; returns the event."""
+        """Send one event to every subscriber; returns the event. Never raises."""
+        try:
+            body = plain(data)
+        except Exception:  # a producer's thread must survive any event
+            log.exception("event %s could not be converted", type_)
+            body = {"detail": "this event could not be converted (see the server log)"}
         with self._lock:
-            event = {"type": type_, "id": next(self._ids), "time": time.time(), **plain(data)}
+            event = {"type": type_, "id": next(self._ids), "time": time.time(), **body}
             self._history.append(event)
             subscribers = list(self._subscribers)
             listeners = list(self._listeners)
         if self._log is not None:
-            self._log(event)
+            try:
+                self._log(event)
+            except Exception:  # a full disk must not stop the robot
+                log.exception("event %s could not be logged", type_)
         for sub in subscribers:
             try:
                 sub.loop.call_soon_threadsafe(_offer, sub.queue, event)

@@ -13,25 +13,37 @@ One worker thread runs the jobs, so the system stays batch-sequential (seed §3.
 Rules (DESIGN.md, seed §8):
 - A request arriving while one is in hand (the µC resending, a second press) is receipted by the
   bridge and answered once: by the shot of the request in hand.
-- Cancel during planning is the µC's business: the plan finishes and is sent; the µC receipts it
-  and ignores it (seed §2.5).
+- Cancel (seed §2.5): the µC receipts and ignores a shot that arrives after cancel; the pipeline
+  also checks, right before sending, that the request in hand was not cancelled meanwhile (the
+  cancel route, or the machine's ``cancel`` event), so a slow plan never becomes a late shot.
+  A request pressed after a cancel starts afresh even while the cancelled one still plans.
 - No shot found, an invalid table state, a silent camera or µC: nothing is sent, the user is told
   (an ``error`` event with the hint), and the µC's own timeout ends its wait (seed §8.2.2).
+
+Faults (issue 15): nothing the worker meets ends it. A write the disk refuses leaves the plan and
+the shot going (the store reports its health; results say "not stored"), a photo that cannot be
+decoded is not kept, and :meth:`Pipeline.watchdog` (called every second by
+``app.server.watchdog``) restarts a worker that died and ends a request in hand for longer than
+``request_limit`` seconds, saying why, so that ``busy`` can never stick.
 """
 
 from __future__ import annotations
 
+import itertools
 import queue
 import threading
+import time
 import traceback
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from app.robot.camera import CameraHub
 from app.robot.retry import LinkTimeout
 from app.server.events import EventHub
+from app.server.security import scrub
 from app.server.stages import PlannerStage, VisionStage
 from app.server.storage import RunStore
 from app.server.timeline import Timeline
@@ -45,6 +57,18 @@ NO_SHOT_HINT = (
 )
 
 INTERNAL_HINT = "this is a bug in poolbot; the traceback is in the server log"
+REQUEST_LIMIT = 300.0  # s a request may stay in hand before the watchdog ends it
+NOT_STORED = "not stored: {detail}"
+
+
+@dataclass
+class Request:
+    """The request in hand: a shot request (``mcu``) or a photo planned for the dashboard."""
+
+    number: int
+    kind: str  # "mcu" or "frame"
+    since: float
+    cancelled: str | None = None  # why it must not be sent, once cancelled
 
 # (x, y, angle, power, on_sent(attempt)) → attempts until receipted
 ShotSender = Callable[..., int]
@@ -60,6 +84,7 @@ class Pipeline:
         planner: PlannerStage,
         send_shot: ShotSender | None = None,
         game: Callable[[], tuple[str, object]] = lambda: ("open", None),
+        request_limit: float = REQUEST_LIMIT,
     ):
         self.hub = hub
         self.store = store
@@ -68,9 +93,13 @@ class Pipeline:
         self.planner = planner
         self.send_shot = send_shot
         self.game = game  # → (group, game record) for the next plan
+        self.request_limit = request_limit
         self._jobs: queue.Queue = queue.Queue()
-        self._busy = threading.Lock()  # held from a request's arrival to its end
+        self._hand_lock = threading.Lock()
+        self._hand: Request | None = None  # from a request's arrival to its end
+        self._numbers = itertools.count(1)
         self._thread: threading.Thread | None = None
+        self._closing = False
         self.last_plan: dict | None = None
         self.last_detection: dict | None = None
         self.last_photo: str | None = None  # file name of the last annotated photo
@@ -78,11 +107,46 @@ class Pipeline:
         self.timeline: Timeline | None = None
         self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
         self._current: str | None = None  # kind of the job running now
+        hub.listen(self._on_event)
 
     # -- control ----------------------------------------------------------------------------
     def start(self) -> None:
         self._thread = threading.Thread(target=self._work, name="pipeline", daemon=True)
         self._thread.start()
+
+    def cancel(self, reason: str = "cancel was pressed") -> bool:
+        """The shot request in hand must not be sent (seed §2.5); True if there was one."""
+        with self._hand_lock:
+            req = self._hand
+            if req is None or req.kind != "mcu" or req.cancelled:
+                return False
+            req.cancelled = reason
+        self.hub.publish("request", state="cancelled", detail=f"{reason}: no shot will be sent")
+        return True
+
+    def watchdog(self, now: float | None = None) -> str | None:
+        """Put the pipeline back to idle if it is stuck; returns why it acted, or None."""
+        if self._closing or self._thread is None:
+            return None
+        now = time.monotonic() if now is None else now
+        why = None
+        if not self._thread.is_alive():
+            why = "the pipeline's worker had stopped: it was restarted"
+            self._thread = threading.Thread(target=self._work, name="pipeline", daemon=True)
+            self._thread.start()
+        with self._hand_lock:
+            req = self._hand
+            stuck = req is not None and now - req.since > self.request_limit
+            if req is not None and (stuck or why):
+                req.cancelled = req.cancelled or "the watchdog ended it"
+                self._hand = None
+        if stuck:
+            why = (f"request {req.number} was in hand for more than {self.request_limit:.0f} s:"
+                   " the pipeline is idle again")
+        if why:
+            self._error(None, "watchdog", why, "press take-shot again; if it recurs, the server "
+                        "log says which stage hung")
+        return why
 
     def close(self, timeout: float = CLOSE_WAIT) -> None:
         """Drop the jobs still waiting, let the one running finish (a plan or a chart sweep
@@ -93,14 +157,15 @@ class Pipeline:
             except queue.Empty:
                 break
             if job is not None and job[0] != "chart":
-                self._busy.release()  # a request that will not run
+                self._end(job[1])  # a request that will not run
+        self._closing = True
         self._jobs.put(None)
         if self._thread is not None:
             self._thread.join(timeout=timeout)
 
     @property
     def busy(self) -> bool:
-        return self._busy.locked()
+        return self._hand is not None
 
     @property
     def idle(self) -> bool:
@@ -109,46 +174,73 @@ class Pipeline:
 
     def shot_request(self) -> bool:
         """A receipted 55 from the µC; False if it joins the request already in hand."""
-        if not self._busy.acquire(blocking=False):
+        with self._hand_lock:
+            if self._hand is not None and not self._hand.cancelled:
+                joined = True
+            else:
+                joined = False
+                self._hand = Request(next(self._numbers), "mcu", time.monotonic())
+                self._jobs.put(("mcu", self._hand))
+        if joined:
             self.hub.publish("request", state="joined",
                              detail="a request is in hand: it is answered once")
-            return False
-        self._jobs.put(("mcu", None))
-        return True
+        return not joined
 
     def frame(self, data: bytes) -> str:
         """A photo from a camera: ``capture`` (answers a capture request), ``plan`` (planned for
         the dashboard) or ``stored`` (kept only: a request is in hand)."""
         if self.camera.submit_frame(data):
             return "capture"
-        if not self._busy.acquire(blocking=False):
-            item = self.store.next_item("frame")
-            self.store.save_photo(item, data)
-            return "stored"
-        self._jobs.put(("frame", data))
-        return "plan"
+        with self._hand_lock:
+            free = self._hand is None
+            if free:
+                self._hand = Request(next(self._numbers), "frame", time.monotonic())
+                self._jobs.put(("frame", (self._hand, data)))
+        if free:
+            return "plan"
+        self.store.save_photo(self.store.next_item("frame"), data)
+        return "stored"
+
+    def _end(self, req: Request | None) -> None:
+        with self._hand_lock:
+            if req is not None and self._hand is req:
+                self._hand = None
+
+    def _on_event(self, event: dict) -> None:
+        if event.get("type") == "robot" and event.get("event") == "cancel":
+            self.cancel("cancel was pressed on the machine")
 
     # -- synchronous stages, shared with the HTTP routes ------------------------------------
     def detect_photo(self, data: bytes, item: str) -> tuple[np.ndarray, dict]:
-        """Photo bytes → (table state, detection JSON); stores photo, detection, state."""
-        self.store.save_photo(item, data)
-        image = self.vision.decode(data)
-        try:
-            balls, found, preview = self.vision.detect(image)
-        except BadInput as exc:
-            self._show_photo(item, getattr(exc, "preview", None), getattr(exc, "detection", None))
-            raise
+        """Photo bytes → (table state, detection JSON); stores photo, detection, state (a photo
+        that cannot be decoded is refused and not kept; one the disk refuses is not stored)."""
+        with self.vision.analyses:  # a bound on decoded images in memory at once
+            image = self.vision.decode(data)
+            stored = self.store.save_photo(item, data) is not None
+            try:
+                balls, found, preview = self.vision.detect(image)
+            except BadInput as exc:
+                self._show_photo(item, getattr(exc, "preview", None),
+                                 getattr(exc, "detection", None))
+                raise
+            del image
         self._show_photo(item, preview, found)
-        self.store.save_json(item, "detection", found)
-        self.store.save_state(item, balls)
+        stored &= self.store.save_json(item, "detection", found) is not None
+        stored &= self.store.save_state(item, balls) is not None
+        if not stored:
+            found["warnings"] = [*found.get("warnings", []), self._not_stored()]
         return balls, found
+
+    def _not_stored(self) -> str:
+        return NOT_STORED.format(detail=self.store.health.detail or "the disk refused the write")
 
     def plan_state(self, balls: np.ndarray, item: str, group: str | None = None) -> dict:
         """Table state → plan object; stores it and shows it on the dashboard."""
         default_group, record = self.game()
         group = group or default_group
         plan = self.planner.plan(balls, group, record)
-        self.store.save_json(item, "plan", plan)
+        if self.store.save_json(item, "plan", plan) is None:
+            plan["warnings"] = [*plan.get("warnings", []), self._not_stored()]
         self.last_plan = plan
         self.hub.publish("plan", run=item, plan=plan)
         if plan.get("sweep") is None:
@@ -163,22 +255,23 @@ class Pipeline:
                 return
             kind, data = job
             self._current = kind
+            req = data if kind == "mcu" else data[0] if kind == "frame" else None
             try:
                 if kind == "mcu":
-                    self._run_request()
+                    self._run_request(req)
                 elif kind == "frame":
-                    self._run_frame(data)
+                    self._run_frame(data[1])
                 else:
                     self._run_chart(*data)
             except Exception as exc:  # a bug must not kill the worker: show it, keep serving
-                self._error(None, "internal", f"{type(exc).__name__}: {exc}", INTERNAL_HINT)
+                self._error(None, "internal", scrub(f"{type(exc).__name__}: {exc}"),
+                            INTERNAL_HINT)
                 traceback.print_exc()
             finally:
                 self._current = None
-                if kind != "chart":
-                    self._busy.release()
+                self._end(req)
 
-    def _run_request(self) -> None:
+    def _run_request(self, req: Request) -> None:
         item = self.store.next_item("mcu")
         tl = self._new_timeline(item, "mcu")
         tl.finish("request", attempts=1)
@@ -189,8 +282,12 @@ class Pipeline:
             data, attempts = self.camera.request_frame()
             tl.finish("photo", attempts=attempts)
             self._publish_timeline()
+            if self._cancelled(tl, req, "vision"):
+                return
             shot = self._vision_and_plan(tl, item, data)
             if shot is None:
+                return
+            if self._cancelled(tl, req, "sent"):  # right before sending (seed §2.5)
                 return
             if self.send_shot is None:
                 tl.finish("sent", "error", detail="no µC link")
@@ -218,6 +315,16 @@ class Pipeline:
         finally:
             tl.skip(*tl.stages)
             self._publish_timeline()
+
+    def _cancelled(self, tl: Timeline, req: Request, stage: str) -> bool:
+        """True (and the timeline says so) when ``req`` was cancelled: nothing is sent."""
+        if not req.cancelled:
+            return False
+        tl.finish(stage, "skipped", detail=req.cancelled)
+        tl.outcome = "cancelled"
+        self.hub.publish("request", state="not_sent", run=tl.run,
+                         detail=f"{req.cancelled}: the shot was not sent")
+        return True
 
     def _run_frame(self, data: bytes) -> None:
         item = self.store.next_item("frame")
@@ -287,9 +394,14 @@ class Pipeline:
     def _internal(self, tl: Timeline, exc: Exception) -> None:
         """A bug in a stage: the run ends as an error the user sees, the server keeps serving."""
         stage = next((s.name for s in tl.stages.values() if s.state == "running"), "plan")
-        self._fail(tl, stage, {"error": "internal", "detail": f"{type(exc).__name__}: {exc}",
+        detail = scrub(f"{type(exc).__name__}: {exc}")
+        self._fail(tl, stage, {"error": "internal", "detail": detail,
                                "hint": INTERNAL_HINT})
         traceback.print_exc()
+
+    def report(self, stage: str, detail: str, hint: str, code: str) -> None:
+        """An error of the server's own (storage, watchdog) in the dashboard's error list."""
+        self._error(None, stage, detail, hint, code)
 
     def _error(self, run: str | None, stage: str, detail: str, hint: str,
                code: str | None = None) -> None:
@@ -300,8 +412,12 @@ class Pipeline:
 
     def _show_photo(self, item: str, preview: bytes | None, found: dict | None) -> None:
         if preview:
-            name = self.store.save_jpeg(item, "detections", preview).name
-            self.last_photo = name
+            saved = self.store.save_jpeg(item, "detections", preview)
             self.last_detection = found
-            self.hub.publish("photo", run=item, url=f"/api/photo/{name}", detection=found)
+            if saved is None:  # the disk refused it: the detection is still shown
+                self.last_photo = None
+                self.hub.publish("photo", run=item, url=None, detection=found)
+                return
+            self.last_photo = saved.name
+            self.hub.publish("photo", run=item, url=f"/api/photo/{saved.name}", detection=found)
 

@@ -15,21 +15,27 @@ import threading
 
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
+from app.server.admission import HeavyGate
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
 from app.server.settings import Settings, enable_jax_cache
 from app.server.stages import PlannerStage, VisionStage
-from app.server.storage import RunStore
+from app.server.storage import Disk, RunStore, StorageHealth
+from app.server.watchdog import Watchdog
 
 CLOSE_WAIT = 300.0  # s that close() waits for the planner warm-up still running
+STORAGE_HINT = ("free space on the data disk (or start with --data on another disk); the robot "
+                "keeps playing, and the server retries every second")
 
 
 class Services:
-    def __init__(self, settings: Settings):
+    def __init__(self, settings: Settings, disk: Disk | None = None):
         self.settings = settings
         self.params = settings.params
-        self.store = RunStore(settings.data_dir)
+        self.store = RunStore(settings.data_dir, disk=disk, retention=settings.retention)
         self.hub = EventHub(log=self.store.log_event)
+        self.store.on_health = self._storage_changed
+        self.gate = HeavyGate(settings.plan_queue)
         self.robot = None
         self.bridge: MicroBridge | None = None
         self.camera = CameraHub(self.hub, self.params)
@@ -40,10 +46,12 @@ class Services:
         self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
         self._warm_thread: threading.Thread | None = None
+        self.watchdog = Watchdog(self.pipeline, self.store)
 
     @classmethod
-    def start(cls, settings: Settings) -> Services:
-        self = cls(settings)
+    def start(cls, settings: Settings, disk: Disk | None = None) -> Services:
+        """Built and started; ``disk`` replaces the store's file operations (fault tests)."""
+        self = cls(settings, disk)
         try:
             self._start()
         except BaseException:
@@ -68,6 +76,7 @@ class Services:
         self.pipeline.send_shot = self.bridge.send_shot
         self.pipeline.start()
         self.bridge.start()
+        self.watchdog.start()
         if self.settings.warm_planner:
             self._warm_thread = threading.Thread(target=self._warm, name="warm", daemon=True)
             self._warm_thread.start()
@@ -97,6 +106,12 @@ class Services:
             return
         self.hub.publish("planner", state="ready", seconds=seconds)
 
+    def _storage_changed(self, health: StorageHealth) -> None:
+        """The data disk's state, on the event stream and, when it fails, in the errors."""
+        self.hub.publish("storage", **health.to_json())
+        if health.state != "ok":
+            self.pipeline.report("storage", health.detail, STORAGE_HINT, "storage_" + health.state)
+
     def wait_warm(self, timeout: float | None = None) -> bool:
         """Block until the warm-up has ended; True if the planner is ready."""
         if self._warm_thread is not None:
@@ -106,6 +121,8 @@ class Services:
     def close(self) -> None:
         """Stop in reverse order. The compute threads (warm-up, pipeline job, strokes on the
         virtual table) are waited for: the interpreter must not exit while JAX runs in one."""
+        self.gate.closing = True
+        self.watchdog.close()
         if self.bridge is not None:
             self.bridge.close()
         self.pipeline.close()
@@ -132,10 +149,12 @@ class Services:
             "errors": list(p.errors),
             "planner": self.planner.status(),
             "busy": p.busy,
+            "storage": self.store.health.to_json(),
+            "admission": self.gate.status(),
             "virtual": self.robot is not None,
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
-            "run_folder": str(self.store.root),
+            "run": self.store.name,  # the run folder's name, never its path
             "table": {
                 "length": self.params.table.length,
                 "width": self.params.table.width,

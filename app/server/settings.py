@@ -7,7 +7,10 @@ What it reads from outside the command line, and where that lands:
   ``physics.simulator`` (default ``~/.cache/poolbot-jax``), one for the server and the command
   line, so that a restart or a later ``poolbot plan`` loads the compiled planner from disk;
 - ``POOLBOT_TOKEN`` and ``POOLBOT_DATA``: :func:`make_settings`, the server's access token and data
-  folder when ``--token`` / ``--data`` are not given.
+  folder when ``--token`` / ``--data`` are not given; ``POOLBOT_RETENTION_GB``,
+  ``POOLBOT_RETENTION_DAYS`` (what the data folder keeps, ``app.server.storage.Retention``) and
+  ``POOLBOT_PLAN_QUEUE`` (plans and photos in hand before 429, ``app.server.admission``);
+  ``POOLBOT_ALLOWED_HOSTS`` is read by ``app.server.security`` (extra host names of the server).
 (The simulator's ``POOLBOT_SIM_DEVICES`` and the vision benchmark's ``POOLBOT_FRAMES`` belong to
 those packages.)
 
@@ -32,6 +35,8 @@ import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from app.server.admission import DEFAULT_LIMIT as DEFAULT_PLAN_QUEUE
+from app.server.storage import Retention
 from physics.errors import BadInput
 from physics.params import Params
 
@@ -52,6 +57,8 @@ class Settings:
     warm_planner: bool = True  # compile and run the planner once at start
     seed: int | None = None  # the virtual robot's random seed (racks, execution noise)
     robot_time_scale: float = 1.0  # the virtual machine runs this many times faster than life
+    retention: Retention = field(default_factory=Retention)  # what the data folder keeps
+    plan_queue: int = DEFAULT_PLAN_QUEUE  # plans/photos in hand (running + waiting) before 429
 
     @property
     def virtual(self) -> bool:
@@ -94,6 +101,8 @@ def make_settings(
     warm_planner: bool = True,
     seed: int | None = None,
     robot_time_scale: float = 1.0,
+    retention: Retention | None = None,
+    plan_queue: int | None = None,
 ) -> Settings:
     """Validated settings; a token is generated when listening off loopback without one."""
     if not 0 <= port <= 65535:
@@ -120,6 +129,17 @@ def make_settings(
             f"cannot create the data folder {data}: {exc.strerror}",
             hint="give a writable folder with --data DIR",
         ) from None
+    if retention is None:
+        defaults = Retention()
+        retention = Retention(
+            max_bytes=int(_env_number("POOLBOT_RETENTION_GB", defaults.max_bytes / 1e9) * 1e9),
+            max_age_days=_env_number("POOLBOT_RETENTION_DAYS", defaults.max_age_days),
+        )
+    if plan_queue is None:
+        plan_queue = int(_env_number("POOLBOT_PLAN_QUEUE", DEFAULT_PLAN_QUEUE))
+    if plan_queue < 1:
+        raise BadInput(f"a plan queue of {plan_queue} admits nothing",
+                       hint="POOLBOT_PLAN_QUEUE is at least 1 (default 16)")
     return Settings(
         host=host,
         port=port,
@@ -131,4 +151,20 @@ def make_settings(
         warm_planner=warm_planner,
         seed=seed,
         robot_time_scale=robot_time_scale,
+        retention=retention,
+        plan_queue=plan_queue,
     )
+
+
+def _env_number(name: str, default: float) -> float:
+    raw = os.environ.get(name)
+    if not raw:
+        return default
+    try:
+        value = float(raw)
+    except ValueError:
+        value = -1.0
+    if not (value > 0 and value < float("inf")):
+        raise BadInput(f"{name}={raw!r} is not a positive number",
+                       hint=f"unset it for the default ({default:g})")
+    return value

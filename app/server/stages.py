@@ -25,14 +25,25 @@ from physics.params import Params
 
 PREVIEW_WIDTH = 960  # px, width of the annotated photo sent to the dashboard
 PREVIEW_QUALITY = 80  # JPEG quality of that photo
+DECODES = 2  # photos decoded at once to check them (each up to max_image_pixels × 3 bytes)
+ANALYSES = 2  # photos decoded and detected at once (the pipeline holds one slot per photo)
+
 
 class VisionStage:
+    """Decodes are bounded: the header's pixel count is checked before decoding
+    (``camera.max_image_pixels``, default 50 MP), and at most ``DECODES`` checks plus ``ANALYSES``
+    detections hold a decoded image at once, so a burst of large uploads waits instead of
+    filling the memory."""
+
     def __init__(self, params: Params):
         self.params = params
+        self.analyses = threading.BoundedSemaphore(ANALYSES)
+        self._decodes = threading.BoundedSemaphore(DECODES)
 
     def decode(self, data: bytes):
         """Encoded photo → BGR image; :class:`BadInput` for bytes that are not an image."""
-        return table_input.decode_photo(data, self.params)
+        with self._decodes:
+            return table_input.decode_photo(data, self.params)
 
     def detect(self, image) -> tuple[np.ndarray, dict, bytes]:
         """Image → (validated (16, 2) table state, detection JSON, annotated preview JPEG).

@@ -6,8 +6,8 @@ from __future__ import annotations
 import json
 
 from fastapi import APIRouter, Request
-from fastapi.concurrency import run_in_threadpool
 
+from app.server.admission import run_heavy
 from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
 from physics import table_state
 from physics.errors import BadInput
@@ -25,8 +25,9 @@ async def detect(request: Request, services: ServicesDep) -> dict:
     data = await read_image_upload(request, services.settings.upload_limit)
     pipeline = services.pipeline
     item = services.store.next_item("api")
-    _, found = await run_in_threadpool(pipeline.detect_photo, data, item)
-    return {**found, "photo": f"/api/photo/{pipeline.last_photo}"}
+    _, found = await run_heavy(pipeline.detect_photo, data, item)
+    photo = pipeline.last_photo
+    return {**found, "photo": f"/api/photo/{photo}" if photo else None}
 
 
 @router.post("/plan", dependencies=[Authorized])
@@ -42,16 +43,16 @@ async def plan(request: Request, services: ServicesDep) -> dict:
             raise BadInput(f"unknown group {group!r}", hint="group is open, solids or stripes")
         balls = table_state.from_json(body.get("balls"), services.params)
         services.store.save_state(item, balls)
-        return await run_in_threadpool(pipeline.plan_state, balls, item, group)
+        return await run_heavy(pipeline.plan_state, balls, item, group)
     data = await read_image_upload(request, services.settings.upload_limit)
-    balls, _ = await run_in_threadpool(pipeline.detect_photo, data, item)
-    return await run_in_threadpool(pipeline.plan_state, balls, item)
+    balls, _ = await run_heavy(pipeline.detect_photo, data, item)
+    return await run_heavy(pipeline.plan_state, balls, item)
 
 
 def _json(raw: bytes) -> dict:
     try:
         body = json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+    except (ValueError, RecursionError, UnicodeDecodeError) as exc:  # deep, huge, not JSON
         raise BadInput(f"the body is not valid JSON: {exc}",
                        hint='send {"balls": [[x, y] or null × 16], "group": "open"}') from None
     if not isinstance(body, dict):

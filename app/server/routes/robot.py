@@ -3,12 +3,15 @@
 ``move``, ``cancel`` and ``shot`` press the machine's buttons (the firmware handles them exactly
 as real presses); ``rack`` is the virtual table's "new rack" control: it breaks a fresh rack.
 With a real board (``--serial``) there is no virtual robot: 409, press the machine's buttons.
+The presses run on the controls' own executor (``app.server.admission``), never behind a plan;
+*cancel* also tells the pipeline at once that the request in hand must not be sent.
 """
 
 from __future__ import annotations
 
 from fastapi import APIRouter
 
+from app.server.admission import run_control
 from app.server.deps import Authorized, ServicesDep
 from physics.errors import BadInput
 
@@ -27,24 +30,25 @@ def _press(services, button: str) -> dict:
 
 
 @router.post("/move", dependencies=[Authorized])
-def move(services: ServicesDep) -> dict:
+async def move(services: ServicesDep) -> dict:
     """Press *move*: the machine goes to the other park position."""
-    return _press(services, "move")
+    return await run_control(_press, services, "move")
 
 
 @router.post("/cancel", dependencies=[Authorized])
-def cancel(services: ServicesDep) -> dict:
+async def cancel(services: ServicesDep) -> dict:
     """Press *cancel*: the machine stops; a shot arriving now is receipted and ignored."""
-    return _press(services, "cancel")
+    services.pipeline.cancel("cancel was pressed on the dashboard")
+    return await run_control(_press, services, "cancel")
 
 
 @router.post("/shot", dependencies=[Authorized])
-def shot(services: ServicesDep) -> dict:
+async def shot(services: ServicesDep) -> dict:
     """Press *take a shot*: the µC sends its shot request and the pipeline starts."""
-    return _press(services, "shot")
+    return await run_control(_press, services, "shot")
 
 
 @router.post("/rack", dependencies=[Authorized])
-def new_rack(services: ServicesDep) -> dict:
-    """Break a fresh rack on the virtual table."""
-    return _press(services, "rack")
+async def new_rack(services: ServicesDep) -> dict:
+    """Break a fresh rack on the virtual table (one at a time, and one more queued at most)."""
+    return await run_control(_press, services, "rack")

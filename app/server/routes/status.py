@@ -7,6 +7,7 @@ from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
 from app.server.deps import ServicesDep
+from app.server.storage import NAME_LIMIT
 from physics.errors import BadInput
 
 PHOTO_SUFFIXES = (".jpg", ".png")
@@ -22,8 +23,11 @@ def status(services: ServicesDep) -> dict:
 
 @router.get("/photo/{name}")
 def photo(name: str, services: ServicesDep) -> FileResponse:
+    if len(name) > NAME_LIMIT:
+        raise BadInput(f"a photo name of {len(name)} characters is not one of this run's",
+                       hint="use the url of a photo event", code="bad_name")
     path = services.store.path(name)
     if path is None or path.suffix not in PHOTO_SUFFIXES:
-        raise BadInput(f"no photo {name!r} in this run", hint="use the url of a photo event",
+        raise BadInput(f"no photo {name[:60]!r} in this run", hint="use the url of a photo event",
                        code="not_found")
     return FileResponse(path)

@@ -1,0 +1,120 @@
+"""Admission control: the machine's controls come first, plans queue in bounded order (issue 15).
+
+Three kinds of work, kept apart so that no kind can starve another:
+
+- **Controls** (the robot's buttons: move, cancel, shot, rack) run on their own small executor
+  (:func:`run_control`), never behind a plan: a cancel is answered in milliseconds however many
+  plans wait.
+- **Heavy work** (``/api/plan``, ``/api/detect``, ``/api/camera/frame``: decode, vision, plan)
+  runs on the heavy executor (:func:`run_heavy`), one plan at a time in arrival order (the
+  planner is one batch computation that already uses every core).
+- Everything else (status, photos, events) stays on the server's default thread pool, which the
+  heavy work no longer fills.
+
+:class:`HeavyGate` (with its ASGI :class:`HeavyGateMiddleware`) bounds the heavy requests in
+hand: past ``limit`` (running and waiting together) a request is refused at once with 429 and
+``Retry-After`` (the seconds the queue ahead of it is expected to take, from the recent
+durations), and with 503 while the server is shutting down. The limit is
+``Settings.plan_queue`` (``POOLBOT_PLAN_QUEUE``, default 16).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import json
+import math
+import threading
+import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+
+HEAVY_PATHS = {"/api/plan", "/api/detect", "/api/camera/frame"}
+HEAVY_WORKERS = 2  # decode/vision of one upload may overlap the plan of another
+CONTROL_WORKERS = 2
+DEFAULT_LIMIT = 16
+DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
+RETRY_HINT = "the planner is busy: try again after the seconds in Retry-After"
+
+_control = ThreadPoolExecutor(CONTROL_WORKERS, thread_name_prefix="controls")
+_heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
+
+
+async def run_control(fn, *args, **kwargs):
+    """``fn(*args)`` on the controls' executor (never behind a plan)."""
+    loop = asyncio.get_running_loop()
+    return await loop.run_in_executor(_control, functools.partial(fn, *args, **kwargs))
+
+
+async def run_heavy(fn, *args, **kwargs):
+    """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order."""
+    loop = asyncio.get_running_loop()
+    return await loop.run_in_executor(_heavy, functools.partial(fn, *args, **kwargs))
+
+
+class HeavyGate:
+    """The bound on heavy requests in hand: its counts, shared by the middleware and status."""
+
+    def __init__(self, limit: int = DEFAULT_LIMIT):
+        self.limit = limit
+        self.in_hand = 0
+        self.refused = 0
+        self.closing = False
+        self._lock = threading.Lock()
+        self._durations: deque[float] = deque(maxlen=DURATIONS_KEPT)
+
+    def enter(self) -> bool:
+        with self._lock:
+            if self.closing or self.in_hand >= self.limit:
+                self.refused += 1
+                return False
+            self.in_hand += 1
+            return True
+
+    def leave(self, seconds: float) -> None:
+        with self._lock:
+            self.in_hand -= 1
+            self._durations.append(seconds)
+
+    def retry_after(self) -> int:
+        """Seconds until a place is likely free: the queue ahead times a recent duration."""
+        durations = sorted(self._durations)
+        typical = durations[len(durations) // 2] if durations else 5.0
+        return max(1, math.ceil(typical * max(1, self.in_hand) / HEAVY_WORKERS))
+
+    def status(self) -> dict:
+        return {"in_hand": self.in_hand, "limit": self.limit, "refused": self.refused}
+
+
+class HeavyGateMiddleware:
+    """ASGI middleware: a heavy request past the gate's bound gets 429 (503 when closing)."""
+
+    def __init__(self, app, gate_of):
+        self.app = app
+        self.gate_of = gate_of  # → the HeavyGate (the services start with the lifespan)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope["path"] not in HEAVY_PATHS \
+                or scope["method"] != "POST":  # fmt: skip
+            return await self.app(scope, receive, send)
+        gate = self.gate_of()
+        if not gate.enter():
+            return await self._refuse(send, gate)
+        t0 = time.monotonic()
+        try:
+            return await self.app(scope, receive, send)
+        finally:
+            gate.leave(time.monotonic() - t0)
+
+    async def _refuse(self, send, gate: HeavyGate) -> None:
+        if gate.closing:
+            status, code, detail = 503, "unavailable", "the server is shutting down"
+        else:
+            status, code = 429, "overloaded"
+            detail = f"{gate.in_hand} plans or photos are already in hand (the limit)"
+        body = json.dumps({"error": code, "detail": detail, "hint": RETRY_HINT}).encode()
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [(b"content-type", b"application/json"),
+                                (b"retry-after", str(gate.retry_after()).encode()),
+                                (b"content-length", str(len(body)).encode())]})
+        await send({"type": "http.response.body", "body": body})
