@@ -3,15 +3,15 @@
 Three kinds of work, kept apart so that no kind can starve another:
 
 - **Controls** (the robot's buttons: move, cancel, shot, rack) run on their own small executor
-  (:func:`run_control`), never behind a plan: a cancel is answered in milliseconds however many
-  plans wait.
+  (:meth:`Admission.control`), never behind a plan: a cancel is answered in milliseconds however
+  many plans wait.
 - **Heavy work** (``/api/plan``, ``/api/detect``, ``/api/camera/frame``: decode, vision, plan)
-  runs on the heavy executor (:func:`run_heavy`), one plan at a time in arrival order (the
+  runs on the heavy executor (:meth:`Admission.heavy`), one plan at a time in arrival order (the
   planner is one batch computation that already uses every core).
 - Everything else (status, photos, events) stays on the server's default thread pool, which the
   heavy work no longer fills.
 
-:class:`HeavyGate` (with its ASGI :class:`HeavyGateMiddleware`) bounds the heavy requests in
+:class:`Admission` (with its ASGI :class:`HeavyGateMiddleware`) bounds the heavy requests in
 hand: past ``limit`` (running and waiting together) a request is refused at once with 429 and
 ``Retry-After`` (the seconds the queue ahead of it is expected to take, from the recent
 durations), and with 503 while the server is shutting down. The limit is
@@ -36,32 +36,34 @@ DEFAULT_LIMIT = 16
 DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
 RETRY_HINT = "the planner is busy: try again after the seconds in Retry-After"
 
-_control = ThreadPoolExecutor(CONTROL_WORKERS, thread_name_prefix="controls")
-_heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
-
-
-async def run_control(fn, *args, **kwargs):
-    """``fn(*args)`` on the controls' executor (never behind a plan)."""
-    loop = asyncio.get_running_loop()
-    return await loop.run_in_executor(_control, functools.partial(fn, *args, **kwargs))
-
-
-async def run_heavy(fn, *args, **kwargs):
-    """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order."""
-    loop = asyncio.get_running_loop()
-    return await loop.run_in_executor(_heavy, functools.partial(fn, *args, **kwargs))
-
-
-class HeavyGate:
-    """The bound on heavy requests in hand: its counts, shared by the middleware and status."""
+class Admission:
+    """The executors of a running server and the bound on heavy requests in hand."""
 
     def __init__(self, limit: int = DEFAULT_LIMIT):
         self.limit = limit
+        self._controls = ThreadPoolExecutor(CONTROL_WORKERS, thread_name_prefix="controls")
+        self._heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
         self.in_hand = 0
         self.refused = 0
         self.closing = False
         self._lock = threading.Lock()
         self._durations: deque[float] = deque(maxlen=DURATIONS_KEPT)
+
+    async def control(self, fn, *args, **kwargs):
+        """``fn(*args)`` on the controls' executor (never behind a plan)."""
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(self._controls, functools.partial(fn, *args, **kwargs))
+
+    async def heavy(self, fn, *args, **kwargs):
+        """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order."""
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(self._heavy, functools.partial(fn, *args, **kwargs))
+
+    def close(self) -> None:
+        """Refuse new heavy work (503), drop what waits, let what runs finish."""
+        self.closing = True
+        self._heavy.shutdown(wait=False, cancel_futures=True)
+        self._controls.shutdown(wait=False, cancel_futures=True)
 
     def enter(self) -> bool:
         with self._lock:
@@ -91,7 +93,7 @@ class HeavyGateMiddleware:
 
     def __init__(self, app, gate_of):
         self.app = app
-        self.gate_of = gate_of  # → the HeavyGate (the services start with the lifespan)
+        self.gate_of = gate_of  # → the Admission (the services start with the lifespan)
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope["path"] not in HEAVY_PATHS \
@@ -106,7 +108,7 @@ class HeavyGateMiddleware:
         finally:
             gate.leave(time.monotonic() - t0)
 
-    async def _refuse(self, send, gate: HeavyGate) -> None:
+    async def _refuse(self, send, gate: Admission) -> None:
         if gate.closing:
             status, code, detail = 503, "unavailable", "the server is shutting down"
         else:

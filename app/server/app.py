@@ -80,7 +80,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
             hosts.update(allowed_hosts(app.state.services.settings.host))
         return hosts
 
-    app.add_middleware(HeavyGateMiddleware, gate_of=lambda: app.state.services.gate)
+    app.add_middleware(HeavyGateMiddleware, gate_of=lambda: app.state.services.admission)
     app.add_middleware(Guard, token_of=lambda: app.state.services.settings.token,
                        hosts_of=hosts_of)
 

@@ -15,7 +15,7 @@ import threading
 
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
-from app.server.admission import HeavyGate
+from app.server.admission import Admission
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
 from app.server.settings import Settings, enable_jax_cache
@@ -35,7 +35,7 @@ class Services:
         self.store = RunStore(settings.data_dir, disk=disk, retention=settings.retention)
         self.hub = EventHub(log=self.store.log_event)
         self.store.on_health = self._storage_changed
-        self.gate = HeavyGate(settings.plan_queue)
+        self.admission = Admission(settings.plan_queue)
         self.robot = None
         self.bridge: MicroBridge | None = None
         self.camera = CameraHub(self.hub, self.params)
@@ -121,7 +121,7 @@ class Services:
     def close(self) -> None:
         """Stop in reverse order. The compute threads (warm-up, pipeline job, strokes on the
         virtual table) are waited for: the interpreter must not exit while JAX runs in one."""
-        self.gate.closing = True
+        self.admission.close()
         self.watchdog.close()
         if self.bridge is not None:
             self.bridge.close()
@@ -150,7 +150,7 @@ class Services:
             "planner": self.planner.status(),
             "busy": p.busy,
             "storage": self.store.health.to_json(),
-            "admission": self.gate.status(),
+            "admission": self.admission.status(),
             "virtual": self.robot is not None,
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
 
-from app.server.admission import run_heavy
 from app.server.deps import Authorized, ServicesDep, read_image_upload
 
 router = APIRouter(prefix="/api/camera", tags=["camera"])
@@ -19,6 +19,6 @@ async def camera_frame(request: Request, services: ServicesDep) -> dict:
     dashboard), ``stored`` (a request is in hand and did not ask for it: kept on disk only).
     """
     data = await read_image_upload(request, services.settings.upload_limit)
-    await run_heavy(services.vision.decode, data)  # not an image → 415 now, not later
+    await run_in_threadpool(services.vision.decode, data)  # not an image → 415 now, not later
     used_for = services.pipeline.frame(data)
     return {"accepted": True, "used_for": used_for, "bytes": len(data)}

@@ -7,7 +7,6 @@ import json
 
 from fastapi import APIRouter, Request
 
-from app.server.admission import run_heavy
 from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
 from physics import table_state
 from physics.errors import BadInput
@@ -25,7 +24,7 @@ async def detect(request: Request, services: ServicesDep) -> dict:
     data = await read_image_upload(request, services.settings.upload_limit)
     pipeline = services.pipeline
     item = services.store.next_item("api")
-    _, found = await run_heavy(pipeline.detect_photo, data, item)
+    _, found = await services.admission.heavy(pipeline.detect_photo, data, item)
     photo = pipeline.last_photo
     return {**found, "photo": f"/api/photo/{photo}" if photo else None}
 
@@ -43,10 +42,10 @@ async def plan(request: Request, services: ServicesDep) -> dict:
             raise BadInput(f"unknown group {group!r}", hint="group is open, solids or stripes")
         balls = table_state.from_json(body.get("balls"), services.params)
         services.store.save_state(item, balls)
-        return await run_heavy(pipeline.plan_state, balls, item, group)
+        return await services.admission.heavy(pipeline.plan_state, balls, item, group)
     data = await read_image_upload(request, services.settings.upload_limit)
-    balls, _ = await run_heavy(pipeline.detect_photo, data, item)
-    return await run_heavy(pipeline.plan_state, balls, item)
+    balls, _ = await services.admission.heavy(pipeline.detect_photo, data, item)
+    return await services.admission.heavy(pipeline.plan_state, balls, item)
 
 
 def _json(raw: bytes) -> dict:

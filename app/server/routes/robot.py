@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.server.admission import run_control
 from app.server.deps import Authorized, ServicesDep
 from physics.errors import BadInput
 
@@ -32,23 +31,23 @@ def _press(services, button: str) -> dict:
 @router.post("/move", dependencies=[Authorized])
 async def move(services: ServicesDep) -> dict:
     """Press *move*: the machine goes to the other park position."""
-    return await run_control(_press, services, "move")
+    return await services.admission.control(_press, services, "move")
 
 
 @router.post("/cancel", dependencies=[Authorized])
 async def cancel(services: ServicesDep) -> dict:
     """Press *cancel*: the machine stops; a shot arriving now is receipted and ignored."""
     services.pipeline.cancel("cancel was pressed on the dashboard")
-    return await run_control(_press, services, "cancel")
+    return await services.admission.control(_press, services, "cancel")
 
 
 @router.post("/shot", dependencies=[Authorized])
 async def shot(services: ServicesDep) -> dict:
     """Press *take a shot*: the µC sends its shot request and the pipeline starts."""
-    return await run_control(_press, services, "shot")
+    return await services.admission.control(_press, services, "shot")
 
 
 @router.post("/rack", dependencies=[Authorized])
 async def new_rack(services: ServicesDep) -> dict:
     """Break a fresh rack on the virtual table (one at a time, and one more queued at most)."""
-    return await run_control(_press, services, "rack")
+    return await services.admission.control(_press, services, "rack")
