@@ -2,9 +2,9 @@
 
 Three kinds of work, kept apart so that no kind can starve another:
 
-- **Controls** (the robot's buttons: move, cancel, shot, rack) run on their own small executor
-  (:meth:`Admission.control`), never behind a plan: a cancel is answered in milliseconds however
-  many plans wait.
+- **Controls** (the robot's buttons: move, cancel, shot, rack) are ``async`` routes that press at
+  once on the event loop (``app.server.routes.robot``), never behind a plan or a pool: a cancel is
+  answered in milliseconds however many plans wait.
 - **Heavy work** (``/api/plan``, ``/api/detect``, ``/api/camera/frame``: decode, vision, plan)
   runs on the heavy executor (:meth:`Admission.heavy`), one plan at a time in arrival order (the
   planner is one batch computation that already uses every core).
@@ -31,7 +31,6 @@ from concurrent.futures import ThreadPoolExecutor
 
 HEAVY_PATHS = {"/api/plan", "/api/detect", "/api/camera/frame"}
 HEAVY_WORKERS = 2  # decode/vision of one upload may overlap the plan of another
-CONTROL_WORKERS = 2
 DEFAULT_LIMIT = 16
 DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
 RETRY_HINT = "the planner is busy: try again after the seconds in Retry-After"
@@ -41,7 +40,6 @@ class Admission:
 
     def __init__(self, limit: int = DEFAULT_LIMIT):
         self.limit = limit
-        self._controls = ThreadPoolExecutor(CONTROL_WORKERS, thread_name_prefix="controls")
         self._heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
         self.in_hand = 0
         self.refused = 0
@@ -49,21 +47,23 @@ class Admission:
         self._lock = threading.Lock()
         self._durations: deque[float] = deque(maxlen=DURATIONS_KEPT)
 
-    async def control(self, fn, *args, **kwargs):
-        """``fn(*args)`` on the controls' executor (never behind a plan)."""
-        loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._controls, functools.partial(fn, *args, **kwargs))
-
     async def heavy(self, fn, *args, **kwargs):
         """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order."""
         loop = asyncio.get_running_loop()
         return await loop.run_in_executor(self._heavy, functools.partial(fn, *args, **kwargs))
 
+    def drop_waiting(self) -> int:
+        """Drop the heavy work not yet started (its requests end); returns how many waited."""
+        old, self._heavy = self._heavy, ThreadPoolExecutor(HEAVY_WORKERS,
+                                                           thread_name_prefix="heavy")
+        waiting = old._work_queue.qsize()
+        old.shutdown(wait=False, cancel_futures=True)
+        return waiting
+
     def close(self) -> None:
         """Refuse new heavy work (503), drop what waits, let what runs finish."""
         self.closing = True
         self._heavy.shutdown(wait=False, cancel_futures=True)
-        self._controls.shutdown(wait=False, cancel_futures=True)
 
     def enter(self) -> bool:
         with self._lock:

@@ -56,6 +56,7 @@ class EventHub:
         self._history: deque[dict] = deque(maxlen=HISTORY)
         self._log = log
         self._listeners: list[Callable[[dict], None]] = []
+        self.published = 0  # events so far
 
     def publish(self, type_: str, **data: Any) -> dict:
         """Send one event to every subscriber; returns the event. Never raises."""
@@ -67,6 +68,7 @@ class EventHub:
         with self._lock:
             event = {"type": type_, "id": next(self._ids), "time": time.time(), **body}
             self._history.append(event)
+            self.published += 1
             subscribers = list(self._subscribers)
             listeners = list(self._listeners)
         if self._log is not None:

@@ -18,6 +18,7 @@ from app.robot.camera import CameraHub
 from app.server.admission import Admission
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
+from app.server.security import scrub
 from app.server.settings import Settings, enable_jax_cache
 from app.server.stages import PlannerStage, VisionStage
 from app.server.storage import Disk, RunStore, StorageHealth
@@ -137,7 +138,7 @@ class Services:
         p = self.pipeline
         return {
             "links": {
-                "mcu": self.bridge.status() if self.bridge else {"connected": False},
+                "mcu": _no_paths(self.bridge.status()) if self.bridge else {"connected": False},
                 "camera": self.camera.status(),
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
@@ -163,3 +164,15 @@ class Services:
                 "side_mouth": self.params.table.side_mouth,
             },
         }
+
+
+def _no_paths(link: dict) -> dict:
+    """A link's status as shown: a device path becomes its name (``/dev/ttyUSB0`` → ``ttyUSB0``,
+    the virtual robot's pty → ``virtual``), errors lose their paths."""
+    link = dict(link)
+    url = link.get("url")
+    if isinstance(url, str) and url.startswith("/"):
+        link["url"] = "virtual" if url.startswith("/dev/pts/") else url.rsplit("/", 1)[-1]
+    if isinstance(link.get("error"), str):
+        link["error"] = scrub(link["error"])
+    return link

@@ -3,7 +3,8 @@
 ``move``, ``cancel`` and ``shot`` press the machine's buttons (the firmware handles them exactly
 as real presses); ``rack`` is the virtual table's "new rack" control: it breaks a fresh rack.
 With a real board (``--serial``) there is no virtual robot: 409, press the machine's buttons.
-The presses run on the controls' own executor (``app.server.admission``), never behind a plan;
+The routes are ``async`` and press at once on the server's event loop (a press is a flag the
+firmware reads: it never blocks), so they never wait behind a plan or a thread pool (issue 15);
 *cancel* also tells the pipeline at once that the request in hand must not be sent.
 """
 
@@ -31,23 +32,23 @@ def _press(services, button: str) -> dict:
 @router.post("/move", dependencies=[Authorized])
 async def move(services: ServicesDep) -> dict:
     """Press *move*: the machine goes to the other park position."""
-    return await services.admission.control(_press, services, "move")
+    return _press(services, "move")
 
 
 @router.post("/cancel", dependencies=[Authorized])
 async def cancel(services: ServicesDep) -> dict:
     """Press *cancel*: the machine stops; a shot arriving now is receipted and ignored."""
     services.pipeline.cancel("cancel was pressed on the dashboard")
-    return await services.admission.control(_press, services, "cancel")
+    return _press(services, "cancel")
 
 
 @router.post("/shot", dependencies=[Authorized])
 async def shot(services: ServicesDep) -> dict:
     """Press *take a shot*: the µC sends its shot request and the pipeline starts."""
-    return await services.admission.control(_press, services, "shot")
+    return _press(services, "shot")
 
 
 @router.post("/rack", dependencies=[Authorized])
 async def new_rack(services: ServicesDep) -> dict:
     """Break a fresh rack on the virtual table (one at a time, and one more queued at most)."""
-    return await services.admission.control(_press, services, "rack")
+    return _press(services, "rack")
