@@ -5,7 +5,7 @@ Three kinds of work, kept apart so that no kind can starve another:
 - **Controls** (the robot's buttons: move, cancel, shot, rack) are ``async`` routes that press at
   once on the event loop (``app.server.routes.robot``), never behind a plan or a pool: a cancel is
   answered in milliseconds however many plans wait.
-- **Heavy work** (``/api/plan``, ``/api/detect``, ``/api/camera/frame``: decode, vision, plan)
+- **Heavy work** (``/api/plan``, ``/api/detect``: decode, vision, plan)
   runs on the heavy executor (:meth:`Admission.heavy`), one plan at a time in arrival order (the
   planner is one batch computation that already uses every core).
 - Everything else (status, photos, events) stays on the server's default thread pool, which the
@@ -29,7 +29,11 @@ import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 
-HEAVY_PATHS = {"/api/plan", "/api/detect", "/api/camera/frame"}
+from physics.errors import BadInput
+
+# Camera frames are not gated: they answer the robot's own capture requests (bounded by the
+# decode semaphore of app.server.stages).
+HEAVY_PATHS = {"/api/plan", "/api/detect"}
 HEAVY_WORKERS = 2  # decode/vision of one upload may overlap the plan of another
 DEFAULT_LIMIT = 16
 DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
@@ -48,9 +52,18 @@ class Admission:
         self._durations: deque[float] = deque(maxlen=DURATIONS_KEPT)
 
     async def heavy(self, fn, *args, **kwargs):
-        """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order."""
+        """``fn(*args)`` on the heavy executor (plans, decodes, vision), in arrival order; 503
+        (``unavailable``) if it was dropped before it started (the server is stopping)."""
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._heavy, functools.partial(fn, *args, **kwargs))
+        future = loop.run_in_executor(self._heavy, functools.partial(fn, *args, **kwargs))
+        try:
+            return await future
+        except asyncio.CancelledError:
+            if asyncio.current_task().cancelling():  # the request itself was cancelled
+                raise
+            raise BadInput("the server dropped this request before it started",
+                           hint="the server is stopping or was cleared: send it again",
+                           code="unavailable") from None
 
     def drop_waiting(self) -> int:
         """Drop the heavy work not yet started (its requests end); returns how many waited."""
@@ -113,7 +126,7 @@ class HeavyGateMiddleware:
             status, code, detail = 503, "unavailable", "the server is shutting down"
         else:
             status, code = 429, "overloaded"
-            detail = f"{gate.in_hand} plans or photos are already in hand (the limit)"
+            detail = f"{gate.in_hand} plans or detections are already in hand (the limit)"
         body = json.dumps({"error": code, "detail": detail, "hint": RETRY_HINT}).encode()
         await send({"type": "http.response.start", "status": status,
                     "headers": [(b"content-type", b"application/json"),

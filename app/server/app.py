@@ -47,6 +47,8 @@ STATUS_OF_CODE = {
     "no_robot": 409,
     "not_found": 404,
     "bad_name": 400,
+    "too_many_streams": 503,
+    "unavailable": 503,
 }
 
 

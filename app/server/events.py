@@ -29,11 +29,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.server.jsonable import plain
+from physics.errors import BadInput
 
 log = logging.getLogger("poolbot.events")
 
 HISTORY = 200  # events kept for a browser that connects late
 QUEUE_LIMIT = 1000  # events a slow browser may lag behind before it is dropped
+SUBSCRIBER_LIMIT = 32  # open event streams at once (a reconnect flood is refused past it)
 
 
 @dataclass
@@ -99,9 +101,14 @@ class EventHub:
                 self._listeners.remove(callback)
 
     def subscribe(self, role: str = "dashboard") -> Subscriber:
-        """A new subscriber on the running loop (call from async code)."""
+        """A new subscriber on the running loop (call from async code); :class:`BadInput`
+        (``too_many_streams``, 503) past ``SUBSCRIBER_LIMIT`` open streams."""
         sub = Subscriber(asyncio.get_running_loop(), asyncio.Queue(QUEUE_LIMIT), role)
         with self._lock:
+            if len(self._subscribers) >= SUBSCRIBER_LIMIT:
+                raise BadInput(f"{len(self._subscribers)} event streams are open already",
+                               hint="close other dashboard tabs, then reload",
+                               code="too_many_streams")
             self._subscribers.append(sub)
         return sub
 

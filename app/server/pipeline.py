@@ -157,7 +157,7 @@ class Pipeline:
             except queue.Empty:
                 break
             if job is not None and job[0] != "chart":
-                self._end(job[1])  # a request that will not run
+                self._end(job[1] if job[0] == "mcu" else job[1][0])  # a request that won't run
         self._closing = True
         self._jobs.put(None)
         if self._thread is not None:

@@ -281,3 +281,22 @@ def test_a_burst_of_new_rack_presses_breaks_two_racks_on_one_thread():
     hold.set()
     racks[0].join(WAIT)
     assert broken == [1, 1], "the one running and one queued"
+
+
+def test_a_reconnect_flood_is_refused_past_the_stream_limit():
+    import asyncio
+
+    from app.server.events import SUBSCRIBER_LIMIT
+    from physics.errors import BadInput
+
+    hub = EventHub()
+
+    async def flood():
+        for _ in range(SUBSCRIBER_LIMIT):
+            hub.subscribe()
+        with pytest.raises(BadInput) as info:
+            hub.subscribe()
+        assert info.value.code == "too_many_streams"
+
+    asyncio.run(flood())
+    assert hub.count("dashboard") == SUBSCRIBER_LIMIT
