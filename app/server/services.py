@@ -11,6 +11,7 @@ plan simply waits for the planner lock.
 
 from __future__ import annotations
 
+import sys
 import threading
 
 from app.robot.bridge import MicroBridge
@@ -25,6 +26,10 @@ from app.server.storage import Disk, RunStore, StorageHealth
 from app.server.watchdog import Watchdog
 
 CLOSE_WAIT = 300.0  # s that close() waits for the planner warm-up still running
+# Python's GIL switch interval while a server runs (default 5 ms): the event loop that answers the
+# robot's controls then waits about 1 ms, not 5, behind a planner thread for each turn
+# (``poolbot bench load``: cancel p50 18 → 9.5 ms under 100 queued plans, loaded machine).
+SWITCH_INTERVAL = 0.001
 STORAGE_HINT = ("free space on the data disk (or start with --data on another disk); the robot "
                 "keeps playing, and the server retries every second")
 
@@ -62,6 +67,7 @@ class Services:
 
     def _start(self) -> None:
         enable_jax_cache()  # before anything is compiled
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
         url = self.settings.serial
         if self.settings.virtual:
             from app.robot.virtual_robot import VirtualRobot
