@@ -45,7 +45,8 @@ JSON_SCAN_LIMIT = 200_000  # bytes of a JSON body the guard scans (the plan rout
 TOKEN_HINT = ("enter the token printed by 'poolbot serve' (the dashboard and camera page ask for "
               "it once), or send the header 'Authorization: Bearer TOKEN'")
 ORIGIN_HINT = ("open the dashboard from this server's own address (the one 'poolbot serve' "
-               "printed); other web pages may not drive the robot")
+               "printed); other web pages may not drive the robot. A name of your own for this "
+               "machine goes in POOLBOT_ALLOWED_HOSTS (comma-separated)")
 _PATH = re.compile(r"(?:[A-Za-z]:)?(?:[\\/][^\s\\/'\":]+){2,}[\\/]?")
 
 
