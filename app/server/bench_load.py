@@ -16,8 +16,9 @@ camera, vision, planner, uvicorn on 127.0.0.1 on a free port), with its run stor
   pressed and played (the robot keeps playing), then the disk is freed; seconds until the status
   says the storage is ``ok`` again, without a restart (target ≤ 5 s).
 - **events per second of board noise**: ``--noise-s`` seconds of random bytes, then of the shot
-  request byte ``55``, written into the PC end of a pty link read by the µC bridge as it is on
-  this branch (not modified here): events per second and event-log bytes per second.
+  request byte (55 decimal), written by a fake board into a pty link whose other end the µC
+  bridge reads, as the bridge is on this branch (not modified here): events per second and
+  event-log bytes per second (the log itself is bounded by the store's rotation).
 
 Figures measured on a loaded machine are figures under load.
 """
@@ -237,6 +238,7 @@ def _board_noise(params, seconds: float) -> dict:
     from app.robot.bridge import MicroBridge
     from app.server.events import EventHub
     from app.server.storage import RunStore
+    from firmware import protocol
     from firmware.host import PtyLink
 
     out = {}
@@ -262,7 +264,7 @@ def _board_noise(params, seconds: float) -> dict:
             t0 = time.perf_counter()
             while time.perf_counter() - t0 < seconds:
                 chunk = bytes(rng.getrandbits(8) for _ in range(256)) if kind == "random" \
-                    else b"\x55" * 256  # fmt: skip
+                    else protocol.REQUEST_BYTES * 256  # fmt: skip
                 board.write(chunk)
                 sent += len(chunk)
                 time.sleep(0.002)
