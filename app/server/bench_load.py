@@ -191,6 +191,8 @@ def _cancel_under_plans(base, client, services, args) -> dict:
     return {"plans_in_hand": in_hand, "plan_answers": sorted(set(answers)),
             "cancels": len(cancels),
             "cancel_p50_s": _pct(cancels, 50), "cancel_p99_s": _pct(cancels, 99),
+            "cancel_first_s": cancels[0], "cancel_max_s": max(cancels),
+            "cancels_over_target": sum(c > CANCEL_TARGET_S for c in cancels),
             "status_p50_s": _pct(statuses, 50), "status_p99_s": _pct(statuses, 99),
             "refused_past_default_bound": refused, "tried_past_default_bound": 10}
 
@@ -320,6 +322,8 @@ def _print(f: dict) -> None:
           f"p50 {c['cancel_p50_s'] * ms:.1f} ms, p99 {c['cancel_p99_s'] * ms:.1f} ms "
           f"(target p99 ≤ {CANCEL_TARGET_S * ms:.0f} ms: "
           f"{'met' if c['cancel_p99_s'] <= CANCEL_TARGET_S else 'MISSED'})")
+    print(f"  first {c['cancel_first_s'] * ms:.1f} ms, max {c['cancel_max_s'] * ms:.1f} ms, "
+          f"{c['cancels_over_target']} over {CANCEL_TARGET_S * ms:.0f} ms")
     print(f"status under the same load: p50 {c['status_p50_s'] * ms:.1f} ms, "
           f"p99 {c['status_p99_s'] * ms:.1f} ms")
     print(f"past the bound: {c['refused_past_default_bound']} of "
