@@ -11,25 +11,37 @@ plan simply waits for the planner lock.
 
 from __future__ import annotations
 
+import sys
 import threading
 
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
+from app.server.admission import Admission
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline
+from app.server.security import scrub
 from app.server.settings import Settings
 from app.server.stages import PlannerStage, VisionStage
-from app.server.storage import RunStore
+from app.server.storage import Disk, RunStore, StorageHealth
+from app.server.watchdog import Watchdog
 
 CLOSE_WAIT = 300.0  # s that close() waits for the planner warm-up still running
+# Python's GIL switch interval while a server runs (default 5 ms): the event loop that answers the
+# robot's controls then waits about 1 ms, not 5, behind a planner thread for each turn
+# (``poolbot bench load``: cancel p50 18 → 9.5 ms under 100 queued plans, loaded machine).
+SWITCH_INTERVAL = 0.001
+STORAGE_HINT = ("free space on the data disk (or start with --data on another disk); the robot "
+                "keeps playing, and the server retries every second")
 
 
 class Services:
-    def __init__(self, settings: Settings):
+    def __init__(self, settings: Settings, disk: Disk | None = None):
         self.settings = settings
         self.params = settings.params
-        self.store = RunStore(settings.data_dir)
+        self.store = RunStore(settings.data_dir, disk=disk, retention=settings.retention)
         self.hub = EventHub(log=self.store.log_event)
+        self.store.on_health = self._storage_changed
+        self.admission = Admission(settings.plan_queue)
         self.robot = None
         self.bridge: MicroBridge | None = None
         self.camera = CameraHub(self.hub, self.params)
@@ -40,10 +52,12 @@ class Services:
         self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
         self._warm_thread: threading.Thread | None = None
+        self.watchdog = Watchdog(self.pipeline, self.store)
 
     @classmethod
-    def start(cls, settings: Settings) -> Services:
-        self = cls(settings)
+    def start(cls, settings: Settings, disk: Disk | None = None) -> Services:
+        """Built and started; ``disk`` replaces the store's file operations (fault tests)."""
+        self = cls(settings, disk)
         try:
             self._start()
         except BaseException:
@@ -52,6 +66,7 @@ class Services:
         return self
 
     def _start(self) -> None:
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
         url = self.settings.serial
         if self.settings.virtual:
             from app.robot.virtual_robot import VirtualRobot
@@ -67,6 +82,7 @@ class Services:
         self.pipeline.send_shot = self.bridge.send_shot
         self.pipeline.start()
         self.bridge.start()
+        self.watchdog.start()
         if self.settings.warm_planner:
             self._warm_thread = threading.Thread(target=self._warm, name="warm", daemon=True)
             self._warm_thread.start()
@@ -92,6 +108,12 @@ class Services:
             return
         self.hub.publish("planner", state="ready", seconds=seconds)
 
+    def _storage_changed(self, health: StorageHealth) -> None:
+        """The data disk's state, on the event stream and, when it fails, in the errors."""
+        self.hub.publish("storage", **health.to_json())
+        if health.state != "ok":
+            self.pipeline.report("storage", health.detail, STORAGE_HINT, "storage_" + health.state)
+
     def wait_warm(self, timeout: float | None = None) -> bool:
         """Block until the warm-up has ended; True if the planner is ready."""
         if self._warm_thread is not None:
@@ -101,6 +123,8 @@ class Services:
     def close(self) -> None:
         """Stop in reverse order. The compute threads (warm-up, pipeline job, strokes on the
         virtual table) are waited for: the interpreter must not exit while JAX runs in one."""
+        self.admission.close()
+        self.watchdog.close()
         if self.bridge is not None:
             self.bridge.close()
         self.pipeline.close()
@@ -117,7 +141,7 @@ class Services:
         p = self.pipeline
         return {
             "links": {
-                "mcu": self.bridge.status() if self.bridge else {"connected": False},
+                "mcu": _no_paths(self.bridge.status()) if self.bridge else {"connected": False},
                 "camera": self.camera.status(),
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
@@ -128,9 +152,23 @@ class Services:
             "errors": list(p.errors),
             "planner": self.planner.status(),
             "busy": p.busy,
+            "storage": self.store.health.to_json(),
+            "admission": self.admission.status(),
             "virtual": self.robot is not None,
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
-            "run_folder": str(self.store.root),
+            "run": self.store.name,  # the run folder's name, never its path
             "table": geometry.describe(self.params),  # what the dashboard draws
         }
+
+
+def _no_paths(link: dict) -> dict:
+    """A link's status as shown: a device path becomes its name (``/dev/ttyUSB0`` → ``ttyUSB0``,
+    the virtual robot's pty → ``virtual``), errors lose their paths."""
+    link = dict(link)
+    url = link.get("url")
+    if isinstance(url, str) and url.startswith("/"):
+        link["url"] = "virtual" if url.startswith("/dev/pts/") else url.rsplit("/", 1)[-1]
+    if isinstance(link.get("error"), str):
+        link["error"] = scrub(link["error"])
+    return link
