@@ -39,6 +39,11 @@ def register(parser) -> None:
     parser.add_argument("--height", type=int, default=3024)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--frames", help="folder of the broadcast frames")
+    parser.add_argument("--real", action="store_true",
+                        help="score detect on the labelled real photos instead (vision/bench_real)")
+    parser.add_argument("--real-photos", metavar="DIR",
+                        help="folder of the real photos (default ../shared/data/real-photos)")
+    parser.add_argument("--labels", metavar="JSON", help="label file (default vision/data)")
 
 
 def default_frames() -> Path:
@@ -123,6 +128,8 @@ def main(args) -> int:
     from app.cli import load_params
 
     params = load_params(args)
+    if getattr(args, "real", False):
+        return _real(args, params)
     out = {"rendered": rendered(params, args.photos, args.width, args.height, args.seed)}
     folder = Path(args.frames) if args.frames else default_frames()
     if folder.is_dir():
@@ -176,4 +183,21 @@ def main(args) -> int:
     for name, value, target, ok in rows:
         mark = "" if ok is None else ("  met" if ok else "  NOT met")
         print(f"  {name:<44} {value:>10}  {target:<10}{mark}")
+    return 0
+
+
+def _real(args, params) -> int:
+    from vision import bench_real
+
+    folder = Path(args.real_photos) if args.real_photos else bench_real.default_photos()
+    if not folder.is_dir():
+        from physics.errors import BadInput
+
+        raise BadInput(f"no folder of real photos at {folder}",
+                       hint="give --real-photos DIR or set $POOLBOT_REAL_PHOTOS")
+    out = bench_real.run(params, folder, args.labels)
+    if args.json:
+        print(json.dumps(out, default=float))
+    else:
+        bench_real.print_report(out)
     return 0

@@ -38,12 +38,25 @@ class Detection:
     numbers: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     view: TableView | None = None
 
+    def pixels(self) -> np.ndarray:
+        """(n, 2) px: the projected centre of each detected ball (order of ``fits``)."""
+        return np.array([f.pixel for f in self.fits], float).reshape(-1, 2)
+
     def to_json(self) -> dict:
         return {
             "balls": table_state.to_json(self.balls),
             "confidence": [round(float(c), 4) for c in self.confidence],
             "warnings": list(self.warnings),
         }
+
+
+class IdentificationRefused(BadInput):
+    """The table and balls were found but the balls cannot be numbered (an English pool set);
+    ``located`` holds what was found."""
+
+    def __init__(self, detail: str, hint: str, code: str, located: Detection):
+        super().__init__(detail, hint, code)
+        self.located = located
 
 
 def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=None) -> Detection:
