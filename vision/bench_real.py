@@ -1,4 +1,4 @@
-"""``poolbot bench vision --real``: :func:`vision.pipeline.detect` scored on the labelled real photos.
+"""``poolbot bench vision --real``: the pipeline's detect scored on the labelled real photos.
 
 Each photo of ``shared/data/real-photos`` (``--real-photos``, or ``$POOLBOT_REAL_PHOTOS``) that has
 a label (:mod:`vision.real_labels`) is read as ``poolbot detect`` reads it (its bytes through
