@@ -190,7 +190,7 @@ def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) ->
     # against the local cloth colour (uneven light), a ball coloured like the cloth stands out
     # by its shading: the cloth's colour here is a blur of the pixels near the cloth's colour
     cloth = ((far < BLOB_COLOUR) & (mask > 0)).astype(np.float32)
-    sigma = RESEED_LIGHT * r_min
+    sigma = RESEED_LIGHT * max(r_min, 1.0)
     size = (2 * int(sigma) + 1,) * 2
     local = cv2.boxFilter(lab * cloth[..., None], -1, size)
     local /= cv2.boxFilter(cloth, -1, size)[..., None] + 1e-6

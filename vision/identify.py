@@ -39,7 +39,11 @@ STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share 
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
 CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
 LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
-UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is not identified
+UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is numbered with a warning
+# An English pool set: plain (no white) red and yellow balls make most of the object balls.
+PLAIN_WHITE = 0.12  # white share under which a ball shows no number disc nor stripe
+ENGLISH_MIN_PLAIN = 5  # at least this many plain reds and yellows ...
+ENGLISH_SHARE = 0.7  # ... making at least this share of the balls that are neither cue nor black
 
 
 @dataclass(frozen=True)
@@ -196,6 +200,31 @@ def identify(looks: list[BallLook], archetypes: dict | None = None):
         margin = max(0.0, float(others.min() - assigned[i])) if len(others) else 10.0
         conf[i] = (1 - np.exp(-margin / 2)) * np.exp(-assigned[i] / 20)
     return numbers, conf, assigned
+
+
+def english_set(looks: list[BallLook]) -> tuple[int, int] | None:
+    """(plain reds, plain yellows) where the balls look like an English pool set, else None.
+
+    An American set has one red and one yellow solid, each with a white number disc; an English
+    set seven of each, plain. The cue (whitest) and the black (darkest) are left out first."""
+    if len(looks) < ENGLISH_MIN_PLAIN:
+        return None
+    rest = [k for k in looks if k.white < CUE_WHITE and k.lab[0] > 60]
+    reds = yellows = 0
+    for k in rest:
+        if k.white > PLAIN_WHITE:
+            continue
+        a, b = k.lab[1] - 128, k.lab[2] - 128
+        if np.hypot(a, b) < 25:
+            continue
+        hue = np.degrees(np.arctan2(b, a)) % 360
+        if hue < 60 or hue > 340:
+            reds += 1
+        elif 60 <= hue < 105:
+            yellows += 1
+    if reds + yellows >= ENGLISH_MIN_PLAIN and reds + yellows >= ENGLISH_SHARE * len(rest):
+        return reds, yellows
+    return None
 
 
 def calibrate_archetypes(image_bgr: np.ndarray, known: np.ndarray, params, calibration=None):

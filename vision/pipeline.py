@@ -2,8 +2,10 @@
 
 :func:`detect` runs find table → find balls → identify → validate and returns a
 :class:`Detection`; every failure a user can fix is a :class:`BadInput` with the seed's
-troubleshooting hints (§8.2.1), never a guessed table state. :func:`decode_image` turns uploaded
-bytes into an image safely; :func:`draw` annotates a photo with what was found.
+troubleshooting hints (§8.2.1). A doubtful ball is never a failure: it is numbered as well as it
+can be, with its confidence and a warning (the ``detect --json`` contract of DESIGN.md).
+:func:`decode_image` turns uploaded bytes into an image safely; :func:`draw` annotates a photo
+with what was found.
 """
 
 from __future__ import annotations
@@ -18,7 +20,13 @@ from physics.errors import BadInput
 from physics.params import Params
 from physics.table_state import HINT_VISION
 from vision.balls import BallFit, find_balls
-from vision.identify import UNIDENTIFIABLE_COST, describe, identify, sample_balls
+from vision.identify import (
+    UNIDENTIFIABLE_COST,
+    describe,
+    english_set,
+    identify,
+    sample_balls,
+)
 from vision.table import TableView, find_table
 
 LOW_CONFIDENCE = 0.3  # a ball identified with less confidence gets a warning
@@ -60,40 +68,54 @@ class IdentificationRefused(BadInput):
 
 
 def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=None) -> Detection:
-    """Photo (BGR uint8) → :class:`Detection`; raises BadInput when no sound state is found."""
+    """Photo (BGR uint8) → :class:`Detection`.
+
+    Raises BadInput only where the photo gives no table state at all: no table (``no_table``),
+    no ball on it (``no_balls``), or balls that cannot be numbered because the set has no
+    numbers (an English pool set: :class:`IdentificationRefused`, ``english_pool_set``). A doubtful
+    ball never refuses the photo: it gets its best number, a low confidence and a warning.
+    """
     image_bgr = _check_image(image_bgr)
     view = find_table(image_bgr, params, calibration)
+    warnings = list(view.warnings)
     fits = find_balls(image_bgr, view, params)
     if not fits:
         raise BadInput("no balls found on the table", hint=HINT_VISION, code="no_balls")
     if len(fits) > 16:
-        raise BadInput(
-            f"{len(fits)} balls found on the table, at most 16 can be there",
-            hint=HINT_VISION, code="too_many_balls",
-        )
+        fits = sorted(fits, key=lambda f: -f.support)
+        dropped = fits[16:]
+        fits = fits[:16]
+        warnings.append(f"{16 + len(dropped)} ball-like shapes found on the table, at most 16 "
+                        f"balls can be there: the {len(dropped)} least ball-like left out")
     offsets: list = []
     looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
     numbers, conf, cost = identify(looks, archetypes)
-    warnings = []
-    for i in np.flatnonzero(cost > UNIDENTIFIABLE_COST):
-        x, y = fits[i].xy
-        raise BadInput(
-            f"the ball at ({x:.3f}, {y:.3f}) m matches no ball's colours",
-            hint="check the lighting (even, white light) and that nothing on the table looks "
-            "like a ball; " + HINT_VISION,
-            code="unidentifiable_ball",
+    located = Detection(np.full((16, 2), np.nan), np.zeros(16), warnings, view.corners, fits,
+                        np.full(len(fits), -1), view)
+    english = english_set(looks)
+    if english is not None:
+        reds, yellows = english
+        raise IdentificationRefused(
+            f"this looks like an English pool set ({reds} plain red and {yellows} plain yellow "
+            f"balls among {len(fits)} on the table): identifying its balls is not supported",
+            hint="poolbot plays American 8-ball with numbered balls (1-7 solids, 9-15 stripes); "
+            "the table and the balls were found",
+            code="english_pool_set", located=located,
         )
     balls = np.full((16, 2), np.nan)
     confidence = np.zeros(16)
-    for f, n, c in zip(fits, numbers, conf, strict=True):
+    for f, n, c, k in zip(fits, numbers, conf, cost, strict=True):
         balls[n] = f.xy
         confidence[n] = c
-        if c < LOW_CONFIDENCE:
+        if k > UNIDENTIFIABLE_COST:
+            warnings.append(f"ball {n} at ({f.xy[0]:.3f}, {f.xy[1]:.3f}) m matches no ball's "
+                            f"colours well: numbered {n} as the best guess ({c:.2f})")
+        elif c < LOW_CONFIDENCE:
             warnings.append(f"ball {n} identified with low confidence ({c:.2f})")
     try:
         table_state.validate(balls, params)
     except BadInput as exc:
-        raise BadInput(exc.detail, exc.hint, "invalid_table_state") from None
+        warnings.append(f"the table state is not sound: {exc.detail}")
     return Detection(balls, confidence, warnings, view.corners, fits, numbers, view)
 
 

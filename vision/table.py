@@ -50,6 +50,7 @@ class TableView:
     cloth_lab: np.ndarray
     cloth_hue: float
     calibrated: bool
+    warnings: tuple[str, ...] = ()
 
 
 def outline_points(params: Params) -> np.ndarray:
