@@ -18,6 +18,7 @@ once for a fixed camera — overrides the search and fixes the ends.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -36,6 +37,17 @@ MIN_TABLE_SHARE = 0.08  # the cloth must cover this share of the picture
 REFINE_SAMPLES = 48  # profiles per side for the full-resolution edge refinement
 REFINE_REACH = 2.5  # search-image pixels either side of the coarse line
 CENTRE_SHARE = 0.3  # share of the picture's central tenth in a hue for that hue to be "central"
+CURVED_RAIL = 0.004  # rail edge points this far (share of its length) off a line: lens distortion
+REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
+REGION_STEP = 3  # LAB units a neighbouring pixel may differ by and still be the same cloth
+REGION_SEEDS = 5  # seeds per side of the grid over the central part of the photo
+MIN_REGION = 0.04  # share of the photo a cloth region covers at least
+CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
+CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (rail profiles)
+HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
+MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
+OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
+ASPECT_TOLERANCE = 0.12  # measured/configured table aspect off by more: a warning
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
 
@@ -63,25 +75,31 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     """Locate the table; ``calibration`` (4, 2) corner pixels in table order skips the search."""
     height, width = image_bgr.shape[:2]
     scale = SEARCH_SIZE / max(height, width)
+    warnings: list[str] = []
     small = cv2.resize(image_bgr, (round(width * scale), round(height * scale)),
                        interpolation=cv2.INTER_AREA)
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
-        hue = _dominant_hue(hsv, mask > 0)
+        hue = _dominant_hue(hsv, mask > 0, strict=False)
     else:
-        hue, mask = _cloth(hsv)
+        mask, cloth = _cloth_region(small)
+        hue = _dominant_hue(hsv, mask > 0, strict=False)
         quad = _quad(mask)
+        if hue >= 0:
+            mask, quad = _hue_region(hsv, hue, mask, quad)
         lines = [_fit_side(mask, quad[i], quad[(i + 1) % 4]) for i in range(4)]
         coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
+        _check_outline(coarse, small.shape[1], small.shape[0])
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
-                              coarse.mean(axis=0), scale, hue)
+                              coarse.mean(axis=0), scale, cloth, warnings)
                  for i in range(4)]
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
+        _check_outline(corners, width, height)
         corners = _order(corners, params, width, height)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
-    cloth_pixels = lab[(mask > 0) & _hue_near(hsv, hue)]
+    cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
     if len(cloth_pixels) < 50:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
     H = cv2.getPerspectiveTransform(
@@ -95,7 +113,9 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
             hint="check the calibration corners are in table order; " + HINT_VISION,
             code="no_table",
         )
-    return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None)
+    warnings += aspect_warnings(corners, params, width, height, cam)
+    return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
+                     tuple(warnings))
 
 
 def _calibration_corners(calibration, width, height) -> np.ndarray:
@@ -115,11 +135,15 @@ def _calibration_corners(calibration, width, height) -> np.ndarray:
     return corners
 
 
-def _dominant_hue(hsv: np.ndarray, where) -> float:
+def _dominant_hue(hsv: np.ndarray, where, strict: bool = True) -> float:
+    """The commonest hue of the coloured pixels ``where``; a grey or black cloth (``strict``
+    False) has none, and gets -1."""
     h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
     ok = _coloured(s, v)
     if where is not None:
         ok &= where
+    if not strict and ok.sum() < 0.2 * max(int(np.sum(where)), 1):
+        return -1.0
     if ok.sum() < 0.02 * ok.size:
         raise BadInput("no coloured table cloth found in the photo", hint=HINT_VISION,
                        code="no_table")
@@ -169,6 +193,170 @@ def _cloth(hsv: np.ndarray):
     if best is None:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
     return best[1], best[2]
+
+
+def _cloth_region(small_bgr: np.ndarray):
+    """(filled cloth mask at the search size, the cloth's LAB colour (3,)): of the regions grown
+    from a grid of seeds over the middle of the photo (neighbouring pixels of nearly the same
+    colour, so uneven light is followed but a rail is not crossed), the most table-like — large,
+    four-sided (close to the quadrilateral of its hull), with ball-sized holes in it (balls), and
+    not spread along the photo's border (a floor, a wall). Any cloth colour, grey and black too.
+    """
+    h, w = small_bgr.shape[:2]
+    k = REGION_SIZE / max(h, w)
+    tiny = cv2.resize(small_bgr, (max(1, round(w * k)), max(1, round(h * k))),
+                      interpolation=cv2.INTER_AREA)
+    lab = cv2.cvtColor(cv2.bilateralFilter(tiny, 7, 30, 5), cv2.COLOR_BGR2LAB)
+    H, W = lab.shape[:2]
+    taken = np.zeros((H, W), bool)
+    best = None
+    for fy in np.linspace(0.2, 0.8, REGION_SEEDS):
+        for fx in np.linspace(0.2, 0.8, REGION_SEEDS):
+            x, y = int(fx * W), int(fy * H)
+            if taken[y, x]:
+                continue
+            grown = np.zeros((H + 2, W + 2), np.uint8)
+            step = (REGION_STEP,) * 3
+            cv2.floodFill(lab.copy(), grown, (x, y), 0, step, step,
+                          4 | cv2.FLOODFILL_MASK_ONLY | (255 << 8))
+            raw = grown[1:-1, 1:-1] > 0
+            taken |= raw
+            if raw.mean() < MIN_REGION:
+                continue
+            score, filled = _table_likeness(raw)
+            if best is None or score > best[0]:
+                best = (score, filled, raw)
+    if best is None:
+        raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
+    _, filled, raw = best
+    colour = np.median(lab[raw], axis=0)
+    filled = _with_cushions(lab, filled, colour)
+    mask = cv2.resize(filled, (w, h), interpolation=cv2.INTER_NEAREST)
+    return mask, colour
+
+
+def _with_cushions(lab: np.ndarray, filled: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """The cloth region grown over the cushions: the cloth covers them too, in the same colour
+    but lit differently (a cushion's slope), so pixels of the cloth's chroma at any lightness
+    joined to the region. The outline the rails are fitted to is where the cushions end."""
+    ab = lab[..., 1:].astype(np.float32) - colour[1:].astype(np.float32)
+    inside = np.linalg.norm(ab[filled > 0], axis=-1)
+    tol = max(CUSHION_CHROMA, 2.5 * float(np.percentile(inside, 75)))
+    light = lab[..., 0].astype(np.float32)
+    like = (np.linalg.norm(ab, axis=-1) < tol) & (light > 0.35 * colour[0]) & (
+        light < 1.8 * colour[0] + 25)
+    like = cv2.morphologyEx(like.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels = cv2.connectedComponents(like | filled, connectivity=4)
+    keep = np.unique(labels[filled > 0])
+    grown = np.isin(labels, keep[keep > 0]).astype(np.uint8)
+    contours, _ = cv2.findContours(grown, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    out = np.zeros_like(grown)
+    cv2.drawContours(out, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
+    # a leak (into a floor of the cloth's colour) is no table: keep the growth only where it
+    # stays close to the cloth's own quadrilateral
+    if out.sum() > 1.6 * filled.sum():
+        return filled
+    return out
+
+
+def _table_likeness(raw: np.ndarray):
+    """(score, filled region) of a grown region: how much it looks like a table's cloth."""
+    region = cv2.morphologyEx(raw.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    outer = max(contours, key=cv2.contourArea)
+    filled = np.zeros_like(region)
+    cv2.drawContours(filled, [outer], -1, 1, thickness=cv2.FILLED)
+    try:
+        quad = _quad(filled)
+    except BadInput:
+        return 0.0, filled
+    q = np.zeros_like(filled)
+    cv2.fillPoly(q, [np.round(quad).astype(np.int32)], 1)
+    iou = float((q & filled).sum()) / max(float((q | filled).sum()), 1.0)
+    border = (filled[0].mean() + filled[-1].mean() + filled[:, 0].mean()
+              + filled[:, -1].mean()) / 4
+    holes = (filled > 0) & ~raw
+    n, _, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    sizes = (area >= 4) & (area <= 0.01 * filled.size)
+    squareish = np.abs(np.log((stats[1:, cv2.CC_STAT_WIDTH] + 1)
+                              / (stats[1:, cv2.CC_STAT_HEIGHT] + 1))) < 0.7
+    balls = int((sizes & squareish).sum())
+    score = (math.sqrt(filled.mean()) * iou**4 * (1 - border) ** 2
+             * (1 + min(balls, 6) / 6))
+    return score, filled
+
+
+def _hue_region(hsv: np.ndarray, hue: float, region: np.ndarray, quad: np.ndarray):
+    """A coloured cloth: (mask, quadrilateral) of the pixels of its hue joined to the grown
+    ``region`` (the cushions are the cloth's hue at any lightness), where that stays the table
+    whose quadrilateral is ``quad`` (not a room of that hue); else ``region``, ``quad``."""
+    like = cv2.morphologyEx(_hue_near(hsv, hue).astype(np.uint8), cv2.MORPH_OPEN,
+                            np.ones((3, 3), np.uint8))
+    n, labels = cv2.connectedComponents(like, connectivity=8)
+    ids, counts = np.unique(labels[(region > 0) & (like > 0)], return_counts=True)
+    if len(ids) == 0 or counts.sum() < 0.5 * region.sum():
+        return region, quad
+    part = (labels == ids[np.argmax(counts)]).astype(np.uint8)
+    contours, _ = cv2.findContours(part, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = np.zeros_like(part)
+    cv2.drawContours(filled, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
+    overlap = float((filled & region).sum()) / max(float(region.sum()), 1.0)
+    if filled.sum() > 1.5 * region.sum() or overlap < 0.9:
+        return region, quad
+    try:
+        wider = _quad(filled)
+    except BadInput:
+        return region, quad
+    diag = float(np.linalg.norm(quad[2] - quad[0]))
+    moved = min(np.linalg.norm(np.roll(wider, -k, axis=0) - quad, axis=1).max() for k in range(4))
+    if moved > HUE_REGION_AGREES * diag:
+        return region, quad
+    return filled, wider
+
+
+def _near_colour(lab: np.ndarray, colour: np.ndarray) -> np.ndarray:
+    """Pixels within CLOTH_COLOUR of ``colour`` (LAB, lightness counted half: shading)."""
+    d = lab.astype(np.float32) - np.asarray(colour, np.float32)
+    d[..., 0] *= 0.5
+    return np.linalg.norm(d, axis=-1) < CLOTH_COLOUR
+
+
+def _check_outline(corners: np.ndarray, width: int, height: int) -> None:
+    """Refuse an outline that is the photo itself, or is no table at all."""
+    area = abs(cv2.contourArea(np.asarray(corners, np.float32)))
+    far = (corners < -OUTLINE_REACH * np.array([width, height])).any() or (
+        corners > (1 + OUTLINE_REACH) * np.array([width, height])).any()
+    if area >= MAX_OUTLINE * width * height or far or not cv2.isContourConvex(
+            np.round(corners).astype(np.int32).reshape(-1, 1, 2)):
+        raise BadInput(
+            "no table outline found in the photo (what was found is not a table's four rails)",
+            hint="photograph the table from higher up, with all four rails in view and the "
+            "cloth filling most of the picture; " + HINT_VISION,
+            code="no_table",
+        )
+
+
+def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinhole) -> list[str]:
+    """A warning where the photo's table is not the configured one's shape: the outline's aspect
+    measured through the camera (the table's plane made metric with the camera's focal length)
+    against ``(L + 2cw) / (W + 2cw)``. Not judged in low views (the focal length is then fitted
+    to the configured shape)."""
+    if cam.elevation_deg < 60:
+        return []
+    K_inv = np.linalg.inv(cam.K)
+    unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    Hs = cv2.getPerspectiveTransform(unit, np.asarray(corners, np.float32))
+    M = K_inv @ Hs
+    measured = float(np.linalg.norm(M[:, 0]) / np.linalg.norm(M[:, 1]))
+    outline = outline_points(params)
+    configured = float((outline[1, 0] - outline[0, 0]) / (outline[3, 1] - outline[0, 1]))
+    if abs(math.log(measured / configured)) <= math.log(1 + ASPECT_TOLERANCE):
+        return []
+    return [f"the table in the photo is {measured:.2f}:1, the configured one "
+            f"({params.table.length:.3f} × {params.table.width:.3f} m) is {configured:.2f}:1 "
+            "(cloth outline): set table.length and table.width (or a size preset, "
+            "vision.table_sizes) to your table's playing area"]
 
 
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
@@ -260,7 +448,8 @@ def _fit_side(mask: np.ndarray, a: np.ndarray, b: np.ndarray):
     return point, direction
 
 
-def _refine_side(image_bgr, line, ends, centre, scale: float, hue: float):
+def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
+                 warnings: list | None = None):
     """The same rail line, located at full resolution from cloth/rail edge profiles taken
     between the coarse corners ``ends`` (search-image px); outlying profiles (pockets, balls on
     the cushion, a cue) are dropped before the final fit."""
@@ -278,8 +467,7 @@ def _refine_side(image_bgr, line, ends, centre, scale: float, hue: float):
     maps = grid.astype(np.float32)
     prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    hsv = cv2.cvtColor(prof, cv2.COLOR_BGR2HSV)
-    is_cloth = _hue_near(hsv, hue)
+    is_cloth = _near_colour(cv2.cvtColor(prof, cv2.COLOR_BGR2LAB), cloth)
     colour = prof.astype(np.float32)
     found = []
     for i in range(len(samples)):
@@ -311,6 +499,10 @@ def _refine_side(image_bgr, line, ends, centre, scale: float, hue: float):
         if keep.all() or keep.sum() < 8:
             break
         pts = pts[keep]
+    bow = float(np.percentile(resid, 90)) / length
+    if warnings is not None and bow > CURVED_RAIL and len(pts) >= 12:
+        warnings.append(f"a rail looks curved ({bow:.1%} of its length off a straight line): "
+                        "a wide-angle lens? Use the phone's main camera, or calibrate the lens")
     return _to_small(np.array([x0[0], y0[0]]), scale), np.array([vx[0], vy[0]])
 
 
