@@ -18,8 +18,10 @@ camera pose, so:
    a ball in front, a cue or a hand are rejected as outliers. Because the model is the sphere at
    its true height, the parallax (a centre seen ``R cot(elevation)`` too far) is corrected
    exactly, not by a rule of thumb.
-3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it;
-   duplicates (fits closer than a radius) keep the better one.
+3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
+   and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
+   duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
+   is a ball fallen in (or in a net), not on the table.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from physics import table_state
 from physics.params import Params
 from vision.camera import Pinhole
 from vision.table import TableView
@@ -60,6 +63,7 @@ RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on
 RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond its outline
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
+STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
 
@@ -161,7 +165,27 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
-    return kept
+    return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
+            and _stands_out(image_bgr, f)]
+
+
+def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
+    """A ball's inside differs from the cloth around it (its paint, its highlight, its shaded
+    side); a circle the edges fitted on bare cloth, a seam or a cue's shaft does not. Compared
+    with the median of a ring just outside (robust to a ball touching it)."""
+    r = fit.radius_px
+    ang = np.linspace(0, 2 * math.pi, 32, endpoint=False)
+    rings = {"in": np.linspace(0.1, 0.7, 5), "out": np.linspace(1.35, 1.8, 4)}
+    lab = {}
+    for name, radii in rings.items():
+        pts = fit.pixel + (radii[:, None, None] * r) * np.stack([np.cos(ang), np.sin(ang)], -1)
+        maps = pts.astype(np.float32)
+        prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        lab[name] = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32)
+    cloth = np.median(lab["out"], axis=0)
+    far = np.linalg.norm(lab["in"] - cloth, axis=1)
+    return float(np.percentile(far, 75)) >= STANDS_OUT
 
 
 def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
