@@ -39,6 +39,9 @@ STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share 
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
 CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
 LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
+EIGHT_WHITE = 0.45  # the eight's white share (its number disc and highlights), at most
+EIGHT_LIGHTNESS = 25.0  # LAB L above the black archetype's that costs the eight 1
+EIGHT_CHROMA = 22.0  # LAB chroma that costs the eight 1 (the cloth's tint mirrored in it)
 UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is numbered with a warning
 # An English pool set: plain (no white) red and yellow balls make most of the object balls.
 PLAIN_WHITE = 0.12  # white share under which a ball shows no number disc nor stripe
@@ -164,6 +167,10 @@ def kind_cost(number: int, white: float, rim: float = float("nan")) -> float:
     return above(STRIPE_WHITE[0], stripe_evidence, 0.04) + above(white, STRIPE_WHITE[1], 0.03)
 
 
+def above(v: float, lim: float, width: float) -> float:
+    return max(0.0, (v - lim) / width) ** 2
+
+
 def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.ndarray:
     """(balls, 16) cost of calling each ball each number."""
     arch = archetypes or ARCHETYPES
@@ -173,7 +180,12 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
         for n in range(16):
             base = n if n <= 8 else n - 8
             c = kind_cost(n, look.white, look.rim)
-            if n != 0:
+            if n == 8:  # glossy black: highlights whiten it and it mirrors the cloth's tint,
+                # so its chromaticity is noise; it is told by being dark and nearly grey
+                c = above(look.white, EIGHT_WHITE, 0.06)
+                c += max(0.0, (look.lab[0] - arch[8][0]) / EIGHT_LIGHTNESS) ** 2
+                c += float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2) / EIGHT_CHROMA**2
+            elif n != 0:
                 ref = np.asarray(arch[base], float)
                 d_rg = look.rg - refs_rg[base]
                 c += float(d_rg @ d_rg) / CHROMA_SCALE**2

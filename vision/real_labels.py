@@ -38,8 +38,9 @@ several without a licence, and stay outside the package). One JSON object::
 - ``table``: the playing area and ball radius the photo's table seems to have, estimated from the
   balls' apparent size against the outline (assuming a 57.2 mm ball, 50.8 mm in English sets,
   a 2:1 table and 50 mm cushions). These are not measured: they are what a user of that table
-  would configure (``table.length``/``width``, ``ball.radius``). ``null`` where no outline is
-  labelled.
+  would configure (``table.length``/``width``, ``ball.radius``). Photos of one table share its
+  estimate; the ``kento_*`` table (no outline labelled) is estimated from the spacing of its far
+  rail's corner and side pockets (half the length) against the balls beside them.
 
 :func:`load` reads and checks the file; :func:`outline_homography` maps a photo's pixels to its
 table frame through its labelled corners.
