@@ -40,6 +40,7 @@ CENTRE_SHARE = 0.3  # share of the picture's central tenth in a hue for that hue
 CURVED_RAIL = 0.004  # rail edge points this far (share of its length) off a line: lens distortion
 REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
 REGION_STEP = 3  # LAB units a neighbouring pixel may differ by and still be the same cloth
+REGION_REACH = 24.0  # LAB units (lightness counted half) a region strays from its seed's colour
 REGION_SEEDS = 5  # seeds per side of the grid over the central part of the photo
 MIN_REGION = 0.04  # share of the photo a cloth region covers at least
 CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
@@ -93,7 +94,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
         _check_outline(coarse, small.shape[1], small.shape[0])
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
-                              coarse.mean(axis=0), scale, cloth, warnings)
+                              coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         _check_outline(corners, width, height)
@@ -199,8 +200,9 @@ def _cloth_region(small_bgr: np.ndarray):
     """(filled cloth mask at the search size, the cloth's LAB colour (3,)): of the regions grown
     from a grid of seeds over the middle of the photo (neighbouring pixels of nearly the same
     colour, so uneven light is followed but a rail is not crossed), the most table-like — large,
-    four-sided (close to the quadrilateral of its hull), with ball-sized holes in it (balls), and
-    not spread along the photo's border (a floor, a wall). Any cloth colour, grey and black too.
+    four-sided (close to the quadrilateral of its hull), whole (not a ring: the rails around the
+    cloth), with ball-sized holes in it (balls), and not spread along the photo's border (a
+    floor, a wall). Any cloth colour, grey and black too.
     """
     h, w = small_bgr.shape[:2]
     k = REGION_SIZE / max(h, w)
@@ -215,11 +217,16 @@ def _cloth_region(small_bgr: np.ndarray):
             x, y = int(fx * W), int(fy * H)
             if taken[y, x]:
                 continue
+            # neighbours of nearly the same colour (light varies slowly over the cloth), but
+            # never far from the seed's own colour (a slow gradient is no licence to leak)
+            d = lab.astype(np.float32) - lab[y, x].astype(np.float32)
+            d[..., 0] *= 0.5
             grown = np.zeros((H + 2, W + 2), np.uint8)
+            grown[1:-1, 1:-1] = np.linalg.norm(d, axis=-1) > REGION_REACH
             step = (REGION_STEP,) * 3
             cv2.floodFill(lab.copy(), grown, (x, y), 0, step, step,
                           4 | cv2.FLOODFILL_MASK_ONLY | (255 << 8))
-            raw = grown[1:-1, 1:-1] > 0
+            raw = grown[1:-1, 1:-1] == 255
             taken |= raw
             if raw.mean() < MIN_REGION:
                 continue
@@ -282,7 +289,8 @@ def _table_likeness(raw: np.ndarray):
     squareish = np.abs(np.log((stats[1:, cv2.CC_STAT_WIDTH] + 1)
                               / (stats[1:, cv2.CC_STAT_HEIGHT] + 1))) < 0.7
     balls = int((sizes & squareish).sum())
-    score = (math.sqrt(filled.mean()) * iou**4 * (1 - border) ** 2
+    solid = float(raw.sum()) / max(float(filled.sum()), 1.0)  # a rail around the cloth: a ring
+    score = (math.sqrt(filled.mean()) * iou**4 * (1 - border) ** 2 * solid**2
              * (1 + min(balls, 6) / 6))
     return score, filled
 
@@ -449,7 +457,7 @@ def _fit_side(mask: np.ndarray, a: np.ndarray, b: np.ndarray):
 
 
 def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
-                 warnings: list | None = None):
+                 warnings: list | None = None, hue: float = -1.0):
     """The same rail line, located at full resolution from cloth/rail edge profiles taken
     between the coarse corners ``ends`` (search-image px); outlying profiles (pockets, balls on
     the cushion, a cue) are dropped before the final fit."""
@@ -467,7 +475,10 @@ def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
     maps = grid.astype(np.float32)
     prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    is_cloth = _near_colour(cv2.cvtColor(prof, cv2.COLOR_BGR2LAB), cloth)
+    if hue >= 0:  # a coloured cloth: its hue, at any lightness (a cushion's lit slope)
+        is_cloth = _hue_near(cv2.cvtColor(prof, cv2.COLOR_BGR2HSV), hue)
+    else:
+        is_cloth = _near_colour(cv2.cvtColor(prof, cv2.COLOR_BGR2LAB), cloth)
     colour = prof.astype(np.float32)
     found = []
     for i in range(len(samples)):
