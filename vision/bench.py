@@ -50,7 +50,11 @@ def default_frames() -> Path:
     env = os.environ.get("POOLBOT_FRAMES")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "broadcast-frames"
+    repo = Path(__file__).resolve().parent.parent
+    for up in (repo.parent, repo.parent.parent):  # ../shared beside the checkout (or a worktree's)
+        if (up / "shared" / "data" / "broadcast-frames").is_dir():
+            return up / "shared" / "data" / "broadcast-frames"
+    return repo.parent / "shared" / "data" / "broadcast-frames"
 
 
 def kind(n: int) -> str:

@@ -1,0 +1,191 @@
+"""The labelled real photos and the vision stage on them: the label file, detect on a few real
+photos (skipped where ``shared/data/real-photos`` is not beside the checkout), the EXIF
+orientation of uploaded bytes, English pool sets, and photos never refused for one ball."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from physics.errors import BadInput
+from physics.params import Params
+from vision import real_labels
+from vision.bench_real import CORNER_TOLERANCE, default_photos, score_photo, totals
+from vision.identify import BallLook, english_set
+from vision.pipeline import IdentificationRefused, decode_image, detect
+from vision.table_sizes import PRESETS, with_preset
+
+PHOTOS = default_photos()
+needs_photos = pytest.mark.skipif(not PHOTOS.is_dir(), reason=f"no real photos at {PHOTOS}")
+LABELS = real_labels.load()
+
+
+def test_label_file_loads_and_is_consistent():
+    assert len(LABELS) == 21
+    for name, p in LABELS.items():
+        assert p.balls, name
+        if p.corners is not None:
+            assert p.corners_from in ("hand", "finder, checked by eye"), name
+            poly = p.corners.astype(np.float32).reshape(-1, 1, 2)
+            for b in p.balls:  # every labelled ball lies on the labelled table
+                assert cv2.pointPolygonTest(poly, tuple(map(float, b.px)), False) >= 0, (name, b)
+        for b in p.balls:
+            assert b.r > 0
+            if p.english:
+                assert b.kind in ("cue", "eight", "red", "yellow", "solid", "unknown"), name
+        centres = np.array([b.px for b in p.balls])
+        gaps = np.linalg.norm(centres[:, None] - centres[None], axis=-1)
+        np.fill_diagonal(gaps, np.inf)
+        radii = np.array([b.r for b in p.balls])
+        assert (gaps.min(axis=1) > 0.9 * radii).all(), f"{name}: two labels on one ball"
+
+
+@needs_photos
+def test_labels_match_the_photos_and_their_index():
+    index = {r["file"]: r for r in csv.DictReader(open(PHOTOS / "INDEX.csv"))}
+    assert set(index) == set(LABELS)
+    for name, p in LABELS.items():
+        row = index[name]
+        assert (p.width, p.height) == (int(row["width"]), int(row["height"])), name
+        assert len(p.balls) == int(row["balls_visible"]), name
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda p: p.update(corners=p["corners"][::-1]), "table order"),
+    (lambda p: p["balls"][0].update(kind="spotted"), "kind"),
+    (lambda p: p["balls"][0].update(id=9, kind="solid"), "does not fit"),
+    (lambda p: p["balls"][0].update(px=[-500, 10]), "outside"),
+])
+def test_malformed_labels_are_refused_with_the_photo_named(tmp_path, change, message):
+    raw = json.loads(real_labels.DEFAULT_PATH.read_text())
+    change(raw["photos"]["leojacob_blue_overhead.jpg"])
+    path = tmp_path / "labels.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(BadInput, match=message) as exc:
+        real_labels.load(path)
+    assert "leojacob_blue_overhead.jpg" in exc.value.detail
+
+
+def _corner_error(found: np.ndarray, label) -> float:
+    """Largest corner distance, as a share of the diagonal, either end being corner 0."""
+    diag = np.linalg.norm(label.corners[2] - label.corners[0])
+    return min(np.linalg.norm(np.roll(found, -k, axis=0) - label.corners, axis=1).max()
+               for k in (0, 2)) / diag
+
+
+@needs_photos
+@pytest.mark.parametrize("name", ["kkoch_tan_fixedcam.jpg", "leojacob_blue_overhead.jpg"])
+def test_detect_finds_the_table_of_real_photos(name):
+    """Hand-labelled tables: a fixed webcam's tan cloth (once a crash in the ball finder) and a
+    phone's upside-down (EXIF 3) photo of a blue table with the room in view."""
+    label = LABELS[name]
+    image = decode_image((PHOTOS / name).read_bytes())
+    assert image.shape[:2] == (label.height, label.width)
+    found = detect(image, label.params(Params()))
+    assert _corner_error(found.corners, label) <= CORNER_TOLERANCE
+    row = score_photo(label, image, Params())
+    assert row["table_found"] and not row["refused"] and not row["crashed"]
+    assert row["matched"] >= 0.5 * row["labelled"]
+
+
+@needs_photos
+def test_english_set_is_found_and_its_identification_refused():
+    name = "gg_lightblue_uk_overhead.png"
+    label = LABELS[name]
+    image = decode_image((PHOTOS / name).read_bytes())
+    with pytest.raises(IdentificationRefused) as exc:
+        detect(image, label.params(Params()))
+    assert exc.value.code == "english_pool_set"
+    assert "English pool set" in exc.value.detail and "not supported" in exc.value.detail
+    located = exc.value.located
+    assert _corner_error(located.corners, label) <= CORNER_TOLERANCE
+    assert len(located.fits) >= 0.75 * len(label.balls)
+
+
+def test_english_set_decision():
+    red = BallLook(0.02, np.array([120.0, 175, 160]), 500)
+    yellow = BallLook(0.03, np.array([190.0, 135, 200]), 500)
+    numbered = BallLook(0.45, np.array([120.0, 175, 160]), 500)
+    cue = BallLook(0.97, np.array([230.0, 128, 128]), 500)
+    assert english_set([red] * 4 + [yellow] * 4 + [cue]) == (4, 4)
+    assert english_set([red, yellow] + [numbered] * 8 + [cue]) is None  # an American rack
+
+
+def _exif_jpeg(image: np.ndarray, orientation: int) -> bytes:
+    """JPEG bytes with an APP1 Exif segment holding only the orientation tag (0x0112)."""
+    ok, buf = cv2.imencode(".jpg", image)
+    assert ok
+    tiff = (b"MM\x00\x2a" + (8).to_bytes(4, "big") + (1).to_bytes(2, "big")
+            + (0x0112).to_bytes(2, "big") + (3).to_bytes(2, "big") + (1).to_bytes(4, "big")
+            + orientation.to_bytes(2, "big") + b"\x00\x00" + (0).to_bytes(4, "big"))
+    body = b"Exif\x00\x00" + tiff
+    app1 = b"\xff\xe1" + (len(body) + 2).to_bytes(2, "big") + body
+    data = buf.tobytes()
+    return data[:2] + app1 + data[2:]
+
+
+def test_uploaded_bytes_honour_the_exif_orientation():
+    """A phone stores a portrait photo as a landscape sensor image plus 'rotate 90° clockwise'
+    (orientation 6): the decoded picture must be the portrait one."""
+    image = np.zeros((120, 200, 3), np.uint8)
+    image[:, :40] = (0, 0, 255)  # red along the stored image's left edge
+    upright = decode_image(_exif_jpeg(image, 6))
+    assert upright.shape[:2] == (200, 120)
+    top = upright[:30].reshape(-1, 3).mean(axis=0)  # stored left edge → top after the turn
+    assert top[2] > 150 and top[0] < 80, top
+    assert decode_image(_exif_jpeg(image, 1)).shape[:2] == (120, 200)
+
+
+def test_one_unidentifiable_ball_is_a_warning_not_a_refusal(monkeypatch):
+    """A ball painted in no ball's colours (the yellow 1 made blue-grey: its best number costs
+    some 38, over a limit lowered to 10 for the test) is numbered with a warning; the photo's
+    other balls are kept."""
+    import vision.pipeline
+    from vision.synthetic import render
+
+    truth = np.full((16, 2), np.nan)
+    for n, xy in zip([0, 1, 8, 9], [(0.4, 0.3), (0.9, 0.5), (1.3, 0.4), (0.7, 0.7)],
+                     strict=True):
+        truth[n] = xy
+    params = Params()
+    image = render(truth, params, 60, -90, "green", 3, 1600, 1200)
+    found = detect(image, params)
+    fit = found.fits[int(np.flatnonzero(found.numbers == 1)[0])]
+    disc = np.zeros(image.shape[:2], np.uint8)
+    cv2.circle(disc, tuple(np.round(fit.pixel).astype(int)), int(1.1 * fit.radius_px), 1, -1)
+    image[disc > 0] = image[disc > 0][:, [1, 0, 2]]  # the yellow ball turned blue-grey, shaded
+    monkeypatch.setattr(vision.pipeline, "UNIDENTIFIABLE_COST", 10.0)
+    found = detect(image, params)
+    assert (~np.isnan(found.balls[:, 0])).sum() == 4
+    assert any("matches no ball's colours" in w for w in found.warnings), found.warnings
+
+
+def test_table_presets_and_the_aspect_warning():
+    from vision.synthetic import render
+    from vision.table import find_table
+
+    nine = with_preset(Params(), "9ft")
+    assert (nine.table.length, nine.table.width) == pytest.approx(PRESETS["9ft"][:2])
+    with pytest.raises(BadInput, match="preset"):
+        with_preset(Params(), "12ft")
+    image = render(np.full((16, 2), np.nan), nine, 88, -90, "blue", 2, 1600, 1200)
+    assert not find_table(image, nine).warnings
+    squat = Params().with_values({"table": {"length": 1.6, "width": 1.2}})
+    assert any("configured" in w for w in find_table(image, squat).warnings)
+
+
+def test_totals_of_the_real_bench_rows():
+    rows = [{"labelled": 4, "found": 4, "matched": 4, "matched_required": 4, "table_found": True,
+             "cue": [1, 1], "eight": [0, 1], "kind": [2, 2], "number": [1, 2],
+             "errors_mm": [1.0, 2.0, 3.0, 4.0], "seconds": 1.0},
+            {"labelled": 2, "found": 0, "matched": 0, "table_found": False, "refused": "no_table",
+             "cue": [0, 0], "eight": [0, 0], "kind": [0, 0], "number": [0, 0], "errors_mm": [],
+             "seconds": 1.0}]
+    t = totals(rows)
+    assert t["table_found"] == 0.5 and t["recall"] == pytest.approx(4 / 6)
+    assert t["precision"] == 1.0 and t["eight"] == 0.0 and t["number"] == 0.5
+    assert t["median_mm"] == 2.5 and t["refused"] == 1
