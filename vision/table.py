@@ -45,6 +45,9 @@ REGION_SEEDS = 5  # seeds per side of the grid over the central part of the phot
 MIN_REGION = 0.04  # share of the photo a cloth region covers at least
 CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
 CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (rail profiles)
+RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
+RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
+RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
@@ -87,6 +90,9 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     else:
         mask, cloth = _cloth_region(small)
         hue = _dominant_hue(hsv, mask > 0, strict=False)
+        if hue >= 0:  # a coloured cloth: the region's pixels of that hue, where they make a
+            # better table than the whole region (which may have crept over a rail of like colour)
+            mask = _without_ring(mask, _largest_filled(mask & _hue_near(hsv, hue), mask))
         quad = _quad(mask)
         if hue >= 0:
             mask, quad = _hue_region(hsv, hue, mask, quad)
@@ -293,6 +299,34 @@ def _table_likeness(raw: np.ndarray):
     score = (math.sqrt(filled.mean()) * iou**4 * (1 - border) ** 2 * solid**2
              * (1 + min(balls, 6) / 6))
     return score, filled
+
+
+def _without_ring(region: np.ndarray, core: np.ndarray) -> np.ndarray:
+    """``core`` where the rest of ``region`` is a ring around it (a rail the region crept over),
+    else ``region``."""
+    rest = (region > 0) & (core == 0)
+    if not 0.05 * region.sum() <= rest.sum() <= RING_AREA * core.sum():
+        return region  # nothing crept over, or too much to be a rail (the cloth's own shade)
+    try:
+        quad = _quad(core)
+    except BadInput:
+        return region
+    inside = np.zeros_like(core)
+    cv2.fillPoly(inside, [np.round(quad).astype(np.int32)], 1)
+    outside = float((rest & (inside == 0)).sum()) / float(rest.sum())
+    big = abs(cv2.contourArea(quad.astype(np.float32))) >= RING_CORE * float(region.sum())
+    return core if outside >= RING_OUTSIDE and big else region
+
+
+def _largest_filled(part: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The largest connected piece of ``part``, holes filled; ``fallback`` if it is tiny."""
+    part = cv2.morphologyEx(part.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    contours, _ = cv2.findContours(part, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return fallback
+    out = np.zeros_like(part)
+    cv2.drawContours(out, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
+    return out if out.sum() >= 0.5 * fallback.sum() else fallback
 
 
 def _hue_region(hsv: np.ndarray, hue: float, region: np.ndarray, quad: np.ndarray):
