@@ -138,7 +138,9 @@ def _check_image(image) -> np.ndarray:
 
 
 def decode_image(data: bytes, max_pixels: int | None = None) -> np.ndarray:
-    """JPEG/PNG bytes → BGR image; the header's size is checked before decoding."""
+    """JPEG/PNG bytes → BGR image, upright: a phone's EXIF orientation is applied (OpenCV's
+    ``IMREAD_COLOR`` does so; never pass ``IMREAD_IGNORE_ORIENTATION``). The header's size is
+    checked before decoding."""
     limit = max_pixels or Params().camera.max_image_pixels
     if not isinstance(data, bytes | bytearray | memoryview) or len(data) == 0:
         raise BadInput("no image data received", hint="send a JPEG or PNG photo",
