@@ -47,7 +47,9 @@ TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (t
 GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
-MIN_EDGE = 10.0  # LAB units: weaker edges are noise
+MIN_EDGE = 10.0  # LAB units: weaker edges are noise (at most; see _edge_floor)
+MIN_EDGE_FLOOR = 4.0  # LAB units: the lowest edge threshold, in a soft photo
+EDGE_NOISE = 4.0  # the threshold: this many times the cloth's median pixel-to-pixel change
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
 BLOB_COLOUR = 22.0  # LAB distance from the cloth of a blob seed
 SEED_SPACING = 0.4  # seeds closer than this (radii) to an earlier seed are dropped
@@ -139,13 +141,14 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
+    min_edge = _edge_floor(crop, (mask > 0), k)
     fits: list[BallFit] = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
-        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params)
+        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge)
         if fit is not None and fit.support < RESTART_BELOW:
-            fit = _restart(image_bgr, cam, fit, params)
+            fit = _restart(image_bgr, cam, fit, params, min_edge)
         if fit is not None:
             fits.append(fit)
     kept = _dedupe(fits, R)
@@ -157,7 +160,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
         best = None
         for start in _starts_around(xy, R):
-            fit = fit_ball(image_bgr, cam, start, params)
+            fit = fit_ball(image_bgr, cam, start, params, min_edge)
             if fit is not None and (best is None or fit.support > best.support):
                 best = fit
             if best is not None and best.support >= RESTART_BELOW:
@@ -186,6 +189,20 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
     cloth = np.median(lab["out"], axis=0)
     far = np.linalg.norm(lab["in"] - cloth, axis=1)
     return float(np.percentile(far, 75)) >= STANDS_OUT
+
+
+def _edge_floor(crop_bgr: np.ndarray, table_work: np.ndarray, k: float) -> float:
+    """The weakest colour edge a ball's outline may have here: a few times the cloth's own
+    pixel-to-pixel variation (its texture and the photo's noise), within [MIN_EDGE_FLOOR,
+    MIN_EDGE]. A soft, blurred photo (a red ball on red cloth in a video frame) has faint edges
+    and little noise; a sharp noisy one needs the full threshold."""
+    lab = cv2.cvtColor(crop_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+    step = np.linalg.norm(lab[:, 2:] - lab[:, :-2], axis=-1)  # as _edges measures (2 samples)
+    where = cv2.resize(table_work.astype(np.uint8), (crop_bgr.shape[1], crop_bgr.shape[0]),
+                       interpolation=cv2.INTER_NEAREST)[:, 1:-1] > 0
+    if where.sum() < 100:
+        return MIN_EDGE
+    return float(np.clip(EDGE_NOISE * np.median(step[where]), MIN_EDGE_FLOOR, MIN_EDGE))
 
 
 def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
@@ -245,13 +262,14 @@ def _thin(seeds: list, spacing: float) -> list:
     return kept
 
 
-def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params) -> BallFit:
+def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params,
+             min_edge: float = MIN_EDGE) -> BallFit:
     """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
     R = params.ball.radius
     best = fit
     for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
         start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
-        other = fit_ball(image_bgr, cam, start, params)
+        other = fit_ball(image_bgr, cam, start, params, min_edge)
         if other is not None and other.support > best.support:
             best = other
     return best
@@ -284,7 +302,8 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
     )
 
 
-def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFit | None:
+def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
+             min_edge: float = MIN_EDGE) -> BallFit | None:
     """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
@@ -301,7 +320,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFi
         r_pred = np.linalg.norm(rel, axis=1)
         u = rel / r_pred[:, None]
         measured, strength = _edges(image_bgr, centre_px, u, r_pred)
-        ok = strength > MIN_EDGE
+        ok = strength > min_edge
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)
