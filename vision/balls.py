@@ -47,9 +47,9 @@ TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (t
 GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
-MIN_EDGE = 10.0  # LAB units: weaker edges are noise (at most; see _edge_floor)
-MIN_EDGE_FLOOR = 4.0  # LAB units: the lowest edge threshold, in a soft photo
-EDGE_NOISE = 4.0  # the threshold: this many times the cloth's median pixel-to-pixel change
+MIN_EDGE = 10.0  # LAB units: weaker edges are noise, where the edge is sampled a few px apart
+MIN_EDGE_FLOOR = 4.0  # LAB units: the threshold for a small ball (its edge sampled under a px)
+EDGE_WIDTH = 2.0  # px: a photo's edge is this soft; sampled closer, its step is that much less
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
 BLOB_COLOUR = 22.0  # LAB distance from the cloth of a blob seed
 SEED_SPACING = 0.4  # seeds closer than this (radii) to an earlier seed are dropped
@@ -66,6 +66,8 @@ RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
+CLOTH_LIKE = 12.0  # LAB units: a sample this near the cloth's colour is cloth ...
+CLOTH_INSIDE = 0.3  # ... and a ball's inside is at most this share cloth
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
 
@@ -141,7 +143,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
-    min_edge = _edge_floor(crop, (mask > 0), k)
+    min_edge = MIN_EDGE
     fits: list[BallFit] = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
@@ -188,21 +190,9 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
         lab[name] = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32)
     cloth = np.median(lab["out"], axis=0)
     far = np.linalg.norm(lab["in"] - cloth, axis=1)
-    return float(np.percentile(far, 75)) >= STANDS_OUT
-
-
-def _edge_floor(crop_bgr: np.ndarray, table_work: np.ndarray, k: float) -> float:
-    """The weakest colour edge a ball's outline may have here: a few times the cloth's own
-    pixel-to-pixel variation (its texture and the photo's noise), within [MIN_EDGE_FLOOR,
-    MIN_EDGE]. A soft, blurred photo (a red ball on red cloth in a video frame) has faint edges
-    and little noise; a sharp noisy one needs the full threshold."""
-    lab = cv2.cvtColor(crop_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    step = np.linalg.norm(lab[:, 2:] - lab[:, :-2], axis=-1)  # as _edges measures (2 samples)
-    where = cv2.resize(table_work.astype(np.uint8), (crop_bgr.shape[1], crop_bgr.shape[0]),
-                       interpolation=cv2.INTER_NEAREST)[:, 1:-1] > 0
-    if where.sum() < 100:
-        return MIN_EDGE
-    return float(np.clip(EDGE_NOISE * np.median(step[where]), MIN_EDGE_FLOOR, MIN_EDGE))
+    # a cue's shaft or a seam crossing a circle leaves cloth inside it, on both sides
+    return (float(np.percentile(far, 75)) >= STANDS_OUT
+            and float(np.mean(far < CLOTH_LIKE)) <= CLOTH_INSIDE)
 
 
 def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
@@ -320,7 +310,10 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
         r_pred = np.linalg.norm(rel, axis=1)
         u = rel / r_pred[:, None]
         measured, strength = _edges(image_bgr, centre_px, u, r_pred)
-        ok = strength > min_edge
+        # the edge is measured as the change over two samples along the ray: for a small ball
+        # they lie under a pixel apart, where a soft edge changes proportionally less
+        span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+        ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)
