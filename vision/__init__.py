@@ -4,8 +4,9 @@ Public API: :func:`detect` (photo → :class:`Detection`), :func:`decode_image` 
 image), :func:`render` (table state → photo), :func:`draw` (annotated photo),
 :func:`calibrate_archetypes` (ball colours from a photo of a known layout). The stages live in
 ``table`` (find the table), ``balls`` (find and fit balls), ``identify``, ``pipeline`` (the whole
-stage), ``synthetic`` (the renderer). OpenCV is imported on first use, so ``import vision``
-stays cheap.
+stage), ``synthetic`` (the renderer), ``table_sizes`` (7, 8, 9 ft presets); ``real_labels``
+and ``bench_real`` are the labelled real photos and their benchmark. OpenCV is imported on
+first use, so ``import vision`` stays cheap.
 """
 
 from __future__ import annotations
