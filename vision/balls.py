@@ -18,8 +18,10 @@ camera pose, so:
    a ball in front, a cue or a hand are rejected as outliers. Because the model is the sphere at
    its true height, the parallax (a centre seen ``R cot(elevation)`` too far) is corrected
    exactly, not by a rule of thumb.
-3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it;
-   duplicates (fits closer than a radius) keep the better one.
+3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
+   and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
+   duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
+   is a ball fallen in (or in a net), not on the table.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from physics import table_state
 from physics.params import Params
 from vision.camera import Pinhole
 from vision.table import TableView
@@ -44,7 +47,9 @@ TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (t
 GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
-MIN_EDGE = 10.0  # LAB units: weaker edges are noise
+MIN_EDGE = 10.0  # LAB units: weaker edges are noise, where the edge is sampled a few px apart
+MIN_EDGE_FLOOR = 4.0  # LAB units: the threshold for a small ball (its edge sampled under a px)
+EDGE_WIDTH = 2.0  # px: a photo's edge is this soft; sampled closer, its step is that much less
 EDGE_PRIOR = 0.2  # width of the preference for edges near the predicted radius (fraction)
 BLOB_COLOUR = 22.0  # LAB distance from the cloth of a blob seed
 SEED_SPACING = 0.4  # seeds closer than this (radii) to an earlier seed are dropped
@@ -60,6 +65,9 @@ RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on
 RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond its outline
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
+STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
+CLOTH_LIKE = 12.0  # LAB units: a sample this near the cloth's colour is cloth ...
+CLOTH_INSIDE = 0.3  # ... and a ball's inside is at most this share cloth
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
 
@@ -135,13 +143,14 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
+    min_edge = MIN_EDGE
     fits: list[BallFit] = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
-        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params)
+        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge)
         if fit is not None and fit.support < RESTART_BELOW:
-            fit = _restart(image_bgr, cam, fit, params)
+            fit = _restart(image_bgr, cam, fit, params, min_edge)
         if fit is not None:
             fits.append(fit)
     kept = _dedupe(fits, R)
@@ -153,7 +162,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
         best = None
         for start in _starts_around(xy, R):
-            fit = fit_ball(image_bgr, cam, start, params)
+            fit = fit_ball(image_bgr, cam, start, params, min_edge)
             if fit is not None and (best is None or fit.support > best.support):
                 best = fit
             if best is not None and best.support >= RESTART_BELOW:
@@ -161,7 +170,29 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
-    return kept
+    return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
+            and _stands_out(image_bgr, f)]
+
+
+def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
+    """A ball's inside differs from the cloth around it (its paint, its highlight, its shaded
+    side); a circle the edges fitted on bare cloth, a seam or a cue's shaft does not. Compared
+    with the median of a ring just outside (robust to a ball touching it)."""
+    r = fit.radius_px
+    ang = np.linspace(0, 2 * math.pi, 32, endpoint=False)
+    rings = {"in": np.linspace(0.1, 0.7, 5), "out": np.linspace(1.35, 1.8, 4)}
+    lab = {}
+    for name, radii in rings.items():
+        pts = fit.pixel + (radii[:, None, None] * r) * np.stack([np.cos(ang), np.sin(ang)], -1)
+        maps = pts.astype(np.float32)
+        prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        lab[name] = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32)
+    cloth = np.median(lab["out"], axis=0)
+    far = np.linalg.norm(lab["in"] - cloth, axis=1)
+    # a cue's shaft or a seam crossing a circle leaves cloth inside it, on both sides
+    return (float(np.percentile(far, 75)) >= STANDS_OUT
+            and float(np.mean(far < CLOTH_LIKE)) <= CLOTH_INSIDE)
 
 
 def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
@@ -190,7 +221,7 @@ def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) ->
     # against the local cloth colour (uneven light), a ball coloured like the cloth stands out
     # by its shading: the cloth's colour here is a blur of the pixels near the cloth's colour
     cloth = ((far < BLOB_COLOUR) & (mask > 0)).astype(np.float32)
-    sigma = RESEED_LIGHT * r_min
+    sigma = RESEED_LIGHT * max(r_min, 1.0)
     size = (2 * int(sigma) + 1,) * 2
     local = cv2.boxFilter(lab * cloth[..., None], -1, size)
     local /= cv2.boxFilter(cloth, -1, size)[..., None] + 1e-6
@@ -221,13 +252,14 @@ def _thin(seeds: list, spacing: float) -> list:
     return kept
 
 
-def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params) -> BallFit:
+def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params,
+             min_edge: float = MIN_EDGE) -> BallFit:
     """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
     R = params.ball.radius
     best = fit
     for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
         start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
-        other = fit_ball(image_bgr, cam, start, params)
+        other = fit_ball(image_bgr, cam, start, params, min_edge)
         if other is not None and other.support > best.support:
             best = other
     return best
@@ -260,7 +292,8 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
     )
 
 
-def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFit | None:
+def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
+             min_edge: float = MIN_EDGE) -> BallFit | None:
     """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
@@ -277,7 +310,10 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params) -> BallFi
         r_pred = np.linalg.norm(rel, axis=1)
         u = rel / r_pred[:, None]
         measured, strength = _edges(image_bgr, centre_px, u, r_pred)
-        ok = strength > MIN_EDGE
+        # the edge is measured as the change over two samples along the ray: for a small ball
+        # they lie under a pixel apart, where a soft edge changes proportionally less
+        span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+        ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)

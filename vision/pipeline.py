@@ -2,8 +2,10 @@
 
 :func:`detect` runs find table → find balls → identify → validate and returns a
 :class:`Detection`; every failure a user can fix is a :class:`BadInput` with the seed's
-troubleshooting hints (§8.2.1), never a guessed table state. :func:`decode_image` turns uploaded
-bytes into an image safely; :func:`draw` annotates a photo with what was found.
+troubleshooting hints (§8.2.1). A doubtful ball is never a failure: it is numbered as well as it
+can be, with its confidence and a warning (the ``detect --json`` contract of DESIGN.md).
+:func:`decode_image` turns uploaded bytes into an image safely; :func:`draw` annotates a photo
+with what was found.
 """
 
 from __future__ import annotations
@@ -17,7 +19,13 @@ from physics import table_state
 from physics.errors import BadInput
 from physics.params import Params
 from vision.balls import BallFit, find_balls
-from vision.identify import UNIDENTIFIABLE_COST, describe, identify, sample_balls
+from vision.identify import (
+    UNIDENTIFIABLE_COST,
+    describe,
+    english_set,
+    identify,
+    sample_balls,
+)
 from vision.table import HINT_VISION, TableView, find_table
 
 LOW_CONFIDENCE = 0.3  # a ball identified with less confidence gets a warning
@@ -37,6 +45,10 @@ class Detection:
     numbers: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     view: TableView | None = None
 
+    def pixels(self) -> np.ndarray:
+        """(n, 2) px: the projected centre of each detected ball (order of ``fits``)."""
+        return np.array([f.pixel for f in self.fits], float).reshape(-1, 2)
+
     def to_json(self) -> dict:
         return {
             "balls": table_state.to_json(self.balls),
@@ -45,41 +57,64 @@ class Detection:
         }
 
 
+class IdentificationRefused(BadInput):
+    """The table and balls were found but the balls cannot be numbered (an English pool set);
+    ``located`` holds what was found."""
+
+    def __init__(self, detail: str, hint: str, code: str, located: Detection):
+        super().__init__(detail, hint, code)
+        self.located = located
+
+
 def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=None) -> Detection:
-    """Photo (BGR uint8) → :class:`Detection`; raises BadInput when no sound state is found."""
+    """Photo (BGR uint8) → :class:`Detection`.
+
+    Raises BadInput only where the photo gives no table state at all: no table (``no_table``),
+    no ball on it (``no_balls``), or balls that cannot be numbered because the set has no
+    numbers (an English pool set: :class:`IdentificationRefused`, ``english_pool_set``). A doubtful
+    ball never refuses the photo: it gets its best number, a low confidence and a warning.
+    """
     image_bgr = _check_image(image_bgr)
     view = find_table(image_bgr, params, calibration)
+    warnings = list(view.warnings)
     fits = find_balls(image_bgr, view, params)
     if not fits:
         raise BadInput("no balls found on the table", hint=HINT_VISION, code="no_balls")
     if len(fits) > 16:
-        raise BadInput(
-            f"{len(fits)} balls found on the table, at most 16 can be there",
-            hint=HINT_VISION, code="too_many_balls",
-        )
+        fits = sorted(fits, key=lambda f: -f.support)
+        dropped = fits[16:]
+        fits = fits[:16]
+        warnings.append(f"{16 + len(dropped)} ball-like shapes found on the table, at most 16 "
+                        f"balls can be there: the {len(dropped)} least ball-like left out")
     offsets: list = []
     looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
     numbers, conf, cost = identify(looks, archetypes)
-    warnings = []
-    for i in np.flatnonzero(cost > UNIDENTIFIABLE_COST):
-        x, y = fits[i].xy
-        raise BadInput(
-            f"the ball at ({x:.3f}, {y:.3f}) m matches no ball's colours",
-            hint="check the lighting (even, white light) and that nothing on the table looks "
-            "like a ball; " + HINT_VISION,
-            code="unidentifiable_ball",
+    located = Detection(np.full((16, 2), np.nan), np.zeros(16), warnings, view.corners, fits,
+                        np.full(len(fits), -1), view)
+    english = english_set(looks)
+    if english is not None:
+        reds, yellows = english
+        raise IdentificationRefused(
+            f"this looks like an English pool set ({reds} plain red and {yellows} plain yellow "
+            f"balls among {len(fits)} on the table): identifying its balls is not supported",
+            hint="poolbot plays American 8-ball with numbered balls (1-7 solids, 9-15 stripes); "
+            "the table and the balls were found",
+            code="english_pool_set", located=located,
         )
     balls = np.full((16, 2), np.nan)
     confidence = np.zeros(16)
-    for f, n, c in zip(fits, numbers, conf, strict=True):
+    for f, n, c, k in zip(fits, numbers, conf, cost, strict=True):
         balls[n] = f.xy
         confidence[n] = c
-        if c < LOW_CONFIDENCE:
+        if k > UNIDENTIFIABLE_COST:
+            warnings.append(f"ball {n} at ({f.xy[0]:.3f}, {f.xy[1]:.3f}) m matches no ball's "
+                            f"colours well: numbered {n} as the best guess ({c:.2f})")
+        elif c < LOW_CONFIDENCE:
             warnings.append(f"ball {n} identified with low confidence ({c:.2f})")
     try:
         table_state.validate(balls, params)
     except BadInput as exc:
-        raise BadInput(exc.detail, f"{exc.hint}; {HINT_VISION}", "invalid_table_state") from None
+        warnings.append(f"the table state is not sound: {exc.detail}")
     return Detection(balls, confidence, warnings, view.corners, fits, numbers, view)
 
 
@@ -102,7 +137,9 @@ def _check_image(image) -> np.ndarray:
 
 
 def decode_image(data: bytes, max_pixels: int | None = None) -> np.ndarray:
-    """JPEG/PNG bytes → BGR image; the header's size is checked before decoding."""
+    """JPEG/PNG bytes → BGR image, upright: a phone's EXIF orientation is applied (OpenCV's
+    ``IMREAD_COLOR`` does so; never pass ``IMREAD_IGNORE_ORIENTATION``). The header's size is
+    checked before decoding."""
     limit = max_pixels or Params().camera.max_image_pixels
     if not isinstance(data, bytes | bytearray | memoryview) or len(data) == 0:
         raise BadInput("no image data received", hint="send a JPEG or PNG photo",
