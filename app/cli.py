@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
                 raise
             continue
         module.register(sub)
+    from physics import calibrate  # fits the table's constants from shot records
+
+    calibrate.register(sub.add_parser("calibrate", help="fit the table's constants from shots"))
     return parser
 
 

@@ -15,6 +15,7 @@ BENCHES = {
     "vision": ("vision.bench", "detection accuracy and speed on rendered and real photos"),
     "firmware": ("firmware.bench", "worst-case motion time and step rate"),
     "pipeline": ("app.bench_pipeline", "button to shot frame on the virtual robot"),
+    "calibrate": ("physics.bench_calibrate", "constants recovered from simulated shot records"),
 }
 
 

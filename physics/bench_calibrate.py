@@ -1,0 +1,187 @@
+"""``poolbot bench calibrate``: recover known constants from shot records poolbot simulated.
+
+Draws a table (``--seed``) with every fitted constant inside the issue's realistic ranges
+(:data:`TRUE_RANGES`; each power's speed 0.85–1.15 × the default), plays ``--records`` shots on
+it with poolbot's own simulator — random layouts of 2–6 balls, each shot aimed at a ball with a
+random cut (or, one in ``1 / CUSHION_SHARE``, anywhere), feasible for the robot, executed with
+the noise model (aim σ, speed σ) and seen through the table-state noise (``noise.position`` on
+every ball before and after) — and fits them from the defaults with :func:`physics.calibrate.fit`.
+``--known-speed K``: K of the records carry their launch speed, which fixes the scale that rest
+positions cannot tell (see physics/calibrate.py); with 0 the scale-free combinations
+(``μ_s/μ_r``, ``v_p/√μ_r``) are compared instead. Prints recovered against true for every
+constant, its error, and the fit time with the machine's load.
+
+``--world pooltool`` (unknown pooltool tables) needs the world module of the realistic-models
+work: not yet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from physics.errors import BadInput
+from physics.params import Params
+from physics.records import ShotRecord
+
+TRUE_RANGES = {
+    "physics.sliding_friction": (0.15, 0.25),
+    "physics.rolling_friction": (0.007, 0.015),
+    "physics.restitution_ball": (0.9, 0.97),
+    "physics.restitution_cushion": (0.75, 0.95),
+    "physics.cushion_friction": (0.1, 0.3),
+}
+SPEED_RANGE = (0.85, 1.15)  # × the default speed of each power
+CUSHION_SHARE = 0.25  # shots sent anywhere (mostly into cushions), not at a ball
+TARGET_REL = 0.03  # every observable constant within 3 %
+TARGET_SECONDS = 60.0  # for 100 records on the 2-core CPU
+
+
+def register(p) -> None:
+    p.add_argument("--records", type=int, default=100, help="shots recorded (default 100)")
+    p.add_argument("--known-speed", type=int, default=10, metavar="K",
+                   help="records that carry their launch speed (default 10)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0, help="table and shots seed (default 0)")
+    p.add_argument("--world", choices=("poolbot", "pooltool"), default="poolbot",
+                   help="who simulates the recorded shots (pooltool: not yet)")  # fmt: skip
+
+
+def draw_truth(params: Params, rng: np.random.Generator) -> Params:
+    """A table with every fitted constant drawn in :data:`TRUE_RANGES`."""
+    from physics.calibrate import with_constants
+
+    values = {k: rng.uniform(*r) for k, r in TRUE_RANGES.items()}
+    true = with_constants(params, values)
+    speeds = tuple(v * rng.uniform(*SPEED_RANGE) for v in params.powers.speeds)
+    return true.with_values({"powers": {"speeds": list(speeds)}})
+
+
+def _aim(balls: np.ndarray, rng, params: Params) -> float:
+    """A shot at a random object ball with a random cut (a quarter of them anywhere)."""
+    present = np.flatnonzero(~np.isnan(balls[1:, 0])) + 1
+    if rng.random() < CUSHION_SHARE or not len(present):
+        return float(rng.uniform(0, 2 * math.pi))
+    target = balls[rng.choice(present)]
+    d = target - balls[0]
+    dist = float(np.hypot(*d))
+    b = rng.uniform(-0.85, 0.85) * 2 * params.ball.radius  # lateral offset of the contact
+    return float((math.atan2(d[1], d[0]) + math.asin(min(abs(b) / dist, 1.0)) * np.sign(b))
+                 % (2 * math.pi))  # fmt: skip
+
+
+def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_speed: int = 0,
+                      balls=(2, 6)) -> list[ShotRecord]:  # fmt: skip
+    """``n`` records of shots played on ``truth`` by poolbot's simulator (see the module)."""
+    from physics import robot, simulate
+    from physics.bench import random_layout
+
+    noise = truth.noise
+    out: list[ShotRecord] = []
+    while len(out) < n:
+        layout = random_layout(int(rng.integers(balls[0], balls[1] + 1)), rng, truth)
+        for _ in range(20):
+            angle = _aim(layout, rng, truth)
+            if robot.feasible(layout, np.array([angle]), truth)[0]:
+                break
+        else:
+            continue
+        power = int(rng.integers(1, 4))
+        sent = angle + math.radians(noise.angle_deg) * rng.standard_normal()
+        speed = truth.power_speed(power) * (1 + noise.speed_rel * rng.standard_normal())
+        final = simulate(layout, [sent], [speed], truth).final[0]
+        seen = lambda s: s + noise.position * rng.standard_normal(s.shape)  # noqa: E731
+        out.append(ShotRecord(
+            before=seen(layout), angle=angle, power=power, after=seen(final),
+            speed=speed if len(out) < known_speed else None, source=f"simulated:{len(out) + 1}",
+        ))  # fmt: skip
+    return out
+
+
+def compare(result, truth: Params) -> list[dict]:
+    """Recovered against true for every fitted figure: ``{"name", "true", "fitted", "error"}``
+    (relative error; scale-free combinations where rolling friction was unobserved)."""
+    from physics.calibrate import value
+
+    consts = result.constants
+    anchored = consts.get("physics.rolling_friction", {}).get("observed", False)
+    mu_r_fit = consts["physics.rolling_friction"]["value"]
+    mu_r_true = value(truth, "physics.rolling_friction")
+    rows = []
+
+    def row(name, true, fitted, observed=True):
+        err = (fitted - true) / true if true else fitted - true
+        rows.append({"name": name, "true": true, "fitted": fitted, "error": err,
+                     "observed": observed})  # fmt: skip
+
+    for path, c in consts.items():
+        true = value(truth, path)
+        if not anchored and path == "physics.sliding_friction":
+            row("sliding/rolling friction", true / mu_r_true, c["value"] / mu_r_fit, c["observed"])
+        elif anchored or path != "physics.rolling_friction":
+            row(path, true, c["value"], c["observed"])
+    for p, c in enumerate(result.powers, start=1):
+        true = truth.power_speed(p)
+        if anchored:
+            row(f"power {p} speed", true, c["value"], c["observed"])
+        else:
+            row(f"power {p} speed/√rolling", true / math.sqrt(mu_r_true),
+                c["value"] / math.sqrt(mu_r_fit), c["observed"])
+    row("noise.angle_deg", truth.noise.angle_deg, result.noise["angle_deg"]["value"])
+    row("noise.speed_rel", truth.noise.speed_rel, result.noise["speed_rel"]["value"])
+    return rows
+
+
+def main(args) -> int:
+    from app.cli import load_params
+    from physics.calibrate import fit
+
+    if args.world == "pooltool":
+        raise BadInput(
+            "bench calibrate --world pooltool is not yet built: it needs the pooltool world "
+            "module (physics/worlds.py) of the realistic collision models",
+            hint="use --world poolbot (records simulated by poolbot itself) for now",
+        )
+    if args.records < 1 or not 0 <= args.known_speed <= args.records:
+        raise BadInput("--records must be ≥ 1 and 0 ≤ --known-speed ≤ --records",
+                       hint="for example --records 100 --known-speed 10")  # fmt: skip
+    say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    start = load_params(args)
+    rng = np.random.default_rng(args.seed)
+    truth = draw_truth(start, rng)
+    t = time.perf_counter()
+    records = simulated_records(args.records, truth, rng, args.known_speed)
+    say(f"poolbot bench calibrate: {len(records)} records simulated on a drawn table (seed "
+        f"{args.seed}, {args.known_speed} with a known speed) in {time.perf_counter() - t:.1f} s; "
+        "fitting from the defaults")  # fmt: skip
+    load = os.getloadavg()
+    result = fit(records, start, say=say)
+    load_after = os.getloadavg()
+    rows = compare(result, truth)
+    say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}")
+    for r in rows:
+        flag = "" if r["observed"] else "  (unobserved: start kept)"
+        say(f"{r['name']:34s} {r['true']:9.4g} {r['fitted']:9.4g} {100 * r['error']:7.2f} %{flag}")
+    say(f"{'noise.model_rel':34s} {0.0:9.4g} {result.noise['model_rel']['value']:9.4g}")
+    worst = max((abs(r["error"]) for r in rows if r["observed"]), default=math.nan)
+    say(f"fit {result.seconds:.1f} s for {len(records)} records ({result.simulated_shots} shots "
+        f"simulated), load average {load[0]:.2f} before / {load_after[0]:.2f} after, "
+        f"{os.cpu_count()} CPUs")  # fmt: skip
+    say(f"target: every observable constant within {100 * TARGET_REL:.0f} %: "
+        f"{'met' if worst <= TARGET_REL else 'not met'} (worst {100 * worst:.2f} %); fit ≤ "
+        f"{TARGET_SECONDS:.0f} s for 100 records: "
+        f"{'met' if result.seconds <= TARGET_SECONDS else 'not met'} (under load)")  # fmt: skip
+    for m in result.messages:
+        say(f"note: {m}")
+    if args.json:
+        json.dump({"records": len(records), "known_speed": args.known_speed, "seed": args.seed,
+                   "figures": rows, "model_rel": result.noise["model_rel"]["value"],
+                   "fit_seconds": result.seconds, "simulated_shots": result.simulated_shots,
+                   "load_average": [load[0], load_after[0]], "worst_error": worst,
+                   "messages": result.messages}, sys.stdout)  # fmt: skip
+        print()
+    return 0
