@@ -19,20 +19,31 @@ The method: errors-in-variables least squares, solved by Levenberg–Marquardt
     residual goes through a Cauchy loss (``c = CAUCHY``), so a record the model cannot explain
     (a shot that kissed a third ball) weighs little.
 
+    First a coordinate search finds the basin: on ``SEARCH_RECORDS`` records, each constant in
+    turn over a few values round the best so far (sweeps of ``SEARCH_STEPS`` prior σ), scored
+    with each record's aim and speed the best of a grid and each power's speed the best for its
+    records (a cheap profile objective, ``SEARCH_SIGMA_POS`` wide). Then Levenberg–Marquardt on
+    all records with every record's two nuisances projected out (variable projection: the outer
+    step is in the constants and the three power speeds only, the nuisances follow by their
+    linearised optimum and a small grid round it).
+
     Every Jacobian is a finite difference from batch simulation through :func:`physics.simulate`
     (new parameters never recompile): one call per record holds its shot and the shots with the
     aim and the speed nudged (all nuisance derivatives), and one call per record and constant
     the shot under the nudged constant. A derivative whose nudge changes the outcome (another
     first contact, a ball dropped or not) is taken as zero. The power speeds enter only the
     priors, so their columns are exact. Levenberg–Marquardt runs in ``ROUNDS``; between rounds
-    ``σ_θ``, ``σ_v`` (the spread of the fitted ``δ_i``, ``log v_i``) and ``σ_pos`` (the robust
-    spread of the residuals) are re-estimated, and a constant the records do not observe is put
-    back to its starting value and left out. Before the first round each record's ``δ_i, v_i``
-    start from a grid of ``SCAN_ANGLES × SCAN_SPEEDS`` shots (one call a record).
+    ``σ_θ``, ``σ_v`` (the spread of the fitted ``δ_i``, ``log v_i`` plus their own variance: EM)
+    and ``σ_pos`` (the robust spread of the residuals) are re-estimated, and a constant the
+    records do not observe is put back to its starting value and left out. Each round starts
+    with every record's ``δ_i, v_i`` refined by shrinking grids (``ZOOM``, one call a record a
+    stage); the first starts from a grid of aim offsets (the noise model's, and round the aim
+    the first object ball's path implies) × ``SCAN_SPEEDS``.
 
 Uncertainties
-    From the curvature: the inverse Gauss–Newton matrix at the fit (nuisances included, so it
-    is the marginal uncertainty), with ``σ_pos`` re-estimated from the residuals. A constant
+    From the curvature: the inverse of the reduced Gauss–Newton matrix at the fit (the
+    nuisances projected out, so it is the uncertainty marginal over them), with ``σ_pos``
+    re-estimated from the residuals; the noise σ's as ``σ / √(2N)``. A constant
     whose uncertainty stays above ``OBSERVED`` × its prior width is reported unobserved, with
     how many more shots of the kind that observes it would bring it to ``TARGET_REL``.
 
@@ -93,6 +104,7 @@ POWERS = (1, 2, 3)
 MIN_RECORDS = 10  # fewer usable records give no fit
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
 ROUNDS = (5, 3, 2)  # Levenberg–Marquardt iterations of each round
+LM_TRIES = 6  # damping increases (× 5) tried before a round stops
 CAUCHY = 3.0  # Cauchy loss scale, in σ_pos (a record's residual norm)
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
 TARGET_REL = 0.03  # the precision the "record more" message aims for, relative
@@ -105,8 +117,14 @@ ZOOM_POINTS = (7, 9)  # aim × speed points of a zoom grid (63 shots: the simula
 H_ANGLE = 2e-4  # rad: aim nudge of the finite differences
 H_LOG_SPEED = 1e-3  # log-speed nudge
 H_PRIOR = 0.05  # constant nudge, in prior σ
-START_SIGMA_POS = 0.05  # m: position scale of the first round (wide: far records still pull)
+SEARCH_SIGMA_POS = 0.05  # m: position scale of the global search
+START_SIGMA_POS = 0.02  # m: position scale of the first round (wide: far records still pull)
 MIN_SIGMA = (math.radians(0.005), 0.001, 0.0005)  # floors of σ_θ (rad), σ_v, σ_pos (m)
+SEARCH_RECORDS = 16  # records the global search uses
+SEARCH_STEPS = (1.0, 0.35)  # its sweeps' steps, in prior σ
+SEARCH_MULTIPLES = (-2, -1, 1, 2)  # values tried round the best, in steps
+SEARCH_SPEEDS, SEARCH_SPEED_SPAN = 15, 0.3  # its speed grid: points over ± this log speed
+SEARCH_IMPLIED = np.radians([-0.03, 0.0, 0.03])  # its aim offsets round the implied aim
 VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
 
 
@@ -367,11 +385,11 @@ class _Problem:
             out.append(_features(sim, o, self.pockets))
         return out
 
-    def scan(self) -> tuple[np.ndarray, np.ndarray]:
+    def scan(self, u) -> tuple[np.ndarray, np.ndarray]:
         """Start values of every record's aim offset and log speed: the best of a grid of aim
         offsets (the noise model's, and round the aim that the first object ball's path
-        implies) × speeds."""
-        params = self.params_at(np.zeros(self.k))
+        implies) × speeds, under constants ``u``."""
+        params = self.params_at(u)
         nominal = [math.log(nominal_speed(o, params)) for o in self.obs]
         speeds = np.log(SCAN_SPEEDS)
         offsets = []
@@ -419,6 +437,73 @@ class _Problem:
     def centres(self, lam) -> np.ndarray:
         """(N,) the log speed each record's prior is centred on (its power's, or its known)."""
         return np.where(np.isnan(self.anchor), lam[np.maximum(self.power_of, 1) - 1], self.anchor)
+
+    def profile_cost(self, u, idx) -> tuple[float, np.ndarray]:
+        """The objective of constants ``u`` on records ``idx`` with every record's aim and speed
+        taken as the best of a grid, and each power's speed as the best for its records: the
+        global search's cheap objective. Returns it and the three log power speeds."""
+        params = self.params_at(u)
+        grid_l = np.linspace(-SEARCH_SPEED_SPAN, SEARCH_SPEED_SPAN, SEARCH_SPEEDS)
+        lam0 = np.log(np.array(self.start.powers.speeds, float))
+        profiles = {}
+        for i in idx:
+            o = self.obs[i]
+            implied = _implied_aim(o, params)
+            if implied is None:
+                da = np.array([-1.0, 0.0, 1.0, 2.0]) * self.sig_a
+            else:
+                da = np.concatenate([[0.0], implied + SEARCH_IMPLIED])
+            base = o.log_anchor if o.log_anchor is not None else lam0[o.power - 1]
+            a = np.repeat(da, len(grid_l))
+            res, _ = _features(_simulate(o, params, o.angle + a, np.exp(base + np.tile(
+                grid_l, len(da)))), o, self.pockets)  # fmt: skip
+            self.shots += len(a)
+            sq = (res**2).sum(1) / self.sig_pos**2
+            cost = CAUCHY**2 * np.log1p(sq / CAUCHY**2) + (a / self.sig_a) ** 2
+            profiles[i] = (base + grid_l, cost.reshape(len(da), len(grid_l)).min(0))
+        total = float((np.clip(u, self.lo, self.hi) ** 2).sum())
+        lam = lam0.copy()
+        fine = np.linspace(-SEARCH_SPEED_SPAN, SEARCH_SPEED_SPAN, 4 * SEARCH_SPEEDS)
+        for p in (0, *POWERS):
+            members = [i for i in idx if (self.obs[i].power or 0) == p and
+                       (p == 0) == (self.obs[i].log_anchor is not None)]  # fmt: skip
+            if not members:
+                continue
+            if p == 0:  # known speeds: the prior is centred on each record's own
+                for i in members:
+                    ls, c = profiles[i]
+                    total += float((c + ((ls - self.anchor[i]) / self.sig_v) ** 2).min())
+                continue
+            options = lam0[p - 1] + fine
+            per = np.zeros(len(options))
+            for i in members:
+                ls, c = profiles[i]
+                per += (c[None, :] + ((ls[None, :] - options[:, None]) / self.sig_v) ** 2).min(1)
+            j = int(np.argmin(per))
+            total += float(per[j])
+            lam[p - 1] = options[j]
+        return total, lam
+
+    def global_search(self, rng) -> np.ndarray:
+        """Coordinate search of the constants (in prior σ) on a subset of the records: each in
+        turn over a few values round the best so far, the others held, in sweeps of shrinking
+        steps; the least-squares rounds then start in the right basin."""
+        idx = np.sort(rng.permutation(self.n)[:SEARCH_RECORDS])
+        best_u = np.zeros(self.k)
+        best = self.profile_cost(best_u, idx)[0]
+        for sweep, step in enumerate(SEARCH_STEPS):
+            for j in range(self.k):
+                for m in SEARCH_MULTIPLES:
+                    u = best_u.copy()
+                    u[j] = np.clip(u[j] + m * step, self.lo[j], self.hi[j])
+                    if u[j] == best_u[j]:
+                        continue
+                    cost = self.profile_cost(u, idx)[0]
+                    if cost < best:
+                        best, best_u = cost, u
+            self.say(f"    sweep {sweep + 1}: objective {best:.1f} ({len(idx)} records), constants "
+                     + " ".join(f"{v:.4g}" for v in self.c0 + self.ps * best_u))  # fmt: skip
+        return best_u
 
     def power_logs(self, logv, current=None) -> np.ndarray:
         lam = np.log(np.array(self.start.powers.speeds, float)) if current is None else current
@@ -532,12 +617,12 @@ class _Problem:
         k, n = self.k, self.n
         data, da, dl, keys = self.evaluate(z)
         cost = self.cost(z, data)
-        mu = 1e-3
+        mu = 1e-2
         jac = self.constant_jacobian(z, data, keys)
         H, g, nuisance_step = self.reduced_system(z, data, da, dl, jac)
         for it in range(iterations):
             accepted = False
-            for _ in range(4):
+            for _ in range(LM_TRIES):
                 step = np.linalg.solve(H + mu * np.diag(np.diag(H)) + 1e-9 * np.eye(k + 3), -g)
                 step[:k] = (np.clip(z[:k] + step[:k], self.lo, self.hi) - z[:k]) * self.active
                 dn = nuisance_step(step)
@@ -579,8 +664,9 @@ class _Problem:
 
 
 def fit(records: list[ShotRecord], params: Params | None = None, say=None,
-        rounds=ROUNDS) -> FitResult:  # fmt: skip
-    """Fit :data:`CONSTANTS`, the power speeds and the noise to ``records`` from ``params``."""
+        rounds=ROUNDS, seed: int = 0, search: bool = True) -> FitResult:  # fmt: skip
+    """Fit :data:`CONSTANTS`, the power speeds and the noise to ``records`` from ``params``
+    (``search=False``: no global search, for a start known to be close)."""
     t0 = time.perf_counter()
     params = params or Params()
     say = say or (lambda *a: None)
@@ -588,11 +674,17 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     obs = _prepare(records)
     consts = available(params)
     prob = _Problem(obs, params, consts, say)
+    u0 = np.zeros(prob.k)
+    if search:
+        say(f"  global search: {len(SEARCH_STEPS)} sweeps over {prob.k} constants")
+        prob.sig_pos = SEARCH_SIGMA_POS
+        u0 = prob.global_search(np.random.default_rng(seed))
+        prob.sig_pos = START_SIGMA_POS
     say(f"  start: a grid of up to {(len(SCAN_ANGLES) + len(SCAN_IMPLIED)) * len(SCAN_SPEEDS)} "
         f"shots for each of {len(obs)} records")  # fmt: skip
-    delta, logv = prob.scan()
+    delta, logv = prob.scan(u0)
     lam = prob.power_logs(logv)
-    z = np.concatenate([np.zeros(prob.k), lam, delta, logv])
+    z = np.concatenate([u0, lam, delta, logv])
     A = None
     for r, iterations in enumerate(rounds):
         z = prob.refine(z, ZOOM if r == 0 else ZOOM[1:])

@@ -1,0 +1,138 @@
+"""Shot records (round trip, validation, the outcome rule) and the calibration fit."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from app.cli import main as cli_main
+from physics import calibrate
+from physics.bench_calibrate import simulated_records
+from physics.errors import BadInput
+from physics.params import Params
+from physics.records import (
+    ShotRecord,
+    append_record,
+    outcome_problem,
+    read_records,
+    record_json,
+)
+
+ROLLING_TOL = 0.08  # relative: rolling friction from 30 records, 8 with a known speed
+SPEED_TOL = 0.03  # relative: a power's speed from its ~10 records
+
+
+def _two_balls():
+    balls = np.full((16, 2), np.nan)
+    balls[0] = (0.5, 0.46)
+    balls[3] = (1.2, 0.46)
+    return balls
+
+
+def test_record_round_trip_keeps_every_field_and_ignores_extra_keys(tmp_path):
+    before = _two_balls()
+    after = before.copy()
+    after[0] = (1.0, 0.40)
+    after[3] = np.nan
+    path = tmp_path / "run" / "shots.jsonl"
+    append_record(path, record_json(before, {"angle": 0.1, "power": 2, "x": 0.46, "y": 0.45},
+                                    after, time="2026-12-15T05:00:00", photo="p1.jpg"))
+    append_record(path, record_json(before, {"angle": 6.0, "speed": 1.7}, before))
+    records, problems = read_records([path])
+    assert problems == []
+    assert len(records) == 2
+    r = records[0]
+    np.testing.assert_array_equal(r.before, before)
+    np.testing.assert_array_equal(r.after, after)
+    assert (r.angle, r.power, r.speed) == (0.1, 2, None)
+    assert r.extra == {"x": 0.46, "y": 0.45}
+    assert r.source == f"{path}:1"
+    assert (records[1].power, records[1].speed) == (None, 1.7)
+    assert json.loads(path.read_text().splitlines()[0])["photo"] == "p1.jpg"
+
+
+def test_bad_lines_are_reported_with_file_and_line_and_good_lines_kept(tmp_path):
+    good = json.dumps(record_json(_two_balls(), {"angle": 0.0, "power": 1}, _two_balls()))
+    bad = {
+        "not json": "{",
+        "15 entries": json.dumps({"before": [None] * 15, "shot": {"angle": 0, "power": 1},
+                                  "after": [None] * 16}),
+        "power": good.replace('"power": 1', '"power": 4'),
+        "no cue ball": json.dumps({"before": [None] * 16, "shot": {"angle": 0, "power": 1},
+                                   "after": [None] * 16}),
+        "no shot": json.dumps({"before": [None] * 16, "after": [None] * 16}),
+    }
+    path = tmp_path / "shots.jsonl"
+    path.write_text("\n".join([good, *bad.values(), "", good]) + "\n")
+    records, problems = read_records([path])
+    assert len(records) == 2
+    assert len(problems) == len(bad)
+    for n, (what, line) in enumerate(zip(bad, problems, strict=True), start=2):
+        assert line.startswith(f"{path}:{n}: "), what
+        assert "hint:" in line
+    assert "16 entries" in problems[1] and "1, 2 or 3" in problems[2]
+    assert "cue ball" in problems[3] and "missing key" in problems[4]
+    with pytest.raises(BadInput, match="not found"):
+        read_records([tmp_path / "missing.jsonl"])
+
+
+def test_outcome_rule_names_what_cannot_be_this_shots_outcome():
+    params = Params()
+    before = _two_balls()
+    shot = dict(angle=0.0, power=1)
+
+    def rec(after, angle=0.0):
+        return ShotRecord(before=before, angle=angle, power=1, after=after)
+
+    back = before.copy()
+    back[0] = (0.9, 0.46)
+    back[7] = (0.3, 0.3)
+    assert "reappeared" in outcome_problem(rec(back), params)
+    assert "cue ball did not move" in outcome_problem(rec(before.copy()), params)
+    # Sent straight away from ball 3 (angle π), which then moved 5 cm: a hand.
+    hand = before.copy()
+    hand[0] = (0.2, 0.46)
+    hand[3] = (1.25, 0.46)
+    why = outcome_problem(rec(hand, angle=math.pi), params)
+    assert why is not None and "ball 3 moved 5.0 cm" in why
+    # What the simulator itself gives is an outcome.
+    from physics import simulate
+
+    out = simulate(before, [shot["angle"]], [params.power_speed(1)], params).final[0]
+    assert outcome_problem(rec(out), params) is None
+
+
+def test_too_few_records_say_how_many_more_to_record(tmp_path):
+    records = [ShotRecord(before=_two_balls(), angle=0.0, power=1, after=_two_balls())] * 3
+    with pytest.raises(BadInput) as err:
+        calibrate.fit(records)
+    assert "only 3 usable" in err.value.detail
+    assert f"record ≥ {calibrate.MIN_RECORDS - 3} more shots" in err.value.hint
+    path = tmp_path / "shots.jsonl"
+    for r in records:
+        append_record(path, r.to_json())
+    assert cli_main(["calibrate", str(path), "--no-screen"]) == 2
+
+
+def test_fit_recovers_rolling_friction_and_a_power_speed(tmp_path):
+    """30 records poolbot simulated on a table whose rolling friction is 20 % above the default
+    and whose power 2 is 8 % slow, fitted from the defaults."""
+    start = Params()
+    truth = start.with_values({"physics": {"rolling_friction": 0.012},
+                               "powers": {"speeds": [1.0, 2.3, 4.5]}})
+    records = simulated_records(30, truth, np.random.default_rng(3), known_speed=8, balls=(2, 3))
+    result = calibrate.fit(records, start, rounds=(4, 2), search=False)
+    mu_r = result.constants["physics.rolling_friction"]
+    assert mu_r["observed"]
+    assert abs(mu_r["value"] / 0.012 - 1) < ROLLING_TOL, mu_r
+    assert abs(result.powers[1]["value"] / 2.3 - 1) < SPEED_TOL, result.powers[1]
+    assert result.residuals_after["cue_rest_mm_median"] < result.residuals_before[
+        "cue_rest_mm_median"]
+    path = tmp_path / "fitted.toml"
+    path.write_text(result.to_toml())
+    loaded = Params.load(path)
+    assert loaded.physics.rolling_friction == pytest.approx(mu_r["value"], rel=1e-4)
+    assert loaded.powers.speeds[1] == pytest.approx(result.powers[1]["value"], rel=1e-4)
