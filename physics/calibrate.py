@@ -602,10 +602,12 @@ class _Problem:
             if not (self.power_of[has_power] == p).any():
                 H[k + p - 1, k + p - 1] += 1.0
 
-        def nuisance_step(step):
+        def nuisance_step(step, mu):
+            """The nuisances' damped Gauss–Newton step given the outer ``step``."""
             out = np.zeros((self.n, 2))
-            for i, (r, jn, jo, m_inv) in enumerate(parts):
-                out[i] = -m_inv @ jn.T @ (r + jo @ step)
+            for i, (r, jn, jo, _) in enumerate(parts):
+                m = jn.T @ jn
+                out[i] = -np.linalg.solve(m + mu * np.diag(np.diag(m)), jn.T @ (r + jo @ step))
             return out
 
         return H, g, nuisance_step
@@ -625,7 +627,7 @@ class _Problem:
             for _ in range(LM_TRIES):
                 step = np.linalg.solve(H + mu * np.diag(np.diag(H)) + 1e-9 * np.eye(k + 3), -g)
                 step[:k] = (np.clip(z[:k] + step[:k], self.lo, self.hi) - z[:k]) * self.active
-                dn = nuisance_step(step)
+                dn = nuisance_step(step, mu)
                 z_new = z.copy()
                 z_new[: k + 3] += step
                 z_new[k + 3 : k + 3 + n] += dn[:, 0]
@@ -745,7 +747,7 @@ def _result(prob: _Problem, z, data, jac, sd, records, params: Params, t0) -> Fi
     # How many shots observe each constant so far: those whose residuals it moves.
     moves = (np.abs(jac) * prob.ps[None, None, :]).max(axis=1) > 0.2 * prob.sig_pos
     for j, c in enumerate(prob.consts):
-        rel = sd[j] * c.prior_sigma / max(abs(vals[j]), 1e-9)
+        rel = sd[j] * c.prior_sigma / max(abs(vals[j]), c.prior_sigma)
         observed = bool(prob.active[j])
         constants[c.path] = {"value": float(vals[j]), "sigma": float(sd[j] * c.prior_sigma),
                              "start": float(prob.c0[j]), "observed": observed,
