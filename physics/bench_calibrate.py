@@ -75,10 +75,16 @@ def _aim(balls: np.ndarray, rng, params: Params) -> float:
 
 
 def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_speed: int = 0,
-                      balls=(2, 6)) -> list[ShotRecord]:  # fmt: skip
-    """``n`` records of shots played on ``truth`` by poolbot's simulator (see the module)."""
+                      balls=(2, 6), world=None) -> list[ShotRecord]:  # fmt: skip
+    """``n`` records of shots played on ``truth`` (see the module). ``world(balls, angle,
+    speed) -> (16, 2)`` rest positions is the table the shots are really played on (default
+    poolbot's simulator with ``truth``; a pooltool table slots in here)."""
     from physics import robot, simulate
     from physics.bench import random_layout
+
+    if world is None:
+        def world(layout, angle, speed):
+            return simulate(layout, [angle], [speed], truth).final[0]
 
     noise = truth.noise
     out: list[ShotRecord] = []
@@ -93,7 +99,7 @@ def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_spe
         power = int(rng.integers(1, 4))
         sent = angle + math.radians(noise.angle_deg) * rng.standard_normal()
         speed = truth.power_speed(power) * (1 + noise.speed_rel * rng.standard_normal())
-        final = simulate(layout, [sent], [speed], truth).final[0]
+        final = world(layout, sent, speed)
         seen = lambda s: s + noise.position * rng.standard_normal(s.shape)  # noqa: E731
         out.append(ShotRecord(
             before=seen(layout), angle=angle, power=power, after=seen(final),

@@ -41,9 +41,10 @@ The method: errors-in-variables least squares, solved by Levenberg–Marquardt
     the first object ball's path implies) × ``SCAN_SPEEDS``.
 
 Uncertainties
-    From the curvature: the inverse of the reduced Gauss–Newton matrix at the fit (the
+    From the curvature: the inverse of the reduced Gauss–Newton matrix ``A`` at the fit (the
     nuisances projected out, so it is the uncertainty marginal over them), with ``σ_pos``
-    re-estimated from the residuals; the noise σ's as ``σ / √(2N)``. A constant
+    re-estimated from the residuals — or the robust sandwich ``A⁻¹ B A⁻¹`` (``B`` the scatter of
+    the records' gradients) where that is larger; the noise σ's as ``σ / √(2N)``. A constant
     whose uncertainty stays above ``OBSERVED`` × its prior width is reported unobserved, with
     how many more shots of the kind that observes it would bring it to ``TARGET_REL``.
 
@@ -103,7 +104,9 @@ CONSTANTS: tuple[Constant, ...] = (
 POWERS = (1, 2, 3)
 MIN_RECORDS = 10  # fewer usable records give no fit
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
-ROUNDS = (5, 3, 2)  # Levenberg–Marquardt iterations of each round
+ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
+POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after each outer step
+JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
 LM_TRIES = 6  # damping increases (× 5) tried before a round stops
 CAUCHY = 3.0  # Cauchy loss scale, in σ_pos (a record's residual norm)
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
@@ -121,7 +124,7 @@ SEARCH_SIGMA_POS = 0.05  # m: position scale of the global search
 START_SIGMA_POS = 0.02  # m: position scale of the first round (wide: far records still pull)
 MIN_SIGMA = (math.radians(0.005), 0.001, 0.0005)  # floors of σ_θ (rad), σ_v, σ_pos (m)
 SEARCH_RECORDS = 16  # records the global search uses
-SEARCH_STEPS = (1.0, 0.35)  # its sweeps' steps, in prior σ
+SEARCH_STEPS = (1.0, 0.5, 0.25)  # its sweeps' steps, in prior σ
 SEARCH_MULTIPLES = (-2, -1, 1, 2)  # values tried round the best, in steps
 SEARCH_SPEEDS, SEARCH_SPEED_SPAN = 15, 0.3  # its speed grid: points over ± this log speed
 SEARCH_IMPLIED = np.radians([-0.03, 0.0, 0.03])  # its aim offsets round the implied aim
@@ -364,6 +367,7 @@ class _Problem:
         self.anchor = np.array([np.nan if o.log_anchor is None else o.log_anchor for o in obs])
         self.shots = 0
         self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
+        self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
 
     # z slicing
     def split(self, z):
@@ -411,13 +415,20 @@ class _Problem:
             delta[i], logv[i] = grid_a[j], nominal[i] + grid_l[j]
         return delta, logv
 
-    def refine(self, z, stages=ZOOM) -> np.ndarray:
-        """Every record's aim offset and log speed improved by grids shrinking round the current
-        ones (one call a record a stage), under the current constants, speeds and σ's."""
+    def refine(self, z, stages=ZOOM, only=None) -> np.ndarray:
+        """Every record's (or the records ``only``'s) aim offset and log speed improved by grids
+        shrinking round the current ones (one call a record a stage), under the current
+        constants, speeds and σ's."""
         z = z.copy()
         u, lam, delta, logv = self.split(z)
         params = self.params_at(u)
         centre = self.centres(lam)
+        obs = self.obs
+        if only is not None:
+            keep = self.obs
+            self.obs = [obs[i] for i in only]
+            d_all, l_all = delta, logv
+            delta, logv, centre = delta[only].copy(), logv[only].copy(), centre[only]
         for half_a, half_l in stages:
             ga = np.linspace(-1.0, 1.0, ZOOM_POINTS[0]) * half_a * self.sig_a
             gl = np.linspace(-1.0, 1.0, ZOOM_POINTS[1]) * half_l
@@ -432,6 +443,9 @@ class _Problem:
                 j = int(np.argmin(cost))
                 delta[i] += ga[j]
                 logv[i] += gl[j]
+        if only is not None:
+            self.obs = keep
+            d_all[only], l_all[only] = delta, logv
         return z
 
     def centres(self, lam) -> np.ndarray:
@@ -590,6 +604,7 @@ class _Problem:
             pj, pr = proj @ jo, proj @ r
             H += pj.T @ pj
             g += pj.T @ pr
+            self.grads[i] = pj.T @ pr
             parts.append((r, jn, jo, m_inv))
             self.post_var[i] = m_inv[0, 0], m_inv[1, 1]
         u = self.split(z)[0]
@@ -612,8 +627,60 @@ class _Problem:
 
         return H, g, nuisance_step
 
+    def record_costs(self, z, data) -> np.ndarray:
+        """(N,) each record's share of the objective: its robust data term and its priors."""
+        _, lam, delta, logv = self.split(z)
+        sq = (data**2).sum(1) / self.sig_pos**2
+        return (CAUCHY**2 * np.log1p(sq / CAUCHY**2) + (delta / self.sig_a) ** 2
+                + ((logv - self.centres(lam)) / self.sig_v) ** 2)  # fmt: skip
+
+    def polish(self, z, iterations: int = POLISH_ITERATIONS):
+        """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three
+        shots a record a step), a record keeping a step only where it lowers its cost."""
+        z = z.copy()
+        k, n = self.k, self.n
+        data, da, dl, keys = self.evaluate(z)
+        for _ in range(iterations):
+            w = self.residuals(z, data)[0]
+            trial = z.copy()
+            for i in range(n):
+                r, jn, _ = self._record_system(i, z, data, da, dl, np.zeros((n, 4, k)), w)
+                step = -np.linalg.solve(jn.T @ jn + 1e-12 * np.eye(2), jn.T @ r)
+                trial[k + 3 + i] += step[0]
+                trial[k + 3 + n + i] += step[1]
+            new = self.evaluate(trial)
+            better = self.record_costs(trial, new[0]) < self.record_costs(z, data)
+            if not better.any():
+                break
+            for part, fresh in zip((data, da, dl), new[:3], strict=True):
+                part[better] = fresh[better]
+            keys = [b if ok else a for a, b, ok in zip(keys, new[3], better, strict=True)]
+            idx = np.flatnonzero(better)
+            z[k + 3 + idx] = trial[k + 3 + idx]
+            z[k + 3 + n + idx] = trial[k + 3 + n + idx]
+        return z, (data, da, dl, keys)
+
     def cost(self, z, data) -> float:
         return self.residuals(z, data)[-1]
+
+    def _bounded_step(self, z, H, g, mu) -> np.ndarray:
+        """The damped Gauss–Newton step of the outer unknowns; a constant the step would push
+        past its bound is held there and the step solved again without it (an active set)."""
+        k = self.k
+        free = np.ones(k + 3, bool)
+        free[:k] = self.active
+        step = np.zeros(k + 3)
+        for _ in range(k + 1):
+            Hf = H[np.ix_(free, free)]
+            step[:] = 0.0
+            step[free] = np.linalg.solve(Hf + mu * np.diag(np.diag(Hf)) + 1e-9 * np.eye(len(Hf)),
+                                         -g[free])  # fmt: skip
+            out = free[:k] & ((z[:k] + step[:k] < self.lo) | (z[:k] + step[:k] > self.hi))
+            if not out.any():
+                break
+            free[:k] &= ~out
+        step[:k] = np.clip(z[:k] + step[:k], self.lo, self.hi) - z[:k]
+        return step
 
     def solve(self, z, iterations: int):
         k, n = self.k, self.n
@@ -625,15 +692,19 @@ class _Problem:
         for it in range(iterations):
             accepted = False
             for _ in range(LM_TRIES):
-                step = np.linalg.solve(H + mu * np.diag(np.diag(H)) + 1e-9 * np.eye(k + 3), -g)
-                step[:k] = (np.clip(z[:k] + step[:k], self.lo, self.hi) - z[:k]) * self.active
+                step = self._bounded_step(z, H, g, mu)
                 dn = nuisance_step(step, mu)
                 z_new = z.copy()
                 z_new[: k + 3] += step
                 z_new[k + 3 : k + 3 + n] += dn[:, 0]
                 z_new[k + 3 + n :] += dn[:, 1]
-                z_new = self.refine(z_new, ZOOM[-1:])
-                new = self.evaluate(z_new)
+                z_new, new = self.polish(self.refine(z_new, ZOOM[-1:]))
+                # A record whose cost jumped crossed an outcome's edge (a ball now dropping, a
+                # contact missed): its aim and speed are searched again from wider grids.
+                jumped = np.flatnonzero(self.record_costs(z_new, new[0]) - self.record_costs(
+                    z, data) > JUMP_COST)  # fmt: skip
+                if len(jumped):
+                    z_new, new = self.polish(self.refine(z_new, ZOOM, only=jumped))
                 new_cost = self.cost(z_new, new[0])
                 if new_cost < cost:
                     z, (data, da, dl, keys), cost = z_new, new, new_cost
@@ -644,7 +715,8 @@ class _Problem:
             if not accepted:
                 break
             norm = np.sqrt((data**2).sum(1))
-            self.say(f"    iteration {it + 1}: objective {cost:.1f}, record residual median "
+            self.say(f"    iteration {it + 1} (damping {mu:.2g}): objective {cost:.1f}, "
+                     "record residual median "
                      f"{1e3 * np.median(norm):.1f} mm, constants "
                      + " ".join(f"{v:.4g}" for v in self.c0 + self.ps * z[:k]))  # fmt: skip
             jac = self.constant_jacobian(z, data, keys)
@@ -689,7 +761,9 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     z = np.concatenate([u0, lam, delta, logv])
     A = None
     for r, iterations in enumerate(rounds):
-        z = prob.refine(z, ZOOM if r == 0 else ZOOM[1:])
+        z = prob.polish(prob.refine(z, ZOOM if r == 0 else ZOOM[1:]))[0]
+        if r == 0:  # the power speeds from the refined shots, not the coarse grid's
+            z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
         say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
             f"{int(prob.active.sum())} constants")  # fmt: skip
@@ -702,7 +776,7 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     data, da, dl, keys = prob.evaluate(z)
     jac = prob.constant_jacobian(z, data, keys)
     A, _, _ = prob.reduced_system(z, data, da, dl, jac)
-    sd = _sigmas(A)
+    sd = np.maximum(_sigmas(A), _sandwich_sigmas(A, prob.grads))
     return _result(prob, z, data, jac, sd, records, params, t0)
 
 
@@ -718,6 +792,17 @@ def _drop_unobserved(prob: _Problem, A) -> None:
             return
         prob.say(f"    {prob.consts[j].path}: ±{sd[j]:.2f} prior σ, unobserved: kept")
         prob.active[j] = False
+
+
+def _sandwich_sigmas(A, grads) -> np.ndarray:
+    """The robust (sandwich) uncertainty ``A⁻¹ B A⁻¹``, ``B`` the records' gradient scatter: it
+    holds where the residuals are not the Gaussian noise the curvature assumes."""
+    try:
+        inv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(A)
+    cov = inv @ (grads.T @ grads) @ inv
+    return np.sqrt(np.maximum(np.diag(cov), 0.0))
 
 
 def _sigmas(A) -> np.ndarray:
