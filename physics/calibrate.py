@@ -33,8 +33,7 @@ The method: errors-in-variables least squares, solved by Levenberg–Marquardt
     the shot under the nudged constant. A derivative whose nudge changes the outcome (another
     first contact, a ball dropped or not) is taken as zero. The power speeds enter only the
     priors, so their columns are exact. Levenberg–Marquardt runs in ``ROUNDS``; between rounds
-    ``σ_θ``, ``σ_v`` (the spread of the fitted ``δ_i``, ``log v_i`` plus their own variance: EM;
-    less, for the aim, what the table-state noise puts into it)
+    ``σ_θ``, ``σ_v`` (the spread of the fitted ``δ_i``, ``log v_i`` plus their own variance: EM)
     and ``σ_pos`` (the robust spread of the residuals) are re-estimated, and a constant the
     records do not observe is put back to its starting value and left out. Each round starts
     with every record's ``δ_i, v_i`` refined by shrinking grids (``ZOOM``, one call a record a
@@ -226,18 +225,6 @@ def _features(sim, obs: _Obs, pockets) -> tuple[np.ndarray, list]:
     return res, keys
 
 
-def _lever(obs: _Obs) -> float:
-    """Length (m) of the line that fixes a record's aim: cue ball to the nearest ball that
-    moved, else to where the cue ball stopped (1 m where neither is seen)."""
-    r = obs.rec
-    movers = [b for b in np.flatnonzero(obs.moved[1:]) + 1 if not np.isnan(r.after[b, 0])]
-    if movers:
-        return float(max(np.linalg.norm(r.before[movers] - r.before[0], axis=1).min(), 0.05))
-    if not np.isnan(r.after[0, 0]):
-        return float(max(np.linalg.norm(r.after[0] - r.before[0]), 0.05))
-    return 1.0
-
-
 def _implied_aim(obs: _Obs, params: Params) -> float | None:
     """The aim offset (rad) that the photo implies for a shot whose cue ball went straight to
     a ball that moved (a centre-struck cue ball runs straight until its first contact, and the
@@ -381,10 +368,6 @@ class _Problem:
         self.shots = 0
         self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
         self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
-        # The aim error the table-state noise alone puts into a record's fitted aim offset: both
-        # ends of the line that fixes the aim (cue ball to the first mover, or to where the cue
-        # ball stopped) are seen with σ noise.position.
-        self.state_var = np.array([2 * start.noise.position**2 / _lever(o) ** 2 for o in obs])
 
     # z slicing
     def split(self, z):
@@ -745,8 +728,7 @@ class _Problem:
         centre = self.centres(lam)
         # EM: the spread of the fitted offsets plus their own uncertainty (else the prior
         # shrinks them, the next round's prior is narrower, and the σ's collapse).
-        var_a = np.mean(delta**2 + self.post_var[:, 0] - self.state_var)
-        self.sig_a = max(math.sqrt(max(var_a, 0.0)), MIN_SIGMA[0])
+        self.sig_a = max(math.sqrt(np.mean(delta**2 + self.post_var[:, 0])), MIN_SIGMA[0])
         self.sig_v = max(math.sqrt(np.mean((logv - centre) ** 2 + self.post_var[:, 1])),
                          MIN_SIGMA[1])  # fmt: skip
         # Robust: a record's residual norm is σ_pos · χ with 2 degrees of freedom (4 residuals,
