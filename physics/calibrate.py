@@ -10,8 +10,9 @@ What is fitted
 The method: errors-in-variables least squares, solved by Levenberg–Marquardt
     Each record's shot was executed with its own unknown aim error ``δ_i`` and launch speed
     ``v_i``: these are fitted too, two nuisance unknowns a record, with the noise model as their
-    prior (``δ_i ~ N(0, σ_θ)``, ``log v_i ~ N(log v_p, σ_v)`` for power ``p``, or around the
-    record's known ``"speed"``). The data of a record are the informative features only — where
+    prior (``δ_i ~ N(0, σ_θ)``, ``log v_i ~ N(log v_p, σ_v)`` for power ``p``, or
+    ``N(log speed, KNOWN_SPEED_REL)`` around the record's known ``"speed"``). The data of a
+    record are the informative features only — where
     the cue ball and the ball it touched first stop (a pocketed ball counts as resting at its
     pocket, a ball the simulation touches but the photo shows unmoved as resting where it was),
     which also scores first contact and balls dropped; secondary balls are chaotic and left out.
@@ -102,6 +103,7 @@ CONSTANTS: tuple[Constant, ...] = (
 )  # fmt: skip
 
 POWERS = (1, 2, 3)
+KNOWN_SPEED_REL = 0.01  # σ of a record's known launch speed ("speed"), relative
 MIN_RECORDS = 10  # fewer usable records give no fit
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
 ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
@@ -374,6 +376,12 @@ class _Problem:
         k, n = self.k, self.n
         return z[:k], z[k : k + 3], z[k + 3 : k + 3 + n], z[k + 3 + n :]
 
+    @property
+    def sig_l(self) -> np.ndarray:
+        """(N,) σ of each record's log-speed prior: the robot's speed σ around its power's
+        speed, or ``KNOWN_SPEED_REL`` around a known one."""
+        return np.where(np.isnan(self.anchor), self.sig_v, KNOWN_SPEED_REL)
+
     def params_at(self, u) -> Params:
         vals = self.c0 + self.ps * np.clip(u, self.lo, self.hi)
         return with_constants(self.start, {c.path: v for c, v in zip(self.consts, vals,
@@ -439,7 +447,7 @@ class _Problem:
             for i, (res, _) in enumerate(runs):
                 s = (res**2).sum(1) / self.sig_pos**2
                 cost = (CAUCHY**2 * np.log1p(s / CAUCHY**2) + ((delta[i] + ga) / self.sig_a) ** 2
-                        + ((logv[i] + gl - centre[i]) / self.sig_v) ** 2)  # fmt: skip
+                        + ((logv[i] + gl - centre[i]) / self.sig_l[i]) ** 2)  # fmt: skip
                 j = int(np.argmin(cost))
                 delta[i] += ga[j]
                 logv[i] += gl[j]
@@ -486,7 +494,7 @@ class _Problem:
             if p == 0:  # known speeds: the prior is centred on each record's own
                 for i in members:
                     ls, c = profiles[i]
-                    total += float((c + ((ls - self.anchor[i]) / self.sig_v) ** 2).min())
+                    total += float((c + ((ls - self.anchor[i]) / self.sig_l[i]) ** 2).min())
                 continue
             options = lam0[p - 1] + fine
             per = np.zeros(len(options))
@@ -567,7 +575,7 @@ class _Problem:
         w = 1.0 / (1.0 + s / CAUCHY**2)
         centre = self.centres(lam)
         r_a = delta / self.sig_a
-        r_v = (logv - centre) / self.sig_v
+        r_v = (logv - centre) / self.sig_l
         r_u = u * self.active
         cost = rho.sum() + (r_a**2).sum() + (r_v**2).sum() + (r_u**2).sum()
         return w, r_a, r_v, r_u, cost
@@ -579,10 +587,11 @@ class _Problem:
         _, lam, delta, logv = self.split(z)
         sw = math.sqrt(w[i]) / self.sig_pos
         centre = self.centres(lam)[i]
-        r = np.concatenate([data[i] * sw, [delta[i] / self.sig_a, (logv[i] - centre) / self.sig_v]])
+        prior = [delta[i] / self.sig_a, (logv[i] - centre) / self.sig_l[i]]
+        r = np.concatenate([data[i] * sw, prior])
         jn = np.zeros((6, 2))
         jn[:4, 0], jn[:4, 1] = da[i] * sw, dl[i] * sw
-        jn[4, 0], jn[5, 1] = 1.0 / self.sig_a, 1.0 / self.sig_v
+        jn[4, 0], jn[5, 1] = 1.0 / self.sig_a, 1.0 / self.sig_l[i]
         jo = np.zeros((6, k + 3))
         jo[:4, :k] = jac[i] * sw
         if np.isnan(self.anchor[i]):
@@ -632,7 +641,7 @@ class _Problem:
         _, lam, delta, logv = self.split(z)
         sq = (data**2).sum(1) / self.sig_pos**2
         return (CAUCHY**2 * np.log1p(sq / CAUCHY**2) + (delta / self.sig_a) ** 2
-                + ((logv - self.centres(lam)) / self.sig_v) ** 2)  # fmt: skip
+                + ((logv - self.centres(lam)) / self.sig_l) ** 2)  # fmt: skip
 
     def polish(self, z, iterations: int = POLISH_ITERATIONS):
         """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three
@@ -729,8 +738,10 @@ class _Problem:
         # EM: the spread of the fitted offsets plus their own uncertainty (else the prior
         # shrinks them, the next round's prior is narrower, and the σ's collapse).
         self.sig_a = max(math.sqrt(np.mean(delta**2 + self.post_var[:, 0])), MIN_SIGMA[0])
-        self.sig_v = max(math.sqrt(np.mean((logv - centre) ** 2 + self.post_var[:, 1])),
-                         MIN_SIGMA[1])  # fmt: skip
+        by_power = np.isnan(self.anchor)  # a known speed says nothing of the robot's spread
+        if by_power.any():
+            self.sig_v = max(math.sqrt(np.mean(((logv - centre) ** 2 + self.post_var[:, 1])[
+                by_power])), MIN_SIGMA[1])  # fmt: skip
         # Robust: a record's residual norm is σ_pos · χ with 2 degrees of freedom (4 residuals,
         # 2 taken by its nuisances), whose median is σ_pos √(2 ln 2).
         scale = np.median(np.sqrt((data**2).sum(1))) / math.sqrt(2 * math.log(2))
