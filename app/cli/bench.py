@@ -16,6 +16,7 @@ BENCHES = {
     "firmware": ("firmware.bench", "worst-case motion time and step rate"),
     "pipeline": ("app.server.bench_pipeline", "button to shot frame on the virtual robot"),
     "load": ("app.server.bench_load", "cancel latency under queued plans, memory, disk recovery"),
+    "calibrate": ("physics.bench_calibrate", "constants recovered from simulated shot records"),
 }
 
 
