@@ -990,7 +990,7 @@ def main(args) -> int:
     if args.json:
         out = result.to_json()
         out.update({"bad_lines": problems, "left_out": left})
-        json.dump(out, sys.stdout, allow_nan=False, default=_nan_none)
+        json.dump(_finite(out), sys.stdout, allow_nan=False)
         print()
     else:
         print(report(result))
@@ -1002,8 +1002,17 @@ def main(args) -> int:
     return 0
 
 
-def _nan_none(x):
-    return None
+def _finite(x):
+    """``x`` with every NaN or infinite float as None (JSON has neither)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    if isinstance(x, float | np.floating):
+        return float(x) if math.isfinite(x) else None
+    if isinstance(x, np.integer | np.bool_):
+        return x.item()
+    return x
 
 
 def report(result: FitResult) -> str:

@@ -130,6 +130,10 @@ def test_fit_recovers_the_power_speeds_and_writes_a_loadable_file(tmp_path):
         assert abs(fitted["value"] / true - 1) < SPEED_TOL, (p + 1, fitted)
     assert result.residuals_after["cue_rest_mm_median"] < result.residuals_before[
         "cue_rest_mm_median"]
+    text = calibrate.report(result)
+    assert "physics.rolling_friction" in text and "first contact agrees" in text
+    figures = json.loads(json.dumps(calibrate._finite(result.to_json()), allow_nan=False))
+    assert figures["powers"][1]["value"] == pytest.approx(result.powers[1]["value"])
     path = tmp_path / "fitted.toml"
     path.write_text(result.to_toml())
     loaded = Params.load(path)
