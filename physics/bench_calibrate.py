@@ -80,7 +80,7 @@ def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_spe
     speed) -> (16, 2)`` rest positions is the table the shots are really played on (default
     poolbot's simulator with ``truth``; a pooltool table slots in here)."""
     from physics import robot, simulate
-    from physics.bench import random_layout
+    from physics.layouts import random_layout
 
     if world is None:
         def world(layout, angle, speed):
@@ -89,7 +89,7 @@ def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_spe
     noise = truth.noise
     out: list[ShotRecord] = []
     while len(out) < n:
-        layout = random_layout(int(rng.integers(balls[0], balls[1] + 1)), rng, truth)
+        layout = random_layout(truth, rng, int(rng.integers(balls[0], balls[1] + 1)))
         for _ in range(20):
             angle = _aim(layout, rng, truth)
             if robot.feasible(layout, np.array([angle]), truth)[0]:
