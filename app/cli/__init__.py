@@ -4,13 +4,16 @@ Each subcommand lives in its own module of this package (``app/cli/<name>.py``) 
 ``register(subparsers)``, which adds its parser and sets ``func(args) -> int``. Modules import
 their heavy dependencies (JAX, OpenCV) inside ``func`` so that ``poolbot firmware`` starts fast.
 
-Exit status: 0 success, 2 bad input (one line reason + hint on stderr), 1 other failure.
+Exit status: 0 success, 2 bad input (one line reason + hint on stderr), 1 other failure. With
+``--json`` anywhere on the command line every error — a bad option included — is instead one
+JSON object ``{"error", "detail", "hint"}`` on standard output, still with exit status 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 
 from physics.errors import BadInput
@@ -18,11 +21,36 @@ from physics.errors import BadInput
 COMMANDS = ["serve", "plan", "detect", "render", "simulate", "firmware", "bench", "selfplay"]
 
 
+def version() -> str:
+    """The installed poolbot's version (the checkout's ``pyproject.toml`` when not installed)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("poolbot")
+    except metadata.PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+        try:
+            return tomllib.loads(pyproject.read_text())["project"]["version"]
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "unknown"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are :class:`BadInput` (so ``--json`` can print them)."""
+
+    def error(self, message: str):
+        raise BadInput(message, hint=f"see '{self.prog} --help'", code="usage")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="poolbot", description="Control software of an autonomous 8-ball pool robot."
     )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser.add_argument("--version", action="version", version=f"poolbot {version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for name in COMMANDS:
         try:
             module = importlib.import_module(f"app.cli.{name}")
@@ -50,18 +78,32 @@ def load_params(args):
     return load(getattr(args, "params", None))
 
 
+def report(exc: BadInput, command: str | None, as_json: bool) -> int:
+    """Tell the user about bad input: one JSON object on stdout, or the reason and hint on
+    stderr. Returns the exit status, 2."""
+    if as_json:
+        print(json.dumps({"error": exc.code, "detail": exc.detail, "hint": exc.hint}))
+        return 2
+    print(f"poolbot{f' {command}' if command else ''}: {exc.detail}", file=sys.stderr)
+    if exc.hint:
+        print(f"hint: {exc.hint}", file=sys.stderr)
+    return 2
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    as_json = "--json" in argv
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except BadInput as exc:
+        return report(exc, next((a for a in argv if a in COMMANDS), None), as_json)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     try:
         return int(args.func(args) or 0)
     except BadInput as exc:
-        print(f"poolbot {args.command}: {exc.detail}", file=sys.stderr)
-        if exc.hint:
-            print(f"hint: {exc.hint}", file=sys.stderr)
-        return 2
+        return report(exc, args.command, as_json or getattr(args, "json", False))
     except KeyboardInterrupt:
         return 130

@@ -2,8 +2,11 @@
 
 The input is read by :func:`app.table_input.read_file`: a photo (an image suffix, or bytes that
 start like a JPEG or PNG) goes through ``vision.detect``; a ``.json`` file holds
-``[[x, y] or null × 16]`` or ``{"balls": [...]}``; anything else is the 16-line table-state
-file. Exit status: 0 with a shot, 1 when no shot was found (the message and a hint on stderr;
+``[[x, y] or null × 16]`` or ``{"balls": [...], "group": ...}`` (its ``group`` is the robot's
+group unless ``--group`` is given); anything else is the 16-line table-state file. A cold first
+run says on stderr that it compiles the simulator; the compiled programs are kept in the
+persistent cache shared with ``poolbot serve``, so a later run starts warm.
+Exit status: 0 with a shot, 1 when no shot was found (the message and a hint on stderr;
 ``--json`` still prints the plan), 2 on bad input.
 """
 
@@ -14,14 +17,17 @@ import math
 import sys
 
 from app.cli import add_common, load_params
+from physics.errors import BadInput
+
+GROUPS = ("open", "solids", "stripes")
 
 
 def register(sub) -> None:
     p = sub.add_parser("plan", help="plan one shot from a photo or a table-state file")
     p.add_argument("source", metavar="IMAGE_OR_STATE", help="photo, table-state file or .json")
     p.add_argument(
-        "--group", default="open", choices=["open", "solids", "stripes"],
-        help="the robot's ball group (default: open table)",
+        "--group", choices=GROUPS,
+        help="the robot's ball group (default: the .json file's \"group\", else open table)",
     )  # fmt: skip
     p.add_argument("--no-paths", action="store_true", help="skip the predicted ball paths")
     add_common(p)
@@ -29,21 +35,23 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from app.cli.progress import announce_compiles
+    from app.server.settings import enable_jax_cache
     from app.table_input import read_file
     from physics.planner import plan
 
     params = load_params(args)
-    from app.server.settings import enable_jax_cache
-
     enable_jax_cache()  # shared with ``poolbot serve``: a later run starts warm
+    announce_compiles()
     balls, warnings = read_file(args.source, params)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
-    result = plan(balls, args.group, params, paths=not args.no_paths)
+    group = args.group or file_group(args.source) or "open"
+    result = plan(balls, group, params, paths=not args.no_paths)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
-        _print(result)
+        _print(result, params)
     if result.shot is None:
         print(f"poolbot plan: no shot: {result.message}", file=sys.stderr)
         print(f"hint: {result.hint}", file=sys.stderr)
@@ -51,7 +59,38 @@ def run(args) -> int:
     return 0
 
 
-def _print(result) -> None:
+def file_group(source: str) -> str | None:
+    """The ``group`` of a ``.json`` state object, None when it has none; checked."""
+    from app.table_input import parse_json, read_bytes
+
+    if not source.lower().endswith(".json"):
+        return None
+    obj = parse_json(read_bytes(source), source)
+    group = obj.get("group") if isinstance(obj, dict) else None
+    if group is not None and group not in GROUPS:
+        raise BadInput(f"{source}: unknown group {group!r}",
+                       hint='"group" is "open", "solids" or "stripes"', code="invalid_table_state")
+    return group
+
+
+def score_scale(params) -> str:
+    """What a score means, from the planner's weights."""
+    w = params.planner
+    return (f"{w.weight_pot:+g} a ball potted, {w.weight_foul:+g} a foul, "
+            f"{w.weight_scratch:+g} a scratch, {w.weight_position:+g} × next-pot chance")
+
+
+def what_it_is(intent: str, success: float, position: float, handed: float,
+               practice: bool) -> str:
+    """A shot's kind in words: a pot attempt's chance, or what a non-pot plays for."""
+    if intent == "pot":
+        return f"pot attempt, succeeds {success:.0%} of the time"
+    if practice:
+        return f"position shot (pots nothing as aimed), next pot {position:.0%}"
+    return f"safety (pots nothing as aimed), leaves the opponent {handed:.0%}"
+
+
+def _print(result, params) -> None:
     if result.shot is None:
         return
     s = result.shot
@@ -60,16 +99,22 @@ def _print(result) -> None:
         f"({s.angle:.4f} rad), power {s.power}"
     )
     print(f"why: {result.message}")
+    practice = "practice" in (result.message or "")
+    kind = what_it_is(result.intent, result.success_probability, result.position_value,
+                      result.opponent_value, practice)
     print(
-        f"group {result.group}{' (on the eight)' if result.on_eight else ''}, "
-        f"expected score {result.score:.3f}, success {result.success_probability:.0%}"
+        f"group {result.group}{' (on the eight)' if result.on_eight else ''}: {kind}; "
+        f"expected score {result.score:.3f} ({score_scale(params)})"
     )
-    for k, alt in enumerate(result.alternatives, 1):
+    for k, alt in enumerate(sorted(result.alternatives, key=lambda a: -a["score"]), 1):
         a = alt["shot"]
-        pots = ", ".join(f"{b}→{p}" for b, p in alt["predicted"]["pocketed"]) or "none"
+        pots = ", ".join(f"{b} in pocket {p}" for b, p in alt["predicted"]["pocketed"]) or "none"
+        kind = what_it_is(alt.get("intent", "pot"), alt["success_probability"],
+                          alt.get("position_value", 0.0), alt.get("opponent_value", 0.0),
+                          practice)
         print(
             f"  runner-up {k}: angle {math.degrees(a['angle']):.2f}°, power {a['power']}, "
-            f"success {alt['success_probability']:.0%}, score {alt['score']:.3f}, pots {pots}"
+            f"score {alt['score']:.3f}, pots {pots}; {kind}"
         )
     c = result.counts
     t = result.timings

@@ -11,6 +11,7 @@ taken from ``--token`` / ``POOLBOT_TOKEN``) and printed, with the addresses to o
 
 from __future__ import annotations
 
+import errno
 import socket
 import sys
 
@@ -52,10 +53,33 @@ def main(args) -> int:
         token=args.token, camera=args.camera, params=load_params(args),
         warm_planner=not args.no_warm, seed=args.seed, robot_time_scale=args.time_scale,
     )
+    check_port_free(settings.host, settings.port)
     _announce(settings)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
                 log_level="warning", timeout_graceful_shutdown=2)
     return 0
+
+
+def check_port_free(host: str, port: int) -> None:
+    """:class:`BadInput` when ``host:port`` cannot be listened on (another server has it),
+    checked before anything starts, so that the user sees the reason instead of uvicorn's."""
+    from physics.errors import BadInput
+
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds
+            s.bind((host, port))
+    except OSError as exc:
+        busy = exc.errno in (errno.EADDRINUSE, errno.EACCES)
+        raise BadInput(
+            f"cannot listen on {host}:{port}: "
+            + ("the port is in use (another poolbot serve?)" if exc.errno == errno.EADDRINUSE
+               else exc.strerror or str(exc)),
+            hint=f"stop the other server, or pick another port: poolbot serve --port {port + 1}"
+            if busy else "give --host 127.0.0.1, 0.0.0.0 or an address of this machine",
+            code="port_busy" if busy else "bad_host",
+        ) from None
 
 
 def _announce(settings) -> None:
