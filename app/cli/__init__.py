@@ -16,26 +16,10 @@ import importlib
 import json
 import sys
 
+from app.version import version
 from physics.errors import BadInput
 
 COMMANDS = ["serve", "plan", "detect", "render", "simulate", "firmware", "bench", "selfplay"]
-
-
-def version() -> str:
-    """The installed poolbot's version (the checkout's ``pyproject.toml`` when not installed)."""
-    from importlib import metadata
-
-    try:
-        return metadata.version("poolbot")
-    except metadata.PackageNotFoundError:
-        import tomllib
-        from pathlib import Path
-
-        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
-        try:
-            return tomllib.loads(pyproject.read_text())["project"]["version"]
-        except (OSError, KeyError, tomllib.TOMLDecodeError):
-            return "unknown"
 
 
 class Parser(argparse.ArgumentParser):
@@ -92,6 +76,9 @@ def report(exc: BadInput, command: str | None, as_json: bool) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv == ["--version"]:  # without loading every subcommand
+        print(f"poolbot {version()}")
+        return 0
     as_json = "--json" in argv
     parser = build_parser()
     try:

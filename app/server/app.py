@@ -20,9 +20,19 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from app.server.routes import camera, events, pages, plan, robot, status
 from app.server.services import Services
 from app.server.settings import Settings
+from app.version import version
 from physics.errors import BadInput
 
 log = logging.getLogger("poolbot.server")
+
+API_DESCRIPTION = (
+    "Control server of an autonomous 8-ball pool robot. Units: metres, seconds, radians. Table "
+    "frame: origin at pocket 0, x along the length, y along the width; pockets 0-5 "
+    "counter-clockwise from the origin (0, 1 the middle of the y = 0 side, 2, 3, 4 the middle of "
+    "the far side, 5). Balls: 0 cue, 1-7 solids, 8 the eight, 9-15 stripes. Every error is "
+    '{"error", "detail", "hint"}. Off loopback, routes that upload or move the robot need the '
+    "access token printed by poolbot serve (header 'Authorization: Bearer TOKEN')."
+)
 
 STATUS_OF_CODE = {
     "unauthorized": 401,
@@ -57,8 +67,11 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
 
     app = FastAPI(
         title="poolbot",
-        description="Control server of an autonomous 8-ball pool robot (DESIGN.md HTTP API).",
+        description=API_DESCRIPTION,
+        version=version(),
         lifespan=lifespan,
+        docs_url=None,  # /docs is poolbot's own offline page (routes/pages.py)
+        redoc_url=None,
     )
     for module in (pages, camera, plan, status, events, robot):
         app.include_router(module.router)

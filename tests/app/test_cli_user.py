@@ -30,11 +30,13 @@ def state_file(tmp_path, name="state.txt", **balls):
 
 
 def test_version(capsys):
-    with pytest.raises(SystemExit) as exit_:
-        main(["--version"])
-    assert exit_.value.code == 0
+    assert main(["--version"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("poolbot ") and out.split()[1][0].isdigit()
+    with pytest.raises(SystemExit) as exit_:  # also among other options, through argparse
+        main(["--version", "plan"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == out
 
 
 def test_an_angle_in_degrees_without_degrees_is_refused_with_the_suggestion(tmp_path, capsys):

@@ -100,3 +100,20 @@ def browser_factory():
     for b in browsers:
         b.close()
     pw.stop()
+
+
+SCREENSHOTS = os.path.join(os.path.dirname(__file__), "..", "..", "out", "screenshots")
+
+
+@pytest.fixture
+def screenshot():
+    """``screenshot(page, name)``: save the page as ``out/screenshots/NAME.png`` of the checkout
+    (ignored by git) for a person to look at after the run; returns the path."""
+
+    def save(page, name: str, full_page: bool = False) -> str:
+        os.makedirs(SCREENSHOTS, exist_ok=True)
+        path = os.path.abspath(os.path.join(SCREENSHOTS, f"{name}.png"))
+        page.screenshot(path=path, full_page=full_page)
+        return path
+
+    return save

@@ -6,11 +6,18 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 
 from app.server.deps import Authorized, ServicesDep, read_image_upload
+from app.server.schemas import FrameAccepted, request_body, responses
 
 router = APIRouter(prefix="/api/camera", tags=["camera"])
 
 
-@router.post("/frame", status_code=202, dependencies=[Authorized])
+@router.post(
+    "/frame", status_code=202, dependencies=[Authorized], response_model=None,
+    summary="a photo from a camera",
+    openapi_extra=request_body("the photo: raw JPEG/PNG body, or multipart field 'file'"),
+    responses={**responses(None, "", 400, 401, 413, 415), 202: {
+        "model": FrameAccepted, "description": "accepted; used_for says what it became"}},
+)
 async def camera_frame(request: Request, services: ServicesDep) -> dict:
     """Body: a JPEG/PNG image, raw or as multipart field ``file``.
 

@@ -14,6 +14,7 @@ from fastapi.responses import StreamingResponse
 
 from app.server.deps import ServicesDep
 from app.server.events import sse_format
+from app.server.schemas import Event, responses
 
 KEEPALIVE = 15.0  # s
 ROLES = ("dashboard", "camera")
@@ -21,8 +22,16 @@ ROLES = ("dashboard", "camera")
 router = APIRouter(prefix="/api", tags=["events"])
 
 
-@router.get("/events")
+@router.get(
+    "/events", response_model=None, response_class=StreamingResponse,
+    summary="the live event stream (server-sent events)",
+    responses={200: {"description": "text/event-stream; each data line is one Event",
+                     "content": {"text/event-stream": {"schema": Event.model_json_schema()}}},
+               422: responses(None, "", 422)[422]},
+)
 async def events(request: Request, services: ServicesDep, role: str = "dashboard"):
+    """``hello`` with the whole status first, then every event as it happens. ``role=camera``
+    marks a camera page (capture requests reach it)."""
     if role not in ROLES:
         role = "dashboard"
     hub = services.hub

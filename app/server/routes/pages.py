@@ -1,4 +1,9 @@
-"""``GET /`` the dashboard, ``GET /camera`` the phone camera page, ``/web/*`` their modules."""
+"""``GET /`` the dashboard, ``GET /camera`` the phone camera page, ``GET /docs`` the API's
+documentation, ``/web/*`` their modules.
+
+``/docs`` is poolbot's own page (``web/docs.html``), drawn in the browser from ``/openapi.json``
+with nothing loaded from elsewhere: FastAPI's default Swagger UI comes from a CDN and is a blank
+page offline, where a robot on a local network often is."""
 
 from __future__ import annotations
 
@@ -24,6 +29,11 @@ def dashboard() -> FileResponse:
 @router.get("/camera", include_in_schema=False)
 def camera_page() -> FileResponse:
     return FileResponse(WEB_DIR / "camera.html", headers=NO_CACHE)
+
+
+@router.get("/docs", include_in_schema=False)
+def api_docs() -> FileResponse:
+    return FileResponse(WEB_DIR / "docs.html", headers=NO_CACHE)
 
 
 def mount_static(app: FastAPI) -> None:

@@ -9,6 +9,8 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 
 from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
+from app.server.schemas import Detection, PlanRequest, request_body, responses
+from app.server.schemas import Plan as PlanOut
 from physics import table_state
 from physics.errors import BadInput
 
@@ -18,7 +20,13 @@ JSON_LIMIT = 100_000  # bytes: a table state is well under 1 kB
 router = APIRouter(prefix="/api", tags=["plan"])
 
 
-@router.post("/detect", dependencies=[Authorized])
+@router.post(
+    "/detect", dependencies=[Authorized], response_model=None,
+    summary="photo → table state",
+    openapi_extra=request_body("the photo: raw JPEG/PNG body, or multipart field 'file'"),
+    responses=responses(Detection, "the balls found, with confidences and warnings",
+                        400, 401, 413, 415, 422),
+)
 async def detect(request: Request, services: ServicesDep) -> dict:
     """Body: a JPEG/PNG photo (raw or multipart ``file``). Returns ``{"balls": [[x, y] or null
     × 16], "confidence": [...], "warnings": [...], "photo": url of the annotated photo}``."""
@@ -29,10 +37,18 @@ async def detect(request: Request, services: ServicesDep) -> dict:
     return {**found, "photo": f"/api/photo/{pipeline.last_photo}"}
 
 
-@router.post("/plan", dependencies=[Authorized])
+@router.post(
+    "/plan", dependencies=[Authorized], response_model=None,
+    summary="photo or table state → the shot to take",
+    openapi_extra=request_body("a photo (as for /api/detect), or a table state as JSON",
+                               PlanRequest),
+    responses=responses(PlanOut, "the plan (shot null when none is worth taking)",
+                        400, 401, 413, 415, 422),
+)
 async def plan(request: Request, services: ServicesDep) -> dict:
     """Body: a photo (as for ``/api/detect``), or JSON ``{"balls": [[x, y] or null × 16],
-    "group": "open" | "solids" | "stripes"}``. Returns the plan object (DESIGN.md)."""
+    "group": "open" | "solids" | "stripes"}``. Returns the plan: the shot, its score and
+    success, the predicted outcome and paths, the runners-up and the message saying why."""
     pipeline = services.pipeline
     item = services.store.next_item("api")
     if request.headers.get("content-type", "").startswith("application/json"):

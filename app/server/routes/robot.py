@@ -10,6 +10,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.server.deps import Authorized, ServicesDep
+from app.server.schemas import RobotPressed, responses
 from physics.errors import BadInput
 
 BUTTONS = ("move", "cancel", "shot", "rack")
@@ -26,25 +27,29 @@ def _press(services, button: str) -> dict:
     return {"pressed": button, "robot": robot.status()}
 
 
-@router.post("/move", dependencies=[Authorized])
+@router.post("/move", dependencies=[Authorized], response_model=None,
+             responses=responses(RobotPressed, "pressed", 401, 409))
 def move(services: ServicesDep) -> dict:
     """Press *move*: the machine goes to the other park position."""
     return _press(services, "move")
 
 
-@router.post("/cancel", dependencies=[Authorized])
+@router.post("/cancel", dependencies=[Authorized], response_model=None,
+             responses=responses(RobotPressed, "pressed", 401, 409))
 def cancel(services: ServicesDep) -> dict:
     """Press *cancel*: the machine stops; a shot arriving now is receipted and ignored."""
     return _press(services, "cancel")
 
 
-@router.post("/shot", dependencies=[Authorized])
+@router.post("/shot", dependencies=[Authorized], response_model=None,
+             responses=responses(RobotPressed, "pressed", 401, 409))
 def shot(services: ServicesDep) -> dict:
     """Press *take a shot*: the µC sends its shot request and the pipeline starts."""
     return _press(services, "shot")
 
 
-@router.post("/rack", dependencies=[Authorized])
+@router.post("/rack", dependencies=[Authorized], response_model=None,
+             responses=responses(RobotPressed, "pressed", 401, 409))
 def new_rack(services: ServicesDep) -> dict:
     """Break a fresh rack on the virtual table."""
     return _press(services, "rack")

@@ -7,6 +7,7 @@ from fastapi import APIRouter
 from fastapi.responses import FileResponse
 
 from app.server.deps import ServicesDep
+from app.server.schemas import Status, responses
 from physics.errors import BadInput
 
 PHOTO_SUFFIXES = (".jpg", ".png")
@@ -14,14 +15,18 @@ PHOTO_SUFFIXES = (".jpg", ".png")
 router = APIRouter(prefix="/api", tags=["status"])
 
 
-@router.get("/status")
+@router.get("/status", response_model=None,
+            responses=responses(Status, "the snapshot the dashboard shows"))
 def status(services: ServicesDep) -> dict:
     """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows."""
     return services.status()
 
 
-@router.get("/photo/{name}")
+@router.get("/photo/{name}", response_model=None, response_class=FileResponse, responses={
+    **responses(None, "", 404, 422),
+    200: {"description": "the photo", "content": {"image/jpeg": {}, "image/png": {}}}})
 def photo(name: str, services: ServicesDep) -> FileResponse:
+    """A photo of this run by file name, e.g. the ``photo`` URL of ``/api/status``."""
     path = services.store.path(name)
     if path is None or path.suffix not in PHOTO_SUFFIXES:
         raise BadInput(f"no photo {name!r} in this run", hint="use the url of a photo event",
