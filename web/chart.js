@@ -1,10 +1,15 @@
-// <score-chart>: the planner's score of every candidate angle, one line per power, with the
-// chosen shot marked. Data: {angles: [deg...], scores: [[power 1...], [power 2...], [power 3...]]}
-// (null where the robot cannot take the shot).
+// <score-chart>: the planner's sweep, the score of every aim it simulated, one line per power,
+// on a fixed scale (the same from shot to shot), with the chosen shot marked inside it.
+// The sweep's two shapes are read by one adapter, sweepSeries(): {angles: [deg…], scores} (the
+// server's chart) or {angle_step_deg, scores} (the plan's own sweep); scores is one list per
+// power, null where the robot cannot take the shot.
 
 const SVG = "http://www.w3.org/2000/svg";
-const WIDTH = 360, HEIGHT = 150, PAD = 26;
+const WIDTH = 380, HEIGHT = 190;
+const LEFT = 34, RIGHT = 8, TOP = 16, BOTTOM = 34;
+export const SCORE_RANGE = [-3, 3]; // the fixed scale; scores beyond it sit on its edge
 const POWER_CLASSES = ["power-1", "power-2", "power-3"];
+const POWER_NAMES = ["soft", "medium", "hard"];
 
 function el(name, attrs = {}, parent = null) {
   const node = document.createElementNS(SVG, name);
@@ -13,68 +18,93 @@ function el(name, attrs = {}, parent = null) {
   return node;
 }
 
+// The one reader of a sweep: {angles: [deg], scores: [[score|null] per power]} or null.
+export function sweepSeries(sweep) {
+  if (!sweep || !Array.isArray(sweep.scores) || !sweep.scores.length) return null;
+  const n = sweep.scores[0].length;
+  if (!n) return null;
+  const angles = Array.isArray(sweep.angles) ? sweep.angles
+    : Array.from({ length: n }, (_, i) => i * sweep.angle_step_deg);
+  return { angles, scores: sweep.scores };
+}
+
+const clamp = (v) => Math.min(SCORE_RANGE[1], Math.max(SCORE_RANGE[0], v));
+
 class ScoreChart extends HTMLElement {
   connectedCallback() {
     this.render();
   }
 
-  setData(sweep, shot) {
+  // `pending`: a plan is in hand whose sweep is still being computed.
+  setData(sweep, plan, pending = false) {
     this.sweep = sweep;
-    this.shot = shot;
+    this.plan = plan;
+    this.pending = pending;
     this.render();
   }
 
   render() {
     this.innerHTML = "";
     const svg = el("svg", { viewBox: `0 0 ${WIDTH} ${HEIGHT}`, class: "chart-svg",
-                            role: "img", "aria-label": "score over angle per power" });
+                            role: "img", "aria-label": "score over aim per power" });
     this.appendChild(svg);
-    const sweep = this.sweep;
-    if (!sweep || !sweep.angles || !sweep.angles.length) {
-      const t = el("text", { x: WIDTH / 2, y: HEIGHT / 2, "text-anchor": "middle",
-                             class: "chart-empty" }, svg);
-      t.textContent = "no sweep yet";
-      return;
+    const [lo, hi] = SCORE_RANGE;
+    const x = (deg) => LEFT + (deg / 360) * (WIDTH - LEFT - RIGHT);
+    const y = (v) => TOP + ((hi - clamp(v)) / (hi - lo)) * (HEIGHT - TOP - BOTTOM);
+    for (let v = lo; v <= hi; v += 1) {
+      el("line", { x1: LEFT, y1: y(v), x2: WIDTH - RIGHT, y2: y(v),
+                   class: v === 0 ? "zero" : "grid" }, svg);
+      const t = el("text", { x: LEFT - 4, y: y(v) + 3, "text-anchor": "end", class: "tick" }, svg);
+      t.textContent = v > 0 ? `+${v}` : String(v);
     }
-    const all = sweep.scores.flat().filter((v) => v !== null && Number.isFinite(v));
-    let lo = Math.min(...all), hi = Math.max(...all);
-    if (hi - lo < 1e-9) { lo -= 1; hi += 1; }
-    const x = (deg) => PAD + (deg / 360) * (WIDTH - 2 * PAD);
-    const y = (v) => HEIGHT - PAD - ((v - lo) / (hi - lo)) * (HEIGHT - 2 * PAD);
-    el("line", { x1: PAD, y1: HEIGHT - PAD, x2: WIDTH - PAD, y2: HEIGHT - PAD,
-                 class: "axis" }, svg);
-    el("line", { x1: PAD, y1: PAD, x2: PAD, y2: HEIGHT - PAD, class: "axis" }, svg);
     for (const deg of [0, 90, 180, 270, 360]) {
-      const t = el("text", { x: x(deg), y: HEIGHT - 8, "text-anchor": "middle",
+      const t = el("text", { x: x(deg), y: HEIGHT - BOTTOM + 12, "text-anchor": "middle",
                              class: "tick" }, svg);
       t.textContent = `${deg}°`;
     }
-    for (const [v, anchor] of [[hi, PAD + 4], [lo, HEIGHT - PAD]]) {
-      const t = el("text", { x: 2, y: anchor, class: "tick" }, svg);
-      t.textContent = v.toFixed(1);
-    }
-    if (lo < 0 && hi > 0) {
-      el("line", { x1: PAD, y1: y(0), x2: WIDTH - PAD, y2: y(0), class: "zero" }, svg);
-    }
-    sweep.scores.forEach((series, p) => {
-      let d = "", pen = false;
-      series.forEach((v, i) => {
-        if (v === null || !Number.isFinite(v)) { pen = false; return; }
-        d += `${pen ? "L" : "M"}${x(sweep.angles[i]).toFixed(1)} ${y(v).toFixed(1)}`;
-        pen = true;
+    const xl = el("text", { x: (LEFT + WIDTH - RIGHT) / 2, y: HEIGHT - 6, "text-anchor": "middle",
+                            class: "axis-label" }, svg);
+    xl.textContent = "aim: direction of the cue ball (° counter-clockwise from +x)";
+    const yl = el("text", { x: 9, y: (TOP + HEIGHT - BOTTOM) / 2, "text-anchor": "middle",
+                            class: "axis-label",
+                            transform: `rotate(-90 9 ${(TOP + HEIGHT - BOTTOM) / 2})` }, svg);
+    yl.textContent = "score";
+    const series = sweepSeries(this.sweep);
+    if (!series) {
+      const t = el("text", { x: (LEFT + WIDTH) / 2, y: HEIGHT / 2 - 8, "text-anchor": "middle",
+                             class: "chart-empty" }, svg);
+      t.textContent = this.pending ? "computing the sweep of this plan…" : "no plan yet";
+    } else {
+      series.scores.forEach((row, p) => {
+        let d = "", pen = false;
+        row.forEach((v, i) => {
+          if (v === null || !Number.isFinite(v)) { pen = false; return; }
+          d += `${pen ? "L" : "M"}${x(series.angles[i]).toFixed(1)} ${y(v).toFixed(1)}`;
+          pen = true;
+        });
+        el("path", { d, class: `series ${POWER_CLASSES[p]}`, "data-power": p + 1 }, svg);
       });
-      el("path", { d, class: `series ${POWER_CLASSES[p]}`, "data-power": p + 1 }, svg);
-    });
-    if (this.shot) {
-      const deg = (this.shot.angle * 180) / Math.PI;
-      el("line", { x1: x(deg), y1: PAD, x2: x(deg), y2: HEIGHT - PAD,
-                   class: `chosen ${POWER_CLASSES[this.shot.power - 1]}` }, svg);
+    }
+    const shot = this.plan && this.plan.shot;
+    if (shot) {
+      const deg = (shot.angle * 180) / Math.PI;
+      el("line", { x1: x(deg), y1: TOP, x2: x(deg), y2: HEIGHT - BOTTOM,
+                   class: `chosen ${POWER_CLASSES[shot.power - 1]}` }, svg);
+      if (this.plan.score !== null && this.plan.score !== undefined) {
+        const off = this.plan.score > hi || this.plan.score < lo;
+        el("circle", { cx: x(deg), cy: y(this.plan.score), r: 4, class: "chosen-dot",
+                       "data-off-scale": off ? "1" : "0" }, svg);
+        const t = el("text", { x: x(deg) + (deg > 270 ? -6 : 6), y: y(this.plan.score) - 6,
+                               "text-anchor": deg > 270 ? "end" : "start",
+                               class: "chosen-label" }, svg);
+        t.textContent = `chosen ${this.plan.score.toFixed(2)}${off ? " (off scale)" : ""}`;
+      }
     }
     const legend = el("g", { class: "legend" }, svg);
-    ["soft", "medium", "hard"].forEach((name, p) => {
-      el("rect", { x: WIDTH - PAD - 150 + p * 52, y: 4, width: 10, height: 4,
+    POWER_NAMES.forEach((name, p) => {
+      el("rect", { x: LEFT + 4 + p * 58, y: 4, width: 10, height: 4,
                    class: `swatch ${POWER_CLASSES[p]}` }, legend);
-      const t = el("text", { x: WIDTH - PAD - 137 + p * 52, y: 10, class: "tick" }, legend);
+      const t = el("text", { x: LEFT + 17 + p * 58, y: 10, class: "tick" }, legend);
       t.textContent = name;
     });
   }

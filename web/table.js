@@ -2,6 +2,9 @@
 // balls in colour with their numbers, and a plan on top: cue line, ghost ball, end-effector,
 // predicted paths of every moving ball, and the runners-up as faint cue lines. When new balls
 // arrive after the plan (the shot was played), the plan stays drawn, faded.
+// Also: the pockets' numbers (0-5, as the messages name them), balls identified with low
+// confidence ringed, a runner-up drawn in place of the chosen shot when picked, and the replay
+// of a shot: the balls moved along its paths in real time.
 
 import { ballColour, ghostBall, isStripe } from "./balls.js";
 
@@ -9,6 +12,8 @@ const SVG = "http://www.w3.org/2000/svg";
 const RAIL = 0.07; // m of rail drawn around the cushion noses
 const ALT_LENGTH = 0.5; // m, length of a runner-up's cue line
 const AIM_LENGTH = 2.5; // m, the chosen shot's cue line is clipped by the table
+const LABEL_OUT = 0.045; // m, how far outside the cushion line a pocket's number is written
+const PORTRAIT_BELOW = 600; // px: a narrower table (a phone) is drawn upright, foot at the top
 
 function el(name, attrs = {}, parent = null) {
   const node = document.createElementNS(SVG, name);
@@ -24,10 +29,23 @@ class PoolTable extends HTMLElement {
                       corner_mouth: 0.1, side_mouth: 0.114 };
     this.balls = null;
     this.plan = null;
+    this.shown = null; // a runner-up drawn instead of the chosen shot
+    this.lowConfidence = new Set();
+    this.replaying = null;
   }
 
   connectedCallback() {
     this.render();
+    // Turn the drawing when the element crosses the phone width (a rotated phone, a resize).
+    this.resizes = new ResizeObserver(() => {
+      const portrait = this.clientWidth < PORTRAIT_BELOW;
+      if (portrait !== (this.dataset.portrait === "1") && !this.replaying) this.render();
+    });
+    this.resizes.observe(this);
+  }
+
+  disconnectedCallback() {
+    if (this.resizes) this.resizes.disconnect();
   }
 
   setGeometry(g) {
@@ -40,7 +58,20 @@ class PoolTable extends HTMLElement {
     this.render();
   }
 
+  // Balls the camera identified with low confidence (ids), ringed on the table.
+  setLowConfidence(ids) {
+    this.lowConfidence = new Set(ids || []);
+    this.render();
+  }
+
+  // Draw runner-up `alt` (its cue line and paths) in place of the chosen shot; null: the chosen.
+  showAlternative(alt) {
+    this.shown = alt;
+    this.render();
+  }
+
   setPlan(plan) {
+    this.shown = null;
     this.plan = plan;
     if (plan && plan.balls) this.balls = plan.balls;
     this.render();
@@ -70,6 +101,82 @@ class PoolTable extends HTMLElement {
 
   clearPlan() {
     this.plan = null;
+    this.shown = null;
+    this.render();
+  }
+
+  // The drawing turned a quarter (table x upwards), its text upright again: on a phone the
+  // table then fills the screen's width at twice the scale.
+  toPortrait(svg) {
+    const [x0, y0, w, h] = svg.getAttribute("viewBox").split(" ").map(Number);
+    const world = el("g", { transform: "rotate(-90)", class: "portrait" });
+    while (svg.firstChild) world.appendChild(svg.firstChild);
+    svg.appendChild(world);
+    svg.setAttribute("viewBox", `${y0} ${-(x0 + w)} ${h} ${w}`);
+    for (const t of world.querySelectorAll("text")) {
+      const x = t.getAttribute("x"), y = t.getAttribute("y");
+      t.setAttribute("transform", x !== null ? `rotate(90 ${x} ${y})` : "rotate(90)");
+    }
+    this.dataset.portrait = "1";
+  }
+
+  // Pocket centres in pocket-number order: the server's geometry, else DESIGN's six.
+  pocketCentres() {
+    const g = this.geometry;
+    if (g.pockets) return g.pockets;
+    const { length: L, width: W } = g;
+    return [[0, 0], [L / 2, 0], [L, 0], [L, W], [L / 2, W], [0, W]];
+  }
+
+  drawPocketLabels(svg) {
+    const { length: L, width: W } = this.geometry;
+    this.pocketCentres().forEach(([x, y], p) => {
+      const dx = x <= 0 ? -1 : x >= L ? 1 : 0, dy = y <= 0 ? -1 : y >= W ? 1 : 0;
+      const s = dx && dy ? LABEL_OUT * 0.75 : LABEL_OUT;
+      const t = el("text", { x: this.px(x + dx * s + (dx ? 0 : 0.05)),
+                             y: this.py(y + dy * s), class: "pocket-label", "data-pocket": p,
+                             "text-anchor": "middle", "dominant-baseline": "central" }, svg);
+      t.textContent = String(p);
+    });
+  }
+
+  // Move the balls along `paths` ({dt, balls: {id: [[x, y]…]}}) from `start` (the table the
+  // shot was played on), in real time; `done()` after the last sample. Returns a stop function.
+  replay(start, paths, done = () => {}) {
+    this.stopReplay();
+    const saved = this.balls;
+    this.balls = start;
+    this.render();
+    const tracks = Object.entries(paths.balls || {});
+    const steps = Math.max(1, ...tracks.map(([, t]) => t.length));
+    const t0 = performance.now();
+    const frame = () => {
+      const i = Math.floor((performance.now() - t0) / 1000 / paths.dt);
+      for (const [id, track] of tracks) {
+        const ball = this.querySelector(`.balls .ball[data-ball='${id}']`);
+        if (!ball || !track.length) continue;
+        const p = track[Math.min(i, track.length - 1)];
+        ball.setAttribute("transform", `translate(${this.px(p[0])} ${this.py(p[1])})`);
+        ball.style.opacity = i >= track.length && track.length < steps ? "0" : "";
+      }
+      if (i < steps) {
+        this.replaying.id = requestAnimationFrame(frame);
+      } else {
+        this.stopReplay();
+        done();
+      }
+    };
+    this.replaying = { id: requestAnimationFrame(frame), saved };
+    this.dataset.replaying = "1";
+    return () => this.stopReplay();
+  }
+
+  stopReplay() {
+    if (!this.replaying) return;
+    cancelAnimationFrame(this.replaying.id);
+    this.balls = this.replaying.saved;
+    this.replaying = null;
+    delete this.dataset.replaying;
     this.render();
   }
 
@@ -89,11 +196,13 @@ class PoolTable extends HTMLElement {
                  rx: 0.03, class: "rail" }, svg);
     el("rect", { x: 0, y: 0, width: L, height: W, class: "cloth" }, svg);
     this.drawPockets(svg);
+    this.drawPocketLabels(svg);
     el("line", { x1: L / 4, y1: 0, x2: L / 4, y2: W, class: "head-string" }, svg);
     el("circle", { cx: 3 * L / 4, cy: W / 2, r: 0.006, class: "spot" }, svg);
     if (this.plan) this.drawPlan(svg);
     if (this.balls) this.drawBalls(svg, this.balls, R);
     if (this.gantry) this.drawGantry(svg);
+    if (this.clientWidth && this.clientWidth < PORTRAIT_BELOW) this.toPortrait(svg);
   }
 
   drawPockets(svg) {
@@ -129,17 +238,20 @@ class PoolTable extends HTMLElement {
       } else {
         el("circle", { r: R, fill: colour, class: "ball-body ball-edge" }, g);
       }
+      if (this.lowConfidence.has(id)) {
+        el("circle", { r: R * 1.35, class: "low-confidence" }, g);
+      }
       if (id > 0) {
-        el("circle", { r: R * 0.48, fill: "#fff" }, g);
+        el("circle", { r: R * 0.56, fill: "#fff" }, g);
         const t = el("text", { class: "ball-number", "text-anchor": "middle",
-                               "dominant-baseline": "central", "font-size": R * 0.62 }, g);
+                               "dominant-baseline": "central", "font-size": R * 0.8 }, g);
         t.textContent = String(id);
       }
     });
   }
 
   drawPlan(svg) {
-    const plan = this.plan;
+    const plan = this.shown ? { ...this.plan, ...this.shown, alternatives: [] } : this.plan;
     const R = this.geometry.ball_radius;
     // Once the table has moved on (the shot was played), the plan stays, faded, as "last shot".
     const past = plan.balls && this.balls !== plan.balls;

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 import traceback
 from collections import deque
 from collections.abc import Callable
@@ -72,6 +73,7 @@ class Pipeline:
         self._busy = threading.Lock()  # held from a request's arrival to its end
         self._thread: threading.Thread | None = None
         self.last_plan: dict | None = None
+        self.last_plan_run: str | None = None  # its run, e.g. "0004-mcu" or "0005-api"
         self.last_detection: dict | None = None
         self.last_photo: str | None = None  # file name of the last annotated photo
         self.last_sweep: dict | None = None  # the chart of score over angle of the last plan
@@ -150,6 +152,7 @@ class Pipeline:
         plan = self.planner.plan(balls, group, record)
         self.store.save_json(item, "plan", plan)
         self.last_plan = plan
+        self.last_plan_run = item
         self.hub.publish("plan", run=item, plan=plan)
         if plan.get("sweep") is None:
             self._jobs.put(("chart", (item, balls, plan.get("group") or group)))
@@ -294,7 +297,7 @@ class Pipeline:
     def _error(self, run: str | None, stage: str, detail: str, hint: str,
                code: str | None = None) -> None:
         err = {"run": run, "stage": stage, "error": code or "error", "detail": detail,
-               "hint": hint}
+               "hint": hint, "time": time.time()}
         self.errors.append(err)
         self.hub.publish("error", **err)
 

@@ -116,6 +116,13 @@ class Services:
         self.hub.close()
         self.store.close()
 
+    def scoring(self) -> dict:
+        """The planner's score weights, for the dashboard's score scale."""
+        w = self.planner.params.planner
+        return {"pot": w.weight_pot, "foul": w.weight_foul, "scratch": w.weight_scratch,
+                "win": w.weight_win, "loss": w.weight_loss, "position": w.weight_position,
+                "practice": bool(w.practice)}
+
     def status(self) -> dict:
         p = self.pipeline
         return {
@@ -125,6 +132,7 @@ class Services:
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
             "last_plan": p.last_plan,
+            "last_plan_run": p.last_plan_run,
             "last_detection": p.last_detection,
             "last_sweep": p.last_sweep,
             "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,
@@ -136,6 +144,7 @@ class Services:
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
             "run_folder": str(self.store.root),
+            "scoring": self.scoring(),
             "table": {
                 "length": self.params.table.length,
                 "width": self.params.table.width,

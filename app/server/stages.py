@@ -48,6 +48,7 @@ class VisionStage:
             raise
         found = plain(detection.to_json())
         found["corners"] = plain(detection.corners)
+        found["low_confidence"] = vision.pipeline.LOW_CONFIDENCE  # the dashboard marks these
         return np.asarray(detection.balls, float), found, _preview(vision.draw(image, detection))
 
 
@@ -97,4 +98,35 @@ class PlannerStage:
 
         with self.lock:
             result = physics.plan(balls, group=group, params=self.params, game=game)
-        return plain(result.to_json())
+            plan = plain(result.to_json())
+            self._alternative_paths(balls, plan)
+        return plan
+
+    def _alternative_paths(self, balls: np.ndarray, plan: dict) -> None:
+        """Give each runner-up without them its predicted paths (the dashboard draws a runner-up
+        clicked), from one simulator batch; ``plan["paths"]``'s form."""
+        import physics
+
+        alts = [a for a in plan.get("alternatives") or [] if a.get("paths") is None]
+        if not alts or plan.get("paths") is None:
+            return
+        angles = np.array([a["shot"]["angle"] for a in alts], float)
+        speeds = np.array([self.params.power_speed(int(a["shot"]["power"])) for a in alts])
+        out = physics.simulate(balls, angles, speeds, self.params, paths=True)
+        for i, alt in enumerate(alts):
+            alt["paths"] = moving_paths(np.asarray(out.paths[i]), float(out.rest_time[i]),
+                                        float(out.dt))
+
+
+def moving_paths(path: np.ndarray, rest_time: float, dt: float) -> dict:
+    """``{"dt", "balls": {id: [[x, y], …]}}`` of the balls that move along ``path (T, 16, 2)``
+    until ``rest_time``, rounded to 0.1 mm."""
+    n = min(len(path), int(np.ceil(rest_time / dt)) + 1)
+    path = path[:n]
+    balls = {}
+    for b in range(16):
+        track = path[:, b]
+        seen = track[~np.isnan(track[:, 0])]
+        if len(seen) and (len(seen) < n or np.abs(seen - seen[0]).max() > 1e-9):
+            balls[str(b)] = np.round(seen, 4).tolist()
+    return {"dt": dt, "balls": balls}
