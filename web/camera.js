@@ -2,6 +2,8 @@
 // capture request one frame grabbed from the preview and POSTed as JPEG to /api/camera/frame.
 // A photo can also be uploaded by hand. Browsers give the live camera only to secure pages
 // (https or localhost): elsewhere the page asks the user to take the photo with the upload button.
+// After each photo the page follows it on the event stream and says what became of it: planned,
+// sent to the robot, or not planned and why (vision could not read it, no shot found).
 
 import { connectEvents, post, setToken, token } from "./api.js";
 
@@ -11,6 +13,19 @@ const IDEAL_WIDTH = 1920; // px asked of the camera; the vision stage rectifies 
 const $ = (id) => document.getElementById(id);
 
 let stream = null;
+let following = false; // a photo was sent whose run has not ended yet
+
+const USED_FOR = {
+  capture: "sent: it answers the robot's shot request — vision and planning next…",
+  plan: "sent: vision and planning next…",
+  stored: "kept on disk only: a shot request is in hand and did not ask for it",
+};
+
+const OUTCOMES = {
+  sent: "planned, and the shot went to the robot",
+  planned: "planned: the shot is on the dashboard",
+  no_shot: "read, but no shot worth taking was found (see the dashboard)",
+};
 
 function log(text, isError = false) {
   const list = $("camera-log");
@@ -35,6 +50,7 @@ async function startVideo() {
     await $("preview").play().catch(() => {});
     $("link-video").className = "pill up";
     $("video-state").textContent = "live preview";
+    $("btn-send").disabled = false;
   } catch (err) {
     $("video-state").textContent = `camera unavailable: ${err.message}`;
   }
@@ -51,12 +67,25 @@ function grabFrame() {
 }
 
 async function send(blob, why) {
+  const state = $("camera-state");
+  following = true; // from now: its run may end before the answer arrives
+  state.dataset.outcome = "pending";
+  state.textContent = "sending the photo…";
   try {
     const answer = await post("/api/camera/frame", blob);
     log(`sent ${(blob.size / 1024).toFixed(0)} kB (${why}): ${answer.used_for}`);
-    $("camera-state").textContent = `last photo sent: ${answer.used_for}`;
+    if (answer.used_for === "stored") {
+      following = false;
+      state.dataset.outcome = "stored";
+      state.textContent = `last photo ${USED_FOR.stored}`;
+    } else if (following) {
+      state.textContent = `last photo ${USED_FOR[answer.used_for] || answer.used_for}`;
+    }
     document.body.dataset.sent = String(Number(document.body.dataset.sent || 0) + 1);
   } catch (err) {
+    following = false;
+    state.dataset.outcome = "refused";
+    state.textContent = `last photo refused: ${err.message}`;
     log(`${err.message}${err.body && err.body.hint ? " — " + err.body.hint : ""}`, true);
     if (err.status === 401) $("token-form").hidden = false;
   }
@@ -72,10 +101,31 @@ async function onCapture(event) {
   }
 }
 
+// What became of the photo sent last: the end of its run, or the error that ended it.
+function follow(event) {
+  if (!following) return;
+  const state = $("camera-state");
+  if (event.type === "error") {
+    following = false;
+    state.textContent = `last photo not planned: ${event.stage} — ${event.detail}` +
+      (event.hint ? ` (${event.hint})` : "");
+    state.dataset.outcome = "error";
+    log(`not planned: ${event.detail}`, true);
+  } else if (event.type === "timeline" && event.timeline.outcome !== "running") {
+    following = false;
+    if (event.timeline.outcome in OUTCOMES) {
+      state.textContent = `last photo ${OUTCOMES[event.timeline.outcome]}`;
+      state.dataset.outcome = event.timeline.outcome;
+    }
+  }
+}
+
 function start() {
   startVideo();
+  $("btn-send").disabled = true; // until there is a live preview to grab from
   connectEvents("camera", (event) => {
     if (event.type === "capture") onCapture(event);
+    follow(event);
     if (event.type === "hello") $("token-form").hidden = !(event.status.auth && !token());
   }, (up) => { $("link-events").className = `pill ${up ? "up" : "down"}`; });
   $("btn-send").addEventListener("click", async () => {

@@ -93,3 +93,23 @@ def test_camera_page_sends_the_frame_the_server_plans_from(live_server, browser_
     gaps = np.linalg.norm(truth[:, None] - found[None], axis=-1).min(axis=1)
     assert gaps.max() < POSITION_TOLERANCE, gaps
     assert errors == []
+
+
+def test_camera_page_says_what_became_of_an_upload(live_server, browser_factory, tmp_path,
+                                                   screenshot):
+    base, services = live_server(camera="phone")
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640, 3), 40, np.uint8))  # a photo with no table in it
+    page = browser_factory().new_page()  # no camera device: no live preview
+    errors = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.goto(base + "/camera")
+    page.wait_for_selector("body[data-ready='1']", timeout=PAGE_WAIT_MS)
+    page.wait_for_selector("#link-events.up", timeout=PAGE_WAIT_MS)
+    assert page.locator("#btn-send").is_disabled()  # nothing to grab a frame from
+    page.set_input_files("#file", str(blank))
+    page.wait_for_selector("#camera-state[data-outcome='error']", timeout=PAGE_WAIT_MS * 3)
+    text = page.locator("#camera-state").inner_text()
+    assert text.startswith("last photo not planned") and "vision" in text, text
+    screenshot(page, "camera-upload-not-planned")
+    assert errors == []
