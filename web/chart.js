@@ -1,8 +1,9 @@
 // <score-chart>: the planner's sweep, the score of every aim it simulated, one line per power,
 // on a fixed scale (the same from shot to shot), with the chosen shot marked inside it.
-// The sweep's two shapes are read by one adapter, sweepSeries(): {angles: [deg…], scores} (the
-// server's chart) or {angle_step_deg, scores} (the plan's own sweep); scores is one list per
-// power, null where the robot cannot take the shot.
+// The sweep is the plan's own (physics.planner.Sweep.to_json): {angle_step_deg, scores}, score i
+// at i × angle_step_deg; one adapter, sweepSeries(), also reads {angles: [deg…], scores} (a
+// server's separate chart); scores is one list per power, null where the robot cannot take the
+// shot.
 
 const SVG = "http://www.w3.org/2000/svg";
 const WIDTH = 380, HEIGHT = 190;
@@ -35,11 +36,9 @@ class ScoreChart extends HTMLElement {
     this.render();
   }
 
-  // `pending`: a plan is in hand whose sweep is still being computed.
-  setData(sweep, plan, pending = false) {
+  setData(sweep, plan) {
     this.sweep = sweep;
     this.plan = plan;
-    this.pending = pending;
     this.render();
   }
 
@@ -73,7 +72,7 @@ class ScoreChart extends HTMLElement {
     if (!series) {
       const t = el("text", { x: (LEFT + WIDTH) / 2, y: HEIGHT / 2 - 8, "text-anchor": "middle",
                              class: "chart-empty" }, svg);
-      t.textContent = this.pending ? "computing the sweep of this plan…" : "no plan yet";
+      t.textContent = this.plan ? "this plan has no sweep (no shot was simulated)" : "no plan yet";
     } else {
       series.scores.forEach((row, p) => {
         let d = "", pen = false;

@@ -129,8 +129,7 @@ function showPlan(plan, run) {
   $("table-caption").textContent = plan
     ? `the table it planned from (group ${plan.group || "open"})` : $("table-caption").textContent;
   $("btn-replay").disabled = !(plan && plan.paths);
-  state.sweep = (plan && plan.sweep) || null; // else the server's sweep event follows
-  showSweep(state.sweep);
+  showSweep((plan && plan.sweep) || null);
   if (plan && plan.shot) showPredicted({ plan, actual: null });
 }
 
@@ -163,8 +162,7 @@ function showAlternatives(plan) {
 
 function showSweep(sweep) {
   state.sweep = sweep;
-  const pending = !!(state.plan && state.plan.shot && !sweep);
-  $("chart").setData(sweep, state.plan, pending);
+  $("chart").setData(sweep, state.plan);
 }
 
 // -- predicted vs actual, history, replay ----------------------------------------------------
@@ -410,7 +408,6 @@ function hello(status) {
   if (status.last_plan && isRobots(status.last_plan_run)) {
     showPlan(status.last_plan, status.last_plan_run);
   }
-  if (status.last_sweep) showSweep(status.last_sweep);
   if (status.timeline) showTimeline(status.timeline);
   if (status.photo) showPhoto(status.photo, status.last_detection, false);
   $("token-form").hidden = !(status.auth && !token());
@@ -445,7 +442,6 @@ const HANDLERS = {
   hello: (e) => hello(e.status),
   timeline: (e) => showTimeline(e.timeline),
   plan: (e) => showPlan(e.plan, e.run),
-  sweep: (e) => { if (isRobots(e.run) && (!e.run || e.run === state.planRun)) showSweep(e.sweep); },
   photo: (e) => showPhoto(e.url, e.detection),
   error: (e) => addError(e),
   planner: (e) => showPlanner({ state: e.state, error: e.detail }),

@@ -103,12 +103,13 @@ def _targets(figures: dict) -> dict:
 
 
 def _log(player, out, verdict, game, intent) -> None:
-    from physics.rules import eight_ball
+    from physics import rules
 
     pots = [int(b) for b in (out.pocket[0] >= 0).nonzero()[0]]
+    reason = rules.get(game.rules).REASONS[int(verdict.reason[0])]
     print(
         f"{player} {intent}: first {int(out.first_contact[0])}, pots {pots}, "
-        f"{eight_ball.REASONS[int(verdict.reason[0])]}, success {bool(verdict.success[0])}, "
+        f"{reason}, success {bool(verdict.success[0])}, "
         f"group {game.group}",
         file=sys.stderr,
     )

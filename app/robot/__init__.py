@@ -5,7 +5,7 @@
 - :mod:`app.robot.retry` — how a hop to the far end is retried, and the
   :class:`~app.robot.retry.LinkTimeout` after the last attempt (used by the bridge and the camera);
 - :mod:`app.robot.virtual_robot` — the whole machine in software (firmware on a simulated machine,
-  synthetic camera, physics table), and :mod:`app.robot.racks` its fresh racks.
+  synthetic camera, physics table; its racks come from ``physics.layouts``).
 
 Nothing here imports the server: the parts report through the event hub they are given.
 """

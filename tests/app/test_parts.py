@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from app.robot.camera import CameraHub
-from app.robot.racks import rack
 from app.robot.retry import LinkTimeout
 from app.server.events import EventHub, sse_format
 from app.server.settings import is_loopback, make_settings
@@ -20,6 +19,7 @@ from app.server.storage import RunStore
 from app.server.timeline import STAGES, Timeline
 from physics import table_state
 from physics.errors import BadInput
+from physics.layouts import rack
 from physics.params import Params
 
 
@@ -157,11 +157,9 @@ def test_pipeline_close_waits_for_the_running_job_and_drops_the_waiting(tmp_path
         ran.append(data)
 
     pipeline._run_frame = slow_frame
-    pipeline._run_chart = lambda *args: ran.append("chart")
     pipeline.start()
     assert pipeline.frame(b"first") == "plan"
     assert started.wait(5)
-    pipeline._jobs.put(("chart", ("item", None, "open")))  # waiting behind the running one
     pipeline.close()
     assert ran == [b"first"]
     assert not pipeline.busy
