@@ -183,6 +183,8 @@ function showPredicted(entry) {
   const actual = new Set(a ? a.pocketed : []);
   const same = a && predicted.size === actual.size && [...predicted].every((b) => actual.has(b));
   $("outcome").dataset.match = a ? (same ? "yes" : "no") : "";
+  $("btn-replay-predicted").disabled = !entry.plan.paths;
+  $("btn-replay-actual").disabled = !(a && a.paths);
   $("outcome-note").textContent = !a ? "not played yet: the actual outcome follows the shot"
     : same ? "the table did what the planner predicted"
       : "the table did not do what the planner predicted (noise in the stroke or a misread table)";
@@ -209,16 +211,24 @@ function addHistory(entry) {
   }
 }
 
-function replay(plan) {
+// Replay `plan`'s shot on the table: along its predicted paths, or (`actual`, from a history
+// entry) along the paths the virtual robot's stroke really took, from the table it was played on.
+function replay(plan, actual = null) {
   plan = plan || (state.selected && state.selected.plan) || state.plan;
-  if (!plan || !plan.paths) return;
+  const paths = actual ? actual.paths : plan && plan.paths;
+  if (!plan || !paths) return;
   const table = $("table");
   const before = table.plan;
+  const buttons = ["btn-replay", "btn-replay-predicted", "btn-replay-actual"].map($);
+  const enabled = buttons.map((b) => !b.disabled);
   table.setPlan(plan);
-  $("btn-replay").disabled = true;
-  table.replay(plan.balls, plan.paths, () => {
-    $("btn-replay").disabled = false;
+  for (const b of buttons) b.disabled = true;
+  $("table-caption").textContent = actual ? "replaying the shot as it was really played"
+    : "replaying the shot as the planner predicted it";
+  table.replay((actual && actual.before) || plan.balls, paths, () => {
+    buttons.forEach((b, i) => { b.disabled = !enabled[i]; });
     if (before && before !== plan) table.setPlan(before);
+    $("table-caption").textContent = "the table now";
   });
 }
 
@@ -428,7 +438,8 @@ function onTable(e) {
     const entry = { run: state.pending.run, time: e.time || Date.now() / 1000,
                     plan: state.pending.plan,
                     actual: { pocketed: e.pocketed || [], foul: !!e.foul,
-                              first_contact: e.first_contact } };
+                              first_contact: e.first_contact, paths: e.paths || null,
+                              before: e.before || null } };
     state.pending = null;
     addHistory(entry);
     showPredicted(entry);
@@ -518,6 +529,9 @@ function start() {
     b.addEventListener("click", () => press(b.dataset.button));
   }
   $("btn-replay").addEventListener("click", () => replay(state.plan));
+  $("btn-replay-predicted").addEventListener("click", () => replay(state.selected.plan));
+  $("btn-replay-actual").addEventListener("click",
+    () => replay(state.selected.plan, state.selected.actual));
   $("btn-clear-errors").addEventListener("click", () => {
     localStorage.setItem(CLEARED_KEY, String(Date.now() / 1000));
     showErrors();

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from app.shot_paths import shot_paths
 from physics import layouts, noise, table_state
 from physics.params import Params
 
@@ -215,7 +216,8 @@ class VirtualRobot:
         angle, speed = noise.executed(angle, speed, self.params.noise, self.rng)
         with self._lock:
             before = self.balls.copy()
-        out = physics.simulate(before, np.array([angle]), np.array([speed]), self.params)
+        out = physics.simulate(before, np.array([angle]), np.array([speed]), self.params,
+                               paths=True)  # the dashboard replays what really happened
         final, pocket = np.asarray(out.final[0]), np.asarray(out.pocket[0])
         pocketed = [int(b) for b in np.flatnonzero(pocket >= 0)]
         game_rules = rules.get(self.game_record.record.rules)
@@ -235,8 +237,11 @@ class VirtualRobot:
             record.pots += sum(1 for b in pocketed if b != 0) if what == "shot" else 0
             record.last = detail
             self.shots_played += 1
+        fc = int(out.first_contact[0])
         self.hub.publish("table", balls=table_state.to_json(final), detail=detail,
-                         pocketed=pocketed, foul=foul, game=record.to_json())
+                         pocketed=pocketed, foul=foul, game=record.to_json(),
+                         first_contact=fc if fc >= 0 else None, before=table_state.to_json(before),
+                         paths=shot_paths(out))
         with self._played:
             self._played.notify_all()
         if record.record.result is not None:

@@ -20,6 +20,7 @@ import numpy as np
 
 from app import table_input
 from app.server.jsonable import plain
+from app.shot_paths import shot_paths
 from physics.errors import BadInput
 from physics.params import Params
 
@@ -114,19 +115,5 @@ class PlannerStage:
         speeds = np.array([self.params.power_speed(int(a["shot"]["power"])) for a in alts])
         out = physics.simulate(balls, angles, speeds, self.params, paths=True)
         for i, alt in enumerate(alts):
-            alt["paths"] = moving_paths(np.asarray(out.paths[i]), float(out.rest_time[i]),
-                                        float(out.dt))
+            alt["paths"] = shot_paths(out, i)
 
-
-def moving_paths(path: np.ndarray, rest_time: float, dt: float) -> dict:
-    """``{"dt", "balls": {id: [[x, y], …]}}`` of the balls that move along ``path (T, 16, 2)``
-    until ``rest_time``, rounded to 0.1 mm."""
-    n = min(len(path), int(np.ceil(rest_time / dt)) + 1)
-    path = path[:n]
-    balls = {}
-    for b in range(16):
-        track = path[:, b]
-        seen = track[~np.isnan(track[:, 0])]
-        if len(seen) and (len(seen) < n or np.abs(seen - seen[0]).max() > 1e-9):
-            balls[str(b)] = np.round(seen, 4).tolist()
-    return {"dt": dt, "balls": balls}

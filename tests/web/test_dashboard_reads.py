@@ -83,6 +83,7 @@ def test_a_shot_is_explained_and_replayed(live_server, browser_factory, screensh
     assert page.locator("#pred-pots").inner_text() != "–"
     assert page.locator("#act-pots").inner_text() != "–"
     assert page.locator("#outcome").get_attribute("data-match") in ("yes", "no")
+    assert page.locator("#act-first").inner_text() not in ("–", "not reported")
     # Runners-up: best first, each saying what it is; a click draws it on the table.
     alts = page.locator("#alternatives button.alt")
     scores = [float(re.match(r"(-?\d+\.\d+)", t).group(1)) for t in alts.all_inner_texts()]
@@ -107,6 +108,11 @@ def test_a_shot_is_explained_and_replayed(live_server, browser_factory, screensh
     # The replay moves the balls along the predicted paths, then puts the table back.
     page.click("#btn-replay")
     page.wait_for_selector("pool-table[data-replaying='1']", timeout=PAGE_WAIT_MS)
+    page.wait_for_selector("pool-table:not([data-replaying])", timeout=PIPELINE_WAIT_MS)
+    # And along the paths the virtual robot's stroke really took.
+    page.click("#btn-replay-actual")
+    page.wait_for_selector("pool-table[data-replaying='1']", timeout=PAGE_WAIT_MS)
+    assert "really played" in page.locator("#table-caption").inner_text()
     page.wait_for_selector("pool-table:not([data-replaying])", timeout=PIPELINE_WAIT_MS)
     # A new rack: the last rack's paths go.
     page.click("#btn-rack")
