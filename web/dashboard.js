@@ -105,14 +105,14 @@ function showPlan(plan, run) {
   $("shot-run").textContent = run ? `· run ${run}` : "";
   if (!shot) {
     $("shot-kind").textContent = plan ? "no shot worth taking" : "–";
-    for (const id of ["shot-angle", "shot-power", "shot-success", "shot-score"]) {
+    for (const id of ["shot-angle", "shot-power", "shot-position", "shot-success", "shot-score"]) {
       $(id).textContent = "–";
     }
   } else {
     const kind = kindOf(plan);
     $("shot-kind").textContent = kind.text;
-    $("shot-angle").textContent = `${deg(shot.angle)} from (${shot.x.toFixed(3)}, ` +
-      `${shot.y.toFixed(3)}) m`;
+    $("shot-angle").textContent = deg(shot.angle);
+    $("shot-position").textContent = `(${shot.x.toFixed(3)}, ${shot.y.toFixed(3)}) m`;
     $("shot-power").textContent = `${shot.power} (${POWER_NAMES[shot.power]})`;
     $("shot-success-label").textContent = kind.label;
     $("shot-success").textContent = kind.value === undefined ? "–" : pct(kind.value);

@@ -14,7 +14,8 @@ import logging
 import sys
 import threading
 
-ANNOUNCE_AFTER = 1.0  # s a compile must run before the line is printed
+ANNOUNCE_AFTER = 2.0  # s a compile must run before the line is printed (a warm run compiles
+# only tiny programs, a few tens of ms each; the simulator's first compile takes ~10 s)
 MESSAGE = "compiling the simulator (first run only, ~10 s)…"
 MISS = "PERSISTENT COMPILATION CACHE MISS"
 COMPILED = "/jax/core/compile/backend_compile_duration"

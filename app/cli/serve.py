@@ -55,6 +55,10 @@ def main(args) -> int:
     )
     check_port_free(settings.host, settings.port)
     _announce(settings)
+    if settings.warm_planner:
+        from app.cli.progress import announce_compiles
+
+        announce_compiles()  # the warm-up's first compile says so on stderr
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
                 log_level="warning", timeout_graceful_shutdown=2)
     return 0
