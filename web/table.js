@@ -2,9 +2,6 @@
 // balls in colour with their numbers, and a plan on top: cue line, ghost ball, end-effector,
 // predicted paths of every moving ball, and the runners-up as faint cue lines. When new balls
 // arrive after the plan (the shot was played), the plan stays drawn, faded.
-// Also: the pockets' numbers (0-5, as the messages name them), balls identified with low
-// confidence ringed, a runner-up drawn in place of the chosen shot when picked, and the replay
-// of a shot: the balls moved along its paths in real time.
 
 import { ballColour, ghostBall, isStripe } from "./balls.js";
 
@@ -22,6 +19,9 @@ function el(name, attrs = {}, parent = null) {
   return node;
 }
 
+// Also: the pockets' numbers (0-5, as the messages name them), balls identified with low
+// confidence ringed, a runner-up drawn in place of the chosen shot when picked, the replay of a
+// shot (the balls moved along its paths in real time), and the drawing upright on a phone.
 class PoolTable extends HTMLElement {
   constructor() {
     super();
@@ -130,7 +130,9 @@ class PoolTable extends HTMLElement {
 
   drawPocketLabels(svg) {
     const { length: L, width: W } = this.geometry;
+    const present = this.geometry.pocket_present; // the server's geometry: false = no pocket
     this.pocketCentres().forEach(([x, y], p) => {
+      if (present && !present[p]) return;
       const dx = x <= 0 ? -1 : x >= L ? 1 : 0, dy = y <= 0 ? -1 : y >= W ? 1 : 0;
       const s = dx && dy ? LABEL_OUT * 0.75 : LABEL_OUT;
       const t = el("text", { x: this.px(x + dx * s + (dx ? 0 : 0.05)),
