@@ -101,6 +101,7 @@ class Pipeline:
         self._thread: threading.Thread | None = None
         self._closing = False
         self.last_plan: dict | None = None
+        self.last_plan_run: str | None = None  # its run, e.g. "0004-mcu" or "0005-api"
         self.last_detection: dict | None = None
         self.last_photo: str | None = None  # file name of the last annotated photo
         self.timeline: Timeline | None = None
@@ -241,6 +242,7 @@ class Pipeline:
         if self.store.save_json(item, "plan", plan) is None:
             plan["warnings"] = [*plan.get("warnings", []), self._not_stored()]
         self.last_plan = plan
+        self.last_plan_run = item
         self.hub.publish("plan", run=item, plan=plan)
         return plan
 
@@ -393,7 +395,7 @@ class Pipeline:
     def _error(self, run: str | None, stage: str, detail: str, hint: str,
                code: str | None = None) -> None:
         err = {"run": run, "stage": stage, "error": code or "error", "detail": detail,
-               "hint": hint}
+               "hint": hint, "time": time.time()}
         self.errors.append(err)
         self.hub.publish("error", **err)
 

@@ -135,6 +135,13 @@ class Services:
         self.hub.close()
         self.store.close()
 
+    def scoring(self) -> dict:
+        """The planner's score weights, for the dashboard's score scale."""
+        w = self.planner.params.planner
+        return {"pot": w.weight_pot, "foul": w.weight_foul, "scratch": w.weight_scratch,
+                "win": w.weight_win, "loss": w.weight_loss, "position": w.weight_position,
+                "practice": bool(w.practice)}
+
     def status(self) -> dict:
         from physics import geometry
 
@@ -146,6 +153,7 @@ class Services:
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
             "last_plan": p.last_plan,
+            "last_plan_run": p.last_plan_run,
             "last_detection": p.last_detection,
             "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,
             "timeline": p.timeline.to_json() if p.timeline else None,
@@ -158,6 +166,7 @@ class Services:
             "robot": self.robot.status() if self.robot else None,
             "auth": self.settings.token is not None,
             "run": self.store.name,  # the run folder's name, never its path
+            "scoring": self.scoring(),
             "table": geometry.describe(self.params),  # what the dashboard draws
         }
 

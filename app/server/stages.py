@@ -19,6 +19,7 @@ import numpy as np
 
 from app import table_input
 from app.server.jsonable import plain
+from app.shot_paths import shot_paths
 from physics.errors import BadInput
 from physics.params import Params
 
@@ -58,6 +59,7 @@ class VisionStage:
             raise
         found = plain(detection.to_json())
         found["corners"] = plain(detection.corners)
+        found["low_confidence"] = vision.pipeline.LOW_CONFIDENCE  # the dashboard marks these
         return np.asarray(detection.balls, float), found, _preview(vision.draw(image, detection))
 
 
@@ -107,4 +109,21 @@ class PlannerStage:
 
         with self.lock:
             result = physics.plan(balls, group=group, params=self.params, game=game)
-        return plain(result.to_json())
+            plan = plain(result.to_json())
+            self._alternative_paths(balls, plan)
+        return plan
+
+    def _alternative_paths(self, balls: np.ndarray, plan: dict) -> None:
+        """Give each runner-up without them its predicted paths (the dashboard draws a runner-up
+        clicked), from one simulator batch; ``plan["paths"]``'s form."""
+        import physics
+
+        alts = [a for a in plan.get("alternatives") or [] if a.get("paths") is None]
+        if not alts or plan.get("paths") is None:
+            return
+        angles = np.array([a["shot"]["angle"] for a in alts], float)
+        speeds = np.array([self.params.power_speed(int(a["shot"]["power"])) for a in alts])
+        out = physics.simulate(balls, angles, speeds, self.params, paths=True)
+        for i, alt in enumerate(alts):
+            alt["paths"] = shot_paths(out, i)
+
