@@ -32,13 +32,14 @@ def is_photo(data: bytes, name: str = "") -> bool:
     return Path(name).suffix.lower() in IMAGE_SUFFIXES or bytes(data[:4]).startswith(IMAGE_MAGIC)
 
 
-def parse_json(raw: bytes, what: str = "the input", hint: str = JSON_HINT):
-    """UTF-8 JSON bytes → the object; :class:`BadInput` (``invalid_table_state``) if not JSON."""
+def parse_json(raw: bytes, what: str = "the input", hint: str = JSON_HINT,
+               code: str = "invalid_table_state"):
+    """UTF-8 JSON bytes → the object; :class:`BadInput` (``code``) if not JSON, nested too
+    deep or holding a number too long to read."""
     try:
         return json.loads(raw.decode("utf-8") if isinstance(raw, bytes | bytearray) else raw)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise BadInput(f"{what} is not valid JSON: {exc}", hint=hint,
-                       code="invalid_table_state") from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSONDecodeError included
+        raise BadInput(f"{what} is not valid JSON: {exc}", hint=hint, code=code) from None
 
 
 def balls_from_json(obj, params: Params) -> np.ndarray:

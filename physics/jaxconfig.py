@@ -42,6 +42,8 @@ def configure() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --{_DEVICE_FLAG}={os.cpu_count() or 1}".strip()
     os.environ["JAX_ENABLE_X64"] = "1"
     path = cache_dir()
+    if CACHE_ENV in os.environ:  # poolbot's own setting wins over an inherited JAX one
+        os.environ.pop("JAX_COMPILATION_CACHE_DIR", None)
     if path:
         os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", path)
         os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", str(MIN_COMPILE_S))

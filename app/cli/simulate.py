@@ -67,7 +67,6 @@ def run(args) -> int:
     import physics
     from app.cli.progress import announce_compiles
     from app.cli.state_file import read_state
-    from app.server.settings import enable_jax_cache
     from physics.errors import BadInput
 
     params = load_params(args)
@@ -84,7 +83,6 @@ def run(args) -> int:
     speed = args.speed if args.speed is not None else params.power_speed(args.power)
     if not (math.isfinite(speed) and 0 < speed <= 12.0):
         raise BadInput(f"speed {speed} m/s is out of range", hint="give 0 < --speed <= 12")
-    enable_jax_cache()  # shared with ``poolbot plan`` and ``serve``
     announce_compiles()
     out = physics.simulate(balls, [angle], [speed], params, paths=args.paths)
     data = outcome_json(out, 0, paths=args.paths)

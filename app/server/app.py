@@ -24,6 +24,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.server.admission import HeavyGateMiddleware
+from app.server.jsonable import plain_response_class
 from app.server.routes import camera, events, pages, plan, robot, status
 from app.server.security import Guard, allowed_hosts, scrub
 from app.server.services import Services
@@ -83,6 +84,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         lifespan=lifespan,
         docs_url=None,  # /docs is poolbot's own offline page (routes/pages.py)
         redoc_url=None,
+        default_response_class=plain_response_class(),  # NaN → null, numpy → numbers
     )
     for module in (pages, camera, plan, status, events, robot):
         app.include_router(module.router)

@@ -109,9 +109,9 @@ class PlannerStage:
 
         with self.lock:
             result = physics.plan(balls, group=group, params=self.params, game=game)
-            plan = plain(result.to_json())
+            plan = result.to_json()
             self._alternative_paths(balls, plan)
-        return plan
+        return plain(plan)
 
     def _alternative_paths(self, balls: np.ndarray, plan: dict) -> None:
         """Give each runner-up without them its predicted paths (the dashboard draws a runner-up

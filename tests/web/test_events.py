@@ -11,6 +11,9 @@ import httpx
 STREAM_WAIT = 10.0  # s
 
 
+LIVE_EVENTS_BEFORE = 20  # other live events the stream may carry before the one published
+
+
 def next_event(lines):
     """The next event of a stream's line iterator (one iterator per stream: a closed
     iterator closes the connection)."""
@@ -30,7 +33,12 @@ def test_stream_starts_with_hello_then_live_events(live_server):
             assert first["type"] == "hello"
             assert first["status"]["links"]["mcu"]["connected"] is True
             services.hub.publish("error", stage="test", error="x", detail="d", hint="h")
+            # the live link's own reports (e.g. the board's protocol hello) may come first
             event = next_event(lines)
+            for _ in range(LIVE_EVENTS_BEFORE):
+                if event is None or event["type"] == "error":
+                    break
+                event = next_event(lines)
             assert event["type"] == "error" and event["hint"] == "h"
 
 

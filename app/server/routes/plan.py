@@ -3,16 +3,16 @@ plan). Both keep what they receive and produce in the run folder, like the µC p
 
 from __future__ import annotations
 
-import json
-
 from fastapi import APIRouter, Request
 
+from app import table_input
 from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
 from app.server.schemas import Detection, PlanRequest, request_body, responses
 from app.server.schemas import Plan as PlanOut
-from physics import rules, table_state
+from physics import rules
 from physics.errors import BadInput
 
+PLAN_HINT = 'send {"balls": [[x, y] or null × 16], "group": "open"}'
 JSON_LIMIT = 100_000  # bytes: a table state is well under 1 kB
 
 router = APIRouter(prefix="/api", tags=["plan"])
@@ -56,7 +56,7 @@ async def plan(request: Request, services: ServicesDep) -> dict:
         group = body.get("group", groups[0])
         if group not in groups:
             raise BadInput(f"unknown group {group!r}", hint=f"group is one of {', '.join(groups)}")
-        balls = table_state.from_json(body.get("balls"), services.params)
+        balls = table_input.balls_from_json(body, services.params)
         services.store.save_state(item, balls)
         return await services.admission.heavy(pipeline.plan_state, balls, item, group)
     data = await read_image_upload(request, services.settings.upload_limit)
@@ -65,12 +65,7 @@ async def plan(request: Request, services: ServicesDep) -> dict:
 
 
 def _json(raw: bytes) -> dict:
-    try:
-        body = json.loads(raw)
-    except (ValueError, RecursionError, UnicodeDecodeError) as exc:  # deep, huge, not JSON
-        raise BadInput(f"the body is not valid JSON: {exc}",
-                       hint='send {"balls": [[x, y] or null × 16], "group": "open"}') from None
+    body = table_input.parse_json(raw, "the body", hint=PLAN_HINT, code="bad_input")
     if not isinstance(body, dict):
-        raise BadInput("the JSON body must be an object",
-                       hint='send {"balls": [[x, y] or null × 16], "group": "open"}')
+        raise BadInput("the JSON body must be an object", hint=PLAN_HINT)
     return body
