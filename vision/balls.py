@@ -66,8 +66,6 @@ RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
-CLOTH_LIKE = 12.0  # LAB units: a sample this near the cloth's colour is cloth ...
-CLOTH_INSIDE = 0.3  # ... and a ball's inside is at most this share cloth
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 
 
@@ -190,9 +188,7 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
         lab[name] = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32)
     cloth = np.median(lab["out"], axis=0)
     far = np.linalg.norm(lab["in"] - cloth, axis=1)
-    # a cue's shaft or a seam crossing a circle leaves cloth inside it, on both sides
-    return (float(np.percentile(far, 75)) >= STANDS_OUT
-            and float(np.mean(far < CLOTH_LIKE)) <= CLOTH_INSIDE)
+    return float(np.percentile(far, 75)) >= STANDS_OUT
 
 
 def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
