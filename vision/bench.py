@@ -201,7 +201,20 @@ def _real(args, params) -> int:
                        hint="give --real-photos DIR or set $POOLBOT_REAL_PHOTOS")
     out = bench_real.run(params, folder, args.labels)
     if args.json:
-        print(json.dumps(out, default=float))
+        print(json.dumps(_finite(out)))
     else:
         bench_real.print_report(out)
     return 0
+
+
+def _finite(value):
+    """The figures as strict JSON: numpy numbers as floats, a share of nothing (NaN) as null."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
