@@ -49,6 +49,18 @@ class Physics:
     gravity: float = 9.807  # g, m/s^2
     sink_speed: float = 6.0  # v_sink, m/s: a faster ball rattles out; to be measured
     time_step: float = 0.01  # T, s: sampling of recorded paths (the simulator is event-driven)
+    # Realistic collisions (physics/collide_realistic.py; the models pooltool 0.6.0 uses by
+    # default). Ball-ball friction of a measured ball pair, mu(s) = a + b exp(-c s) at the
+    # surfaces' slip speed s (Alciatore, TP A-14 fit; pooltool's defaults).
+    ball_friction_a: float = 0.009951  # 1
+    ball_friction_b: float = 0.108  # 1
+    ball_friction_c: float = 1.088  # s/m
+    # Cushion nose above the cloth: the contact normal tilts down into the ball (pooltool
+    # 0.64 x 2R = 36.6 mm; WPA: 62.5-64.5 % of the ball diameter); to be measured.
+    nose_height: float = 0.0366  # m
+    nose_friction: float = 0.2  # mu_c, ball on the cushion nose (pooltool f_c 0.2); to be measured
+    # Stronge's compliant cushion: tangential / normal frequency ratio, in (1, 2) (pooltool 1.8).
+    cushion_omega_ratio: float = 1.8
 
 
 @dataclass(frozen=True)
@@ -236,6 +248,13 @@ class Params:
             (0 <= ph.restitution_cushion <= 1, "restitution_cushion must be in [0, 1]"),
             (ph.sliding_friction > 0 and ph.rolling_friction > 0, "friction must be positive"),
             (ph.cushion_friction >= 0, "cushion_friction must be >= 0"),
+            (
+                ph.ball_friction_a >= 0 and ph.ball_friction_b >= 0 and ph.ball_friction_c >= 0,
+                "ball_friction_a, _b, _c must be >= 0",
+            ),
+            (ph.nose_friction >= 0, "nose_friction must be >= 0"),
+            (b.radius <= ph.nose_height < 2 * b.radius, "nose_height must be in [R, 2R)"),
+            (1 < ph.cushion_omega_ratio < 2, "cushion_omega_ratio must be in (1, 2)"),
             (ph.gravity > 0 and ph.time_step > 0, "gravity and time_step must be positive"),
             (t.corner_mouth >= 0 and t.side_mouth >= 0, "pocket mouths must be >= 0"),
             (len(self.powers.speeds) == 3, "powers.speeds needs three speeds (power 1, 2, 3)"),
