@@ -37,6 +37,7 @@ TARGET_COMPILE_S = 20.0
 MARGIN = 0.005  # m: gap kept between random balls and from the cushions
 SINGLE_SHOTS = 15  # shots timed one at a time for the per-shot median
 REF_DRIVER = Path(__file__).with_name("pooltool_ref.py")
+FEW_COLLISIONS = 3  # cue-ball resting places are compared on shots with at most this many
 
 
 def register(p) -> None:
@@ -48,6 +49,14 @@ def register(p) -> None:
     p.add_argument(
         "--pooltool-shots", type=int, default=1080, metavar="N",
         help="shots of each layout given to pooltool (default all 1080; every 1080/N-th)",
+    )  # fmt: skip
+    p.add_argument(
+        "--pooltool-models", choices=("simple", "default"), default="simple",
+        help="pooltool's models: simple (poolbot's seed collisions) or its default ones",
+    )  # fmt: skip
+    p.add_argument(
+        "--pooltool-pockets", choices=("poolbot", "default"), default="poolbot",
+        help="pooltool's pockets: poolbot's geometry (default) or pooltool's own pocket table",
     )  # fmt: skip
 
 
@@ -78,9 +87,14 @@ def _timed(fn):
     return out, time.perf_counter() - start
 
 
-def run_pooltool(python: str, balls, angles, speeds, params: Params) -> dict:
+def run_pooltool(python: str, balls, angles, speeds, params: Params, models: str = "simple",
+                 pockets: str = "poolbot") -> dict:  # fmt: skip
     """The shots through pooltool's own interpreter: its JSON result (see pooltool_ref.py)."""
+    ph = params.physics
     req = {
+        "models": models, "pockets": pockets, "nose_height": ph.nose_height,
+        "default_models": {"a": ph.ball_friction_a, "b": ph.ball_friction_b,
+                           "c": ph.ball_friction_c, "omega_ratio": ph.cushion_omega_ratio},
         "balls": [None if np.isnan(x) else [float(x), float(y)] for x, y in balls],
         "angles": [float(a) for a in angles],
         "speeds": [float(v) for v in speeds],
@@ -89,7 +103,8 @@ def run_pooltool(python: str, balls, angles, speeds, params: Params) -> dict:
         "ball": {"radius": params.ball.radius, "mass": params.ball.mass},
         "physics": {f: getattr(params.physics, f) for f in (
             "sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
-            "gravity")},
+            "gravity", "nose_friction")}
+        | {"spinning_friction": getattr(ph, "spinning_friction", None)},
     }  # fmt: skip
     try:
         proc = subprocess.run(
@@ -119,12 +134,49 @@ def compare(ours, ref: dict, pick: np.ndarray) -> dict:
         mine = {(b, int(row[b])) for b in range(16) if row[b] >= 0}
         pot_same.append(mine == {(int(b), int(p)) for b, p in dropped})
     pot_same = np.array(pot_same)
-    return {
+    out = {
         "shots": int(ok.sum()),
         "pooltool_errors": int((~ok).sum()),
         "first_contact_agree": float(fc_same[ok].mean()) if ok.any() else math.nan,
         "pocketed_agree": float(pot_same[ok].mean()) if ok.any() else math.nan,
         "both_agree": float((fc_same & pot_same)[ok].mean()) if ok.any() else math.nan,
+    }
+    if "cue_final" in ref and hasattr(ours, "final"):
+        out.update(cue_rest_distance(ours.final[pick, 0], ref, ok))
+    return out
+
+
+def pooled(layouts: dict) -> dict:
+    """The pooltool agreement of every layout together (shot-weighted; medians of the medians are
+    not medians, so the distances are pooled from the layouts' own shot lists)."""
+    entries = [e["pooltool"] for e in layouts.values() if "pooltool" in e]
+    shots = sum(e["shots"] for e in entries)
+    mean = lambda key: sum(e[key] * e["shots"] for e in entries) / max(shots, 1)  # noqa: E731
+    dist = np.concatenate([e.get("cue_rest_m", []) for e in entries] or [[]])
+    return {
+        "shots": shots, "first_contact_agree": mean("first_contact_agree"),
+        "pocketed_agree": mean("pocketed_agree"), "both_agree": mean("both_agree"),
+        "few_collision_shots": int(dist.size),
+        "cue_rest_median_m": float(np.median(dist)) if dist.size else math.nan,
+    }  # fmt: skip
+
+
+def cue_rest_distance(ours_cue, ref: dict, ok) -> dict:
+    """Median distance between the two cue balls' resting places, over the shots pooltool played
+    with at most ``FEW_COLLISIONS`` collisions where neither pocketed the cue ball."""
+    few = (
+        ok
+        & (np.asarray(ref["collisions"]) >= 0)
+        & (np.asarray(ref["collisions"]) <= FEW_COLLISIONS)
+    )
+    theirs = np.array([[np.nan, np.nan] if c is None else c for c in ref["cue_final"]], float)
+    d = np.linalg.norm(np.asarray(ours_cue, float) - theirs, axis=1)
+    use = few & np.isfinite(d)
+    return {
+        "few_collision_shots": int(use.sum()),
+        "cue_rest_median_m": float(np.median(d[use])) if use.any() else math.nan,
+        "cue_rest_p90_m": float(np.percentile(d[use], 90)) if use.any() else math.nan,
+        "cue_rest_m": [float(x) for x in d[use]],
     }
 
 
@@ -143,7 +195,10 @@ def main(args) -> int:
 
     devices = split_devices()
     say(f"poolbot bench physics: {len(angles)} shots ({ANGLES} angles x {SPEEDS} m/s), "
-        f"seed {args.seed}, {devices} queue(s) in parallel (one per CPU core)")  # fmt: skip
+        f"seed {args.seed}, {devices} queue(s) in parallel (one per CPU core), poolbot model "
+        f"{getattr(params.physics, 'model', 'seed')!r}"
+        + (f"; pooltool models {args.pooltool_models!r}, pockets {args.pooltool_pockets!r}"
+           if args.pooltool else ""))  # fmt: skip
     report: dict = {"shots": len(angles), "seed": args.seed, "devices": devices, "layouts": {}}
     compile_s = None
     layouts = {n: random_layout(n, rng, params) for n in LAYOUT_SIZES}
@@ -170,7 +225,8 @@ def main(args) -> int:
         if args.pooltool:
             step = max(1, len(angles) // max(1, args.pooltool_shots))
             pick = np.arange(0, len(angles), step)
-            ref = run_pooltool(args.pooltool, balls, angles[pick], speeds[pick], params)
+            ref = run_pooltool(args.pooltool, balls, angles[pick], speeds[pick], params,
+                               args.pooltool_models, args.pooltool_pockets)  # fmt: skip
             agree = compare(out, ref, pick)
             pt_rate = len(pick) / ref["seconds"]
             pt_cpu_rate = len(pick) / max(ref["cpu_seconds"], 1e-9)
@@ -187,6 +243,20 @@ def main(args) -> int:
                 f"{100 * agree['pocketed_agree']:.1f} %, both {100 * agree['both_agree']:.1f} %"
                 + (f" ({agree['pooltool_errors']} shots pooltool failed on)"
                    if agree["pooltool_errors"] else ""))  # fmt: skip
+            if "cue_rest_median_m" in agree:
+                say(
+                    f"      cue ball at rest {100 * agree['cue_rest_median_m']:.1f} cm apart "
+                    f"(median; 90th percentile {100 * agree['cue_rest_p90_m']:.1f} cm) on the "
+                    f"{agree['few_collision_shots']} shots with <= {FEW_COLLISIONS} collisions"
+                )
+    if args.pooltool:
+        report["pooltool_total"] = total = pooled(report["layouts"])
+        say(f"  all layouts, {total['shots']} shots: first contact "
+            f"{100 * total['first_contact_agree']:.1f} %, balls pocketed "
+            f"{100 * total['pocketed_agree']:.1f} %, cue ball at rest "
+            f"{100 * total['cue_rest_median_m']:.1f} cm apart (median of the "
+            f"{total['few_collision_shots']} shots with <= {FEW_COLLISIONS} "
+            "collisions)")  # fmt: skip
     balls16 = layouts[16]
     single = []
     physics.simulate(balls16, angles[:1], speeds[:1], params)  # compiles the small queue
@@ -205,9 +275,11 @@ def main(args) -> int:
     say(f"  compile (first batch call, no cache): {compile_s:.1f} s")
     say(f"  per-shot median (one shot alone, 16 balls): {1e3 * report['per_shot_median_s']:.1f} ms")
     rate = report["layouts"]["16"]["shots_per_s"]
-    say(f"  target >= {TARGET_SHOTS_PER_S} shots/s for 16 balls: "
+    say(
+        f"  target >= {TARGET_SHOTS_PER_S} shots/s for 16 balls: "
         f"{'met' if rate >= TARGET_SHOTS_PER_S else 'not met'} ({rate:.0f}); compile <= "
-        f"{TARGET_COMPILE_S:.0f} s: {'met' if compile_s <= TARGET_COMPILE_S else 'not met'}")
+        f"{TARGET_COMPILE_S:.0f} s: {'met' if compile_s <= TARGET_COMPILE_S else 'not met'}"
+    )
     if args.json:
         json.dump(report, sys.stdout)
         print()

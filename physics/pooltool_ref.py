@@ -17,6 +17,16 @@ that compiles pooltool's numba code are outside it), ``cpu_seconds`` (the same s
 CPU time: a fairer figure on a loaded machine), ``errors`` (shots pooltool raised on) with the
 first ``error_messages``, ``version``, ``models``.
 
+Options of the request: ``"models"``: ``"simple"`` (the default, below) or ``"default"``
+(pooltool's default resolver: ``FrictionalInelastic`` with Alciatore's ball-ball friction,
+``StrongeCompliantLinear/Circular``; their constants from ``"default_models"``: ``a, b, c,
+omega_ratio``); ``"pockets"``: ``"poolbot"`` (the default, below) or ``"default"`` (pooltool's own
+pocket table, "7 Ft Showood" pockets on an L x W bed); ``"nose_height"`` (m): the cushion
+height; ``physics.nose_friction`` → pooltool's ``f_c``, ``physics.spinning_friction`` → its
+``u_sp`` (both used by its default models only). Besides the outcome, the result has
+``collisions`` (ball-ball, cushion and jaw events of each shot) and ``cue_final`` (the cue ball's
+resting centre in poolbot's frame, ``null`` when pocketed).
+
 Frame: pooltool's cushion noses run over ``0..w`` in x and ``0..l`` in y (the length along y).
 poolbot's frame is turned +90° onto it: ``X = W - y``, ``Y = x``, directions ``φ_pt = φ + π/2``.
 Pooltool's pockets are numbered by where their centres fall in poolbot's frame (nearest of
@@ -66,6 +76,13 @@ CUSHION_WIDTH = 0.05  # m: how far pooltool's jaw walls reach back (beyond the d
 MAX_EVENTS = 20_000  # a shot with more events is stopped (pooltool then sets the balls at rest)
 ERROR_CONTACT = -2  # first_contact of a shot pooltool raised on
 BALL_IDS = ["cue"] + [str(i) for i in range(1, N_BALLS)]
+DEFAULT_MODELS = {
+    "ball_ball": "FrictionalInelastic + AlciatoreBallBallFriction (pooltool default)",
+    "ball_linear_cushion": "StrongeCompliantLinear(omega_ratio) (pooltool default)",
+    "ball_circular_cushion": "StrongeCompliantCircular(omega_ratio) (pooltool default)",
+    "ball_pocket": "CanonicalBallPocket",
+    "transition": "CanonicalTransition",
+}
 
 
 def fail(message: str) -> None:
@@ -86,23 +103,37 @@ def build_table(req: dict[str, Any]) -> Any:
 
     t, R = req["table"], float(req["ball"]["radius"])
     L, W = float(t["length"]), float(t["width"])
+    nose = req.get("nose_height")
+    height = {} if nose is None else {"cushion_height": float(nose)}
+    if req.get("pockets", "poolbot") == "default":
+        # pooltool's own pocket geometry (its default "7 Ft Showood" table) on an L x W bed.
+        return pt.Table.from_table_specs(PocketTableSpecs(l=L, w=W, **height))
     wc, ws = float(t["corner_mouth"]), float(t["side_mouth"])
     rc, rs = wc / 2, ws / 2
     # Corner: the drop line lies w_c/2 in front of the rails' corner point, pooltool's depth is
     # measured from that point along the diagonal.
     specs = PocketTableSpecs(
-        l=L, w=W, cushion_width=CUSHION_WIDTH,
-        corner_pocket_width=wc, corner_pocket_angle=0.0,
+        l=L,
+        w=W,
+        cushion_width=CUSHION_WIDTH,
+        corner_pocket_width=wc,
+        corner_pocket_angle=0.0,
         corner_pocket_depth=pocket_offset(rc, R) - wc / 2,
-        corner_pocket_radius=rc, corner_jaw_radius=JAW_RADIUS,
-        side_pocket_width=ws, side_pocket_angle=0.0,
-        side_pocket_depth=pocket_offset(rs, R), side_pocket_radius=rs,
+        corner_pocket_radius=rc,
+        corner_jaw_radius=JAW_RADIUS,
+        side_pocket_width=ws,
+        side_pocket_angle=0.0,
+        side_pocket_depth=pocket_offset(rs, R),
+        side_pocket_radius=rs,
         side_jaw_radius=JAW_RADIUS,
+        **height,
     )
     return pt.Table.from_table_specs(specs)
 
 
-def build_engine() -> Any:
+def build_engine(req: dict[str, Any]) -> Any:
+    if req.get("models", "simple") == "default":
+        return build_default_engine(req)
     from pooltool.physics.engine import PhysicsEngine
     from pooltool.physics.resolve.ball_ball.friction import AlciatoreBallBallFriction
     from pooltool.physics.resolve.ball_ball.frictional_inelastic import FrictionalInelastic
@@ -126,6 +157,36 @@ def build_engine() -> Any:
     return PhysicsEngine(resolver=resolver)
 
 
+def build_default_engine(req: dict[str, Any]) -> Any:
+    """pooltool's default resolver (``default_resolver``), its model constants from the request
+    (the same values by default: Alciatore a, b, c; Stronge omega ratio)."""
+    from pooltool.physics.engine import PhysicsEngine
+    from pooltool.physics.resolve.ball_ball.friction import AlciatoreBallBallFriction
+    from pooltool.physics.resolve.ball_ball.frictional_inelastic import FrictionalInelastic
+    from pooltool.physics.resolve.ball_cushion.stronge_compliant.model import (
+        StrongeCompliantCircular,
+        StrongeCompliantLinear,
+    )
+    from pooltool.physics.resolve.ball_pocket import CanonicalBallPocket
+    from pooltool.physics.resolve.resolver import Resolver
+    from pooltool.physics.resolve.stick_ball.instantaneous_point import InstantaneousPoint
+    from pooltool.physics.resolve.transition import CanonicalTransition
+
+    d = req.get("default_models", {})
+    ratio = float(d.get("omega_ratio", 1.8))
+    resolver = Resolver(
+        ball_ball=FrictionalInelastic(friction=AlciatoreBallBallFriction(
+            a=float(d.get("a", 0.009951)), b=float(d.get("b", 0.108)),
+            c=float(d.get("c", 1.088)))),
+        ball_linear_cushion=StrongeCompliantLinear(omega_ratio=ratio),
+        ball_circular_cushion=StrongeCompliantCircular(omega_ratio=ratio),
+        ball_pocket=CanonicalBallPocket(),
+        stick_ball=InstantaneousPoint(english_throttle=1.0, squirt_throttle=1.0),
+        transition=CanonicalTransition(),
+    )  # fmt: skip
+    return PhysicsEngine(resolver=resolver)
+
+
 def pocket_numbers(table: Any, L: float, W: float) -> dict[str, int]:
     """pooltool pocket id → poolbot pocket number, by the nearest poolbot pocket centre."""
     ours = np.array([[0, 0], [L / 2, 0], [L, 0], [L, W], [L / 2, W], [0, W]], float)
@@ -144,10 +205,18 @@ def make_system(req: dict[str, Any], table: Any, angle: float, speed: float) -> 
     b, p = req["ball"], req["physics"]
     W = float(req["table"]["width"])
     params = dict(
-        R=float(b["radius"]), m=float(b["mass"]), u_s=float(p["sliding_friction"]),
-        u_r=float(p["rolling_friction"]), e_b=float(p["restitution_ball"]),
-        e_c=float(p["restitution_cushion"]), g=float(p["gravity"]),
+        R=float(b["radius"]),
+        m=float(b["mass"]),
+        u_s=float(p["sliding_friction"]),
+        u_r=float(p["rolling_friction"]),
+        e_b=float(p["restitution_ball"]),
+        e_c=float(p["restitution_cushion"]),
+        g=float(p["gravity"]),
     )
+    if "nose_friction" in p:  # the cushion friction of pooltool's default cushion model
+        params["f_c"] = float(p["nose_friction"])
+    if p.get("spinning_friction") is not None:  # pooltool's u_sp = u_sp_proportionality * R
+        params["u_sp_proportionality"] = float(p["spinning_friction"]) / params["R"]
     balls = {}
     for i, xy in enumerate(req["balls"]):
         if xy is None:
@@ -161,27 +230,38 @@ def make_system(req: dict[str, Any], table: Any, angle: float, speed: float) -> 
     return pt.System(cue=pt.Cue(cue_ball_id="cue"), table=table, balls=balls)
 
 
-def outcome(system: Any, pockets: dict[str, int]) -> tuple[int, list[list[int]]]:
-    """First ball the cue ball touched (-1: none) and the ``[ball, pocket]`` drops in order."""
+def outcome(system: Any, pockets: dict[str, int], W: float) -> dict[str, Any]:
+    """First ball the cue ball touched (-1: none), the ``[ball, pocket]`` drops in order, the
+    number of collisions (ball-ball, cushion, jaw), and every ball's resting centre in poolbot's
+    frame (``None``: pocketed or absent)."""
+    import pooltool.constants as const
     from pooltool.events import EventType
 
     number = {bid: i for i, bid in enumerate(BALL_IDS)}
-    first, dropped = -1, []
+    first, dropped, collisions = -1, [], 0
+    hits = (EventType.BALL_BALL, EventType.BALL_LINEAR_CUSHION, EventType.BALL_CIRCULAR_CUSHION)
     for event in system.events:
+        if event.event_type in hits:
+            collisions += 1
         if event.event_type == EventType.BALL_BALL and first < 0 and "cue" in event.ids:
             other = event.ids[1] if event.ids[0] == "cue" else event.ids[0]
             first = number[other]
         elif event.event_type == EventType.BALL_POCKET:
             dropped.append([number[event.ids[0]], pockets[event.ids[1]]])
-    return first, dropped
+    final: list[Any] = [None] * N_BALLS
+    for bid, ball in system.balls.items():
+        if ball.state.s != const.pocketed:
+            X, Y = float(ball.state.rvw[0][0]), float(ball.state.rvw[0][1])
+            final[number[bid]] = [Y, W - X]
+    return {"first": first, "dropped": dropped, "collisions": collisions, "final": final}
 
 
-def simulate_shot(req, table, engine, pockets, angle, speed) -> tuple[int, list[list[int]]]:
+def simulate_shot(req, table, engine, pockets, angle, speed) -> dict[str, Any]:
     import pooltool as pt
 
     system = make_system(req, table, angle, speed)
     pt.simulate(system, engine=engine, inplace=True, max_events=MAX_EVENTS)
-    return outcome(system, pockets)
+    return outcome(system, pockets, float(req["table"]["width"]))
 
 
 def check_request(req: Any) -> None:
@@ -195,7 +275,8 @@ def check_request(req: Any) -> None:
         fail(f"'balls' must list {N_BALLS} entries ([x, y] or null)")
     for i, xy in enumerate(balls):
         if xy is not None and not (
-            isinstance(xy, list) and len(xy) == 2
+            isinstance(xy, list)
+            and len(xy) == 2
             and all(isinstance(c, int | float) and math.isfinite(c) for c in xy)
         ):
             fail(f"ball {i} must be [x, y] (finite numbers) or null, got {xy!r}")
@@ -226,7 +307,7 @@ def main() -> None:
         import pooltool as pt
 
         table = build_table(req)
-        engine = build_engine()
+        engine = build_engine(req)
     except (KeyError, TypeError, ValueError) as exc:
         fail(f"pooltool refused the table or parameters: {exc!r}")
     L, W = float(req["table"]["length"]), float(req["table"]["width"])
@@ -241,39 +322,49 @@ def main() -> None:
             pass
 
     first_contact, pocketed, per_shot, cpu, errors = [], [], [], [], []
+    collisions, cue_final = [], []
     for k, (angle, speed) in enumerate(zip(angles, speeds, strict=True)):
         start, cpu_start = time.perf_counter(), time.process_time()
         try:
-            first, dropped = simulate_shot(req, table, engine, pockets, angle, speed)
+            out = simulate_shot(req, table, engine, pockets, angle, speed)
         except Exception as exc:  # noqa: BLE001 - a shot pooltool fails on is recorded
-            first, dropped = ERROR_CONTACT, []
+            out = {"first": ERROR_CONTACT, "dropped": [], "collisions": -1, "final": [None]}
             errors.append(f"shot {k}: {exc!r}"[:300])
         per_shot.append(time.perf_counter() - start)
         cpu.append(time.process_time() - cpu_start)
-        first_contact.append(first)
-        pocketed.append(dropped)
+        first_contact.append(out["first"])
+        pocketed.append(out["dropped"])
+        collisions.append(out["collisions"])
+        cue_final.append(out["final"][0])
 
-    json.dump({
-        "first_contact": first_contact,
-        "pocketed": pocketed,
-        "seconds": sum(per_shot),
-        "per_shot_seconds": per_shot,
-        "cpu_seconds": sum(cpu),
-        "errors": len(errors),
-        "error_messages": errors[:20],
-        "version": pt.__version__,
-        "models": {
-            "ball_ball": "FrictionalInelastic, ball-ball friction 0 (Alciatore a=b=c=0), e_b",
-            "ball_linear_cushion": "UnrealisticLinear(restitution=True): v_n *= -e_c",
-            "ball_circular_cushion": "UnrealisticCircular(restitution=True): v_n *= -e_c",
-            "ball_pocket": "CanonicalBallPocket (centre enters the pocket circle)",
-            "transition": "CanonicalTransition",
-            "table": "PocketTableSpecs: l=L, w=W, pocket widths = mouths, angles 0, "
-                     f"jaw radius {JAW_RADIUS} m, pocket circle r = mouth/2 behind drop line",
-            "frame": "X = W - y, Y = x, phi_pt = phi + pi/2",
-            "max_events": MAX_EVENTS,
+    json.dump(
+        {
+            "first_contact": first_contact,
+            "pocketed": pocketed,
+            "collisions": collisions,
+            "cue_final": cue_final,
+            "seconds": sum(per_shot),
+            "per_shot_seconds": per_shot,
+            "cpu_seconds": sum(cpu),
+            "errors": len(errors),
+            "error_messages": errors[:20],
+            "version": pt.__version__,
+            "models": DEFAULT_MODELS
+            if req.get("models") == "default"
+            else {
+                "ball_ball": "FrictionalInelastic, ball-ball friction 0 (Alciatore a=b=c=0), e_b",
+                "ball_linear_cushion": "UnrealisticLinear(restitution=True): v_n *= -e_c",
+                "ball_circular_cushion": "UnrealisticCircular(restitution=True): v_n *= -e_c",
+                "ball_pocket": "CanonicalBallPocket (centre enters the pocket circle)",
+                "transition": "CanonicalTransition",
+                "table": "PocketTableSpecs: l=L, w=W, pocket widths = mouths, angles 0, "
+                f"jaw radius {JAW_RADIUS} m, pocket circle r = mouth/2 behind drop line",
+                "frame": "X = W - y, Y = x, phi_pt = phi + pi/2",
+                "max_events": MAX_EVENTS,
+            },
         },
-    }, sys.stdout)
+        sys.stdout,
+    )
     sys.stdout.write("\n")
 
 
