@@ -23,6 +23,10 @@ def register(sub) -> None:
     p.add_argument("--model-error", type=float, default=0.0, metavar="SIGMA",
                    help="play each rack on a table whose frictions and restitutions differ "
                    "from the model by this relative sigma (e.g. 0.1)")
+    p.add_argument("--world", choices=("poolbot", "pooltool"), default="poolbot",
+                   help="the physics the shots are really played in (the planner always plans "
+                   "with poolbot's model); pooltool: its default models")  # fmt: skip
+    p.add_argument("--pooltool", metavar="PYTHON", help="pooltool's interpreter (--world pooltool)")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -41,19 +45,29 @@ def run(args) -> int:
     if not 0 <= args.model_error < 0.5:
         raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
                        hint="a relative sigma, e.g. 0.1")  # fmt: skip
-    stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error)
+    from physics import worlds
+
+    if args.world == "pooltool" and args.model_error:
+        raise BadInput("--model-error plays on poolbot's physics, not in --world pooltool",
+                       hint="leave out --model-error: pooltool is off the model")  # fmt: skip
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+        stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error)
     figures = {name: s.to_json() for name, s in stats.items()}
+    world_errors = len(getattr(world, "errors", []))
     checks = _targets(figures)
     if args.json:
-        print(json.dumps({"racks": args.racks, "seed": args.seed, "players": figures,
+        print(json.dumps({"racks": args.racks, "seed": args.seed, "world": args.world,
+                          "world_errors": world_errors, "players": figures,
                           "targets": checks}))  # fmt: skip
         return 0
     n = params.noise
     print(
         f"selfplay: {args.racks} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
         f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm; table's physics off "
-        f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}"
-    )
+        f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}; "
+        f"played in {args.world}" + (" (default models)" if args.world == "pooltool" else "")
+        + (f", {world_errors} shots pooltool failed on" if world_errors else "")
+    )  # fmt: skip
     rows = [
         ("shots", "shots", "{:d}"),
         ("pot attempts", "pot_attempts", "{:d}"),

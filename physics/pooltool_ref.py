@@ -4,6 +4,7 @@ Run by pooltool's own interpreter (it imports nothing from poolbot: standard lib
 pooltool only)::
 
     PYTHON physics/pooltool_ref.py < request.json > result.json
+    PYTHON physics/pooltool_ref.py --serve        # JSON lines, one shot a line (see serve)
 
 Request: ``{"balls": [[x, y] | null] * 16, "angles": [...], "speeds": [...], "table": {...},
 "ball": {...}, "physics": {...}}`` in poolbot's table frame (origin at the corner of the cushion
@@ -238,11 +239,13 @@ def outcome(system: Any, pockets: dict[str, int], W: float) -> dict[str, Any]:
     from pooltool.events import EventType
 
     number = {bid: i for i, bid in enumerate(BALL_IDS)}
-    first, dropped, collisions = -1, [], 0
-    hits = (EventType.BALL_BALL, EventType.BALL_LINEAR_CUSHION, EventType.BALL_CIRCULAR_CUSHION)
+    first, dropped, collisions, cushion_after = -1, [], 0, False
+    cushions = (EventType.BALL_LINEAR_CUSHION, EventType.BALL_CIRCULAR_CUSHION)
     for event in system.events:
-        if event.event_type in hits:
+        if event.event_type == EventType.BALL_BALL or event.event_type in cushions:
             collisions += 1
+        if event.event_type in cushions and first >= 0:
+            cushion_after = True
         if event.event_type == EventType.BALL_BALL and first < 0 and "cue" in event.ids:
             other = event.ids[1] if event.ids[0] == "cue" else event.ids[0]
             first = number[other]
@@ -253,7 +256,8 @@ def outcome(system: Any, pockets: dict[str, int], W: float) -> dict[str, Any]:
         if ball.state.s != const.pocketed:
             X, Y = float(ball.state.rvw[0][0]), float(ball.state.rvw[0][1])
             final[number[bid]] = [Y, W - X]
-    return {"first": first, "dropped": dropped, "collisions": collisions, "final": final}
+    return {"first": first, "dropped": dropped, "collisions": collisions, "final": final,
+            "cushion_after": cushion_after, "events": len(system.events)}  # fmt: skip
 
 
 def simulate_shot(req, table, engine, pockets, angle, speed) -> dict[str, Any]:
@@ -297,7 +301,49 @@ def check_request(req: Any) -> None:
             fail(f"{key!r} must be a JSON object")
 
 
+def serve() -> None:
+    """``--serve``: one long-lived process for many shots, JSON lines both ways.
+
+    The first line is a request without ``balls``, ``angles`` and ``speeds`` (the table, ball,
+    physics and model options above); each further line ``{"balls": [...], "angle": a,
+    "speed": v}`` is one shot, answered by one line ``{"first_contact", "pocketed", "final"
+    (every ball's resting centre or null), "cushion_after", "collisions", "events"}`` or
+    ``{"error": message}``. End of input ends the process."""
+    line = sys.stdin.readline()
+    try:
+        config = json.loads(line)
+    except json.JSONDecodeError as exc:
+        fail(f"the first line is not a JSON request: {exc}")
+    try:
+        table = build_table(config)
+        engine = build_engine(config)
+    except (KeyError, TypeError, ValueError) as exc:
+        fail(f"pooltool refused the table or parameters: {exc!r}")
+    L, W = float(config["table"]["length"]), float(config["table"]["width"])
+    pockets = pocket_numbers(table, L, W)
+    for line in sys.stdin:
+        try:
+            shot = json.loads(line)
+            req = dict(config, balls=shot["balls"], angles=[shot["angle"]],
+                       speeds=[shot["speed"]])  # fmt: skip
+            check_request(req)
+            out = simulate_shot(req, table, engine, pockets, float(shot["angle"]),
+                                float(shot["speed"]))  # fmt: skip
+            reply = {"first_contact": out["first"], "pocketed": out["dropped"],
+                     "final": out["final"], "cushion_after": out["cushion_after"],
+                     "collisions": out["collisions"], "events": out["events"]}  # fmt: skip
+        except SystemExit:
+            reply = {"error": "bad shot request"}
+        except Exception as exc:  # noqa: BLE001 - a shot pooltool fails on is reported
+            reply = {"error": repr(exc)[:300]}
+        sys.stdout.write(json.dumps(reply) + "\n")
+        sys.stdout.flush()
+
+
 def main() -> None:
+    if "--serve" in sys.argv[1:]:
+        serve()
+        return
     try:
         req = json.load(sys.stdin)
     except json.JSONDecodeError as exc:

@@ -42,9 +42,11 @@ RACK_GAP = 0.0002  # m between neighbouring racked balls
 
 
 def _simulate(balls, angles, speeds, params):
-    from physics import simulate
+    """A shot really played: in the current world (:mod:`physics.worlds`; poolbot's simulator
+    unless ``selfplay --world`` chose another)."""
+    from physics import worlds
 
-    return simulate(balls, np.atleast_1d(angles), np.atleast_1d(speeds), params)
+    return worlds.play(balls, angles, speeds, params)
 
 
 def foot_spot(params: Params) -> np.ndarray:
