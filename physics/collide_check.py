@@ -42,6 +42,8 @@ def random_cases(n: int, rng: np.random.Generator, R: float) -> list[dict]:
             v1 = speed * np.array([math.cos(heading), math.sin(heading)])
             n_ = np.array([math.cos(heading + cut), math.sin(heading + cut)])
             v2 = rng.uniform(-0.5, 0.5, 2) * speed if rng.random() < 0.3 else np.zeros(2)
+            if (v1 - v2) @ n_ <= 0:  # the balls must be closing to collide
+                v2 = np.zeros(2)
             w2 = spin() if rng.random() < 0.3 else [0.0, 0.0, 0.0]
             cases.append({"kind": kind, "v1": v1.tolist(), "w1": spin(), "v2": v2.tolist(),
                           "w2": w2, "n": n_.tolist()})  # fmt: skip

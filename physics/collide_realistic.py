@@ -74,7 +74,7 @@ jax.config.update("jax_enable_x64", True)
 
 BETA_T = 3.5  # tangential inverse-mass coefficient of a solid sphere on a half space (1 + 5/2)
 BETA_N = 1.0
-BISECTIONS = 52  # halvings of the slip-time bracket: float64 resolution of a ~1.5 wide bracket
+BISECTIONS = 44  # halvings of the slip-time bracket (~1.4 wide): 1e-13, float64's resolution
 TINY = 1e-12
 
 
@@ -142,7 +142,9 @@ def ball_ball(k, v1, w1, v2, w2, n):
     v2_f = v2n_f * n + (v2t - d_t) * t
     w1_f = jnp.concatenate([w1n * n + (w1t + dw_t) * t, (w1[2] + dw_z)[None]])
     w2_f = jnp.concatenate([w2n * n + (w2t + dw_t) * t, (w2[2] + dw_z)[None]])
-    return v1_f, w1_f, v2_f, w2_f
+    closing = v1n > v2n  # balls already parting are left alone
+    return (jnp.where(closing, v1_f, v1), jnp.where(closing, w1_f, w1),
+            jnp.where(closing, v2_f, v2), jnp.where(closing, w2_f, w2))  # fmt: skip
 
 
 def _bisect(f, lo, hi):
@@ -181,14 +183,7 @@ def stronge_tangential(vt0, vn0, mu, e, omega_ratio):
     initial_stick = x < mu * eta2
     vt_gross = vt0 - mu * vn0 * B * (1.0 + e)
 
-    # Initial stick: the tangential spring holds until its force reaches mu times the normal.
-    def f_stick(t):
-        return jnp.abs(x * jnp.sin(w_t * t)) - mu * eta2 * w_t * jnp.sin(phase_r(t))
-
-    t_slip1 = _bisect(f_stick, t_c, t_f)
-    vt_stick = vt0 * jnp.cos(w_t * t_slip1) + mu * vn0 * B * e * (1.0 + jnp.cos(phase_r(t_slip1)))
-
-    # Slip, stick at t_s (closed form), slip again.
+    # Slip, stick at t_s (closed form), slip again; or (initial stick) stick from t_s = 0.
     compressing = x <= mu * B
     arg_c = jnp.clip((x / mu_s - B) / (eta2 - B), -1.0, 1.0)
     arg_r = jnp.clip((x / mu_s - B) / (eta2 / e - e * B), -1.0, 1.0)
@@ -199,20 +194,27 @@ def stronge_tangential(vt0, vn0, mu, e, omega_ratio):
     phase_s = jnp.where(t_s <= t_c, t_s, phase_r(t_s))
     u_s = -mu * vn0 * eta2 * jnp.sin(phase_s)
     v_s = vt0 - mu * B * vn0 * (1.0 - jnp.where(t_s <= t_c, 1.0, e) * jnp.cos(phase_s))
+    # Initial stick: the tangential spring holds from the start, with no stretch and the
+    # initial slip velocity.
+    t_s = jnp.where(initial_stick, 0.0, t_s)
+    u_s = jnp.where(initial_stick, 0.0, u_s)
+    v_s = jnp.where(initial_stick, vt0, v_s)
     scale = _safe_div(1.0, mu_s * vn0)
 
-    def f_restick(t):
+    # It slips again when the spring's force reaches mu times the normal force: one bisection
+    # for whichever stick regime this is.
+    def f_slip(t):
         tau = t - t_s
         spring = u_s * jnp.cos(w_t * tau) - v_s / w_t * jnp.sin(w_t * tau)
         return jnp.abs(scale * spring) - eta2 * jnp.sin(phase_r(t))
 
-    t_slip2 = _bisect(f_restick, jnp.maximum(t_c, t_s), t_f)
-    tau2 = t_slip2 - t_s
-    vt_sss = (
-        w_t * u_s * jnp.sin(w_t * tau2) + v_s * jnp.cos(w_t * tau2)
-        + B * mu * vn0 * e * (1.0 + jnp.cos(phase_r(t_slip2)))
+    t_slip = _bisect(f_slip, jnp.maximum(t_c, t_s), t_f)
+    tau = t_slip - t_s
+    vt_stick = (
+        w_t * u_s * jnp.sin(w_t * tau) + v_s * jnp.cos(w_t * tau)
+        + B * mu * vn0 * e * (1.0 + jnp.cos(phase_r(t_slip)))
     )  # fmt: skip
-    return jnp.where(gross, vt_gross, jnp.where(initial_stick, vt_stick, vt_sss))
+    return jnp.where(gross, vt_gross, vt_stick)
 
 
 def ball_cushion(k, v, w, n, reach=None):

@@ -78,7 +78,7 @@ def test_frictionless_limits_are_the_seed_model():
         w1, w2 = rng.normal(size=3) / R, rng.normal(size=3) / R
         vn = float((v1 - v2) @ n)
         out = cr.ball_ball(k, v1, w1, v2, w2, n)
-        jump = 0.5 * (1 + float(k.e_ball)) * vn * np.asarray(n)
+        jump = 0.5 * (1 + float(k.e_ball)) * max(vn, 0.0) * np.asarray(n)
         np.testing.assert_allclose(out[0], v1 - jump, atol=EXACT)
         np.testing.assert_allclose(out[2], v2 + jump, atol=EXACT)
         np.testing.assert_allclose(out[1], w1, atol=EXACT / R)
