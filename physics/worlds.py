@@ -146,17 +146,19 @@ class PooltoolWorld:
 
 
 def _config(params: Params, models: str, pockets: str) -> dict:
+    from physics.geometry import table_geometry
+
     t, b, ph = params.table, params.ball, params.physics
     keys = ("sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
-            "gravity", "nose_friction")  # fmt: skip
+            "gravity", "nose_friction", "spinning_friction")  # fmt: skip
     return {
         "models": models, "pockets": pockets, "nose_height": ph.nose_height,
         "default_models": {"a": ph.ball_friction_a, "b": ph.ball_friction_b,
                            "c": ph.ball_friction_c, "omega_ratio": ph.cushion_omega_ratio},
         "table": {f: getattr(t, f) for f in ("length", "width", "corner_mouth", "side_mouth")},
         "ball": {"radius": b.radius, "mass": b.mass},
-        "physics": {f: getattr(ph, f) for f in keys}
-        | {"spinning_friction": getattr(ph, "spinning_friction", None)},
+        "physics": {f: getattr(ph, f) for f in keys},
+        "geometry": {"pockets": table_geometry(params).pockets.tolist()},
     }  # fmt: skip
 
 
