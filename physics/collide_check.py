@@ -4,7 +4,7 @@
 collisions (cut angles, speeds 0.1–5 m/s, top/back/side spin up to twice the rolling spin, a
 moving or resting object ball; cushion hits at any angle with any spin, a third of them near
 head-on without spin, where the cushion model's stick regimes happen; rounded jaws of
-pooltool's two default radii), resolves each with :mod:`physics.collide_realistic` and with
+pooltool's two default radii), resolves each with :mod:`physics.sim.realistic` and with
 pooltool's default models (``physics/pooltool_collide_ref.py`` in pooltool's interpreter), and
 prints the largest and median differences of the outgoing velocities (m/s, and as a fraction of
 the incoming speed) and spins (as surface speeds ``R·|Δω|``).
@@ -22,9 +22,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from physics import collide_realistic as cr
 from physics.errors import BadInput
 from physics.params import Params
+from physics.sim import realistic as cr
 
 DRIVER = Path(__file__).with_name("pooltool_collide_ref.py")
 JAW_RADII = (0.02095, 0.00795)  # pooltool's default corner and side jaw radii, m

@@ -55,7 +55,7 @@ class Physics:
     spinning_friction: float = 0.0127
     # Collision responses (physics.sim.collisions): "seed" = seed eqs. (1)-(3), frictionless.
     model: str = "seed"
-    # Realistic collisions (physics/collide_realistic.py; the models pooltool 0.6.0 uses by
+    # Realistic collisions (physics/sim/realistic.py; the models pooltool 0.6.0 uses by
     # default). Ball-ball friction of a measured ball pair, mu(s) = a + b exp(-c s) at the
     # surfaces' slip speed s (Alciatore, TP A-14 fit; pooltool's defaults).
     ball_friction_a: float = 0.009951  # 1

@@ -20,6 +20,11 @@ static field, so the choice is made when the simulator is traced and costs nothi
 friction, every spin kept (a stun ball leaves at 90°, a rolling one follows through); at a
 cushion or jaw, the normal component × ``−C_Rw``, the parallel one unchanged or, with
 ``cushion_friction > 0``, reduced by Coulomb friction ``μ_c``; spin kept.
+
+``realistic`` (``physics.sim.realistic``, pooltool 0.6.0's default models): ball–ball friction
+of Alciatore's measured μ(v) (throw, spin passed between balls) and Stronge's compliant cushion
+with its nose ``nose_height`` above the cloth (friction ``nose_friction``); jaws are the same
+cushion at a point.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from physics.sim import realistic
 from physics.sim.motion import norm, unit
 
 
@@ -54,4 +60,7 @@ def seed_ball_cushion(k, v, w, n):
     return v + (dv_n - friction * unit(vt)), w
 
 
-MODELS = {"seed": Model(seed_ball_ball, seed_ball_cushion)}
+MODELS = {
+    "seed": Model(seed_ball_ball, seed_ball_cushion),
+    "realistic": Model(realistic.ball_ball, realistic.ball_cushion),
+}

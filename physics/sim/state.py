@@ -62,6 +62,13 @@ class Consts:
     drop_on: jax.Array  # (6,) bool
     pockets: jax.Array  # (6, 2) pocket centres
     jaws: jax.Array  # (12, 2)
+    # The realistic model's constants (physics.sim.realistic; unused by "seed").
+    bb_a: jax.Array  # Alciatore ball-ball friction a + b exp(-c |slip|)
+    bb_b: jax.Array
+    bb_c: jax.Array  # s/m
+    mu_nose: jax.Array  # ball-cushion friction at the nose
+    h_nose: jax.Array  # cushion nose height above the cloth, m
+    omega_ratio: jax.Array  # Stronge's tangential / normal frequency ratio
     model: str = "seed"  # collision responses (static: a compile-time choice)
 
     def replace(self, **changes) -> Consts:
@@ -96,7 +103,9 @@ def make_consts(params) -> Consts:
         dt=f(ph.time_step), max_time=f(MAX_TIME),
         line_n=f(g.line_n), line_o=f(g.line_o), drop_n=f(g.drop_n), drop_o=f(g.drop_o),
         drop_on=jnp.asarray(g.pocket_present), pockets=f(g.pockets), jaws=f(g.jaws),
-        model=ph.model,
+        bb_a=f(ph.ball_friction_a), bb_b=f(ph.ball_friction_b), bb_c=f(ph.ball_friction_c),
+        mu_nose=f(ph.nose_friction), h_nose=f(ph.nose_height),
+        omega_ratio=f(ph.cushion_omega_ratio), model=ph.model,
     )  # fmt: skip
 
 

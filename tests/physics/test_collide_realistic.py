@@ -9,8 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from physics import collide_realistic as cr
 from physics.params import Params
+from physics.sim import realistic as cr
 
 POOLTOOL = Path(os.environ.get("POOLBOT_POOLTOOL_PYTHON", "/work/.venv-pooltool/bin/python"))
 AGREE_REL = 1e-9  # largest difference from pooltool, as a fraction of the incoming speed

@@ -47,7 +47,8 @@ The normal velocity becomes ``−e v_n0``; the tangential impulse also changes t
 ``μ_c = 0`` and ``h = R`` it is the seed's cushion (normal × −e, parallel and spin kept).
 
 Agreement with pooltool's own resolvers for the same inputs: ``physics/pooltool_collide_ref.py``
-(run by pooltool's interpreter) and ``tests/physics/test_collide_realistic.py``.
+(run by pooltool's interpreter) and ``tests/physics/test_collide_realistic.py``. ``physics.sim``
+selects them with ``physics.model = "realistic"`` (``physics.sim.collisions.MODELS``).
 
 **Pooltool's default pocket table** (``objects/table/collection.py``, "7 Ft Showood"), which a
 "same geometry" comparison needs poolbot to model: cushion noses at height ``h`` = 36.6 mm;
@@ -69,8 +70,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
-
-jax.config.update("jax_enable_x64", True)
 
 BETA_T = 3.5  # tangential inverse-mass coefficient of a solid sphere on a half space (1 + 5/2)
 BETA_N = 1.0
