@@ -73,7 +73,8 @@ from jax import lax
 
 BETA_T = 3.5  # tangential inverse-mass coefficient of a solid sphere on a half space (1 + 5/2)
 BETA_N = 1.0
-BISECTIONS = 44  # halvings of the slip-time bracket (~1.4 wide): 1e-13, float64's resolution
+ROOT_BISECTIONS = 3  # halvings of the slip-time bracket (~1.4 wide) before Newton's steps
+ROOT_NEWTON = 5  # safeguarded Newton steps: quadratic convergence to float64 precision
 TINY = 1e-12
 
 
@@ -146,17 +147,27 @@ def ball_ball(k, v1, w1, v2, w2, n):
             jnp.where(closing, v2_f, v2), jnp.where(closing, w2_f, w2))  # fmt: skip
 
 
-def _bisect(f, lo, hi):
-    """A root of ``f`` in ``[lo, hi]`` with ``f(lo) < 0 <= f(hi)`` (the slip times below)."""
+def _slip_root(f, lo, hi):
+    """The root of ``f`` in ``[lo, hi]`` with ``f(lo) < 0 <= f(hi)`` (the slip times below).
 
-    def body(_, bracket):
-        lo, hi = bracket
+    ``f(t)`` returns ``(f, f')``. A few bisections, then Newton steps kept inside the bracket
+    (a step that would leave it bisects instead): float64 precision in a dozen evaluations.
+    """
+    for _ in range(ROOT_BISECTIONS):
         mid = 0.5 * (lo + hi)
-        neg = f(mid) < 0
-        return jnp.where(neg, mid, lo), jnp.where(neg, hi, mid)
+        neg = f(mid)[0] < 0
+        lo, hi = jnp.where(neg, mid, lo), jnp.where(neg, hi, mid)
 
-    lo, hi = lax.fori_loop(0, BISECTIONS, body, (lo, hi))
-    return 0.5 * (lo + hi)
+    def newton(_, carry):
+        t, lo, hi = carry
+        ft, dft = f(t)
+        lo, hi = jnp.where(ft < 0, t, lo), jnp.where(ft < 0, hi, t)
+        step = t - ft / jnp.where(dft != 0, dft, 1.0)
+        inside = (step >= lo) & (step <= hi) & (dft != 0)  # closed: a converged step stays
+        return jnp.where(inside, step, 0.5 * (lo + hi)), lo, hi
+
+    t, _, _ = lax.fori_loop(0, ROOT_NEWTON, newton, (0.5 * (lo + hi), lo, hi))
+    return t
 
 
 def stronge_tangential(vt0, vn0, mu, e, omega_ratio):
@@ -203,11 +214,14 @@ def stronge_tangential(vt0, vn0, mu, e, omega_ratio):
     # It slips again when the spring's force reaches mu times the normal force: one bisection
     # for whichever stick regime this is.
     def f_slip(t):
-        tau = t - t_s
-        spring = u_s * jnp.cos(w_t * tau) - v_s / w_t * jnp.sin(w_t * tau)
-        return jnp.abs(scale * spring) - eta2 * jnp.sin(phase_r(t))
+        c, sn = jnp.cos(w_t * (t - t_s)), jnp.sin(w_t * (t - t_s))
+        spring = scale * (u_s * c - v_s / w_t * sn)
+        d_spring = scale * (-u_s * w_t * sn - v_s * c)
+        ph = phase_r(t)
+        value = jnp.abs(spring) - eta2 * jnp.sin(ph)
+        return value, jnp.sign(spring) * d_spring - eta2 * jnp.cos(ph) / e
 
-    t_slip = _bisect(f_slip, jnp.maximum(t_c, t_s), t_f)
+    t_slip = _slip_root(f_slip, jnp.maximum(t_c, t_s), t_f)
     tau = t_slip - t_s
     vt_stick = (
         w_t * u_s * jnp.sin(w_t * tau) + v_s * jnp.cos(w_t * tau)

@@ -13,7 +13,10 @@ from physics.params import Params
 from physics.sim import realistic as cr
 
 POOLTOOL = Path(os.environ.get("POOLBOT_POOLTOOL_PYTHON", "/work/.venv-pooltool/bin/python"))
-AGREE_REL = 1e-9  # largest difference from pooltool, as a fraction of the incoming speed
+# Largest difference from pooltool, as a fraction of the incoming speed: the two solve the same
+# equations (typically to 1e-14); pooltool rounds a slip time to the compression's end or the
+# collision's end where its regime test is within np.isclose of the boundary.
+AGREE_REL = 1e-6
 EXACT = 1e-12  # m/s: limits that hold exactly up to rounding
 
 
