@@ -8,10 +8,16 @@ one shot simulated alone, which is what ``poolbot simulate`` waits for once comp
 
 With ``--pooltool PYTHON`` (an interpreter that has pooltool: ``shared/tools/install-pooltool``)
 the same shots of each layout also run through pooltool in the same run (``physics/pooltool_ref.py``
-in that interpreter) with the same table, ball parameters and simple models, and the benchmark
-prints pooltool's shots per second, the speed ratio, and how often the two agree on the first ball
-the cue ball touches and on the balls pocketed (same balls in the same pockets). For the comparison
-poolbot's sink speed is lifted out of the way: pooltool has no rattling out of fast balls.
+in that interpreter) with the same table and ball parameters, and the benchmark prints pooltool's
+shots per second, the speed ratio, how often the two agree on the first ball the cue ball touches
+and on the balls pocketed (same balls in the same pockets), and how far apart the two cue balls
+come to rest (median, shots with at most three collisions), per layout and over all of them.
+``--pooltool-models default`` (the default) uses pooltool's default models (ball–ball friction,
+Stronge's cushion) against poolbot's ``physics.model``; ``simple`` uses the seed's collisions on
+both sides. ``--pooltool-pockets default`` gives pooltool its own pocket table instead of
+poolbot's pocket mouths (poolbot does not model that table's angled facings and round jaws). For
+the comparison poolbot's sink speed is lifted out of the way: pooltool has no rattling out of
+fast balls.
 """
 
 from __future__ import annotations
@@ -52,8 +58,9 @@ def register(p) -> None:
         help="shots of each layout given to pooltool (default all 1080; every 1080/N-th)",
     )  # fmt: skip
     p.add_argument(
-        "--pooltool-models", choices=("simple", "default"), default="simple",
-        help="pooltool's models: simple (poolbot's seed collisions) or its default ones",
+        "--pooltool-models", choices=("simple", "default"), default="default",
+        help="pooltool's models: its default ones (default), or simple ones (the seed's "
+        "collisions; poolbot then runs physics.model = 'seed' too)",
     )  # fmt: skip
     p.add_argument(
         "--pooltool-pockets", choices=("poolbot", "default"), default="poolbot",
@@ -189,6 +196,8 @@ def main(args) -> int:
     if args.pooltool:
         # pooltool sinks a ball at any speed: take poolbot's rattle-out out of the comparison.
         params = params.with_values({"physics": {"sink_speed": 1e3}})
+        if args.pooltool_models == "simple":  # the seed's collisions on both sides
+            params = params.with_values({"physics": {"model": "seed"}})
     rng = np.random.default_rng(args.seed)
     angles, speeds = candidates()
     say = (lambda *a: None) if args.json else print
