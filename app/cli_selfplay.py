@@ -27,6 +27,8 @@ def register(sub) -> None:
                    help="the physics the shots are really played in (the planner always plans "
                    "with poolbot's model); pooltool: its default models")  # fmt: skip
     p.add_argument("--pooltool", metavar="PYTHON", help="pooltool's interpreter (--world pooltool)")
+    p.add_argument("--game", action="store_true",
+                   help="the planner plans in game mode (safeties allowed)")  # fmt: skip
     add_common(p)
     p.set_defaults(func=run)
 
@@ -51,12 +53,14 @@ def run(args) -> int:
         raise BadInput("--model-error plays on poolbot's physics, not in --world pooltool",
                        hint="leave out --model-error: pooltool is off the model")  # fmt: skip
     with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
-        stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error)
+        stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error,
+                             practice=not args.game)  # fmt: skip
     figures = {name: s.to_json() for name, s in stats.items()}
     world_errors = len(getattr(world, "errors", []))
     checks = _targets(figures)
     if args.json:
         print(json.dumps({"racks": args.racks, "seed": args.seed, "world": args.world,
+                          "game": args.game, "model": params.physics.model,
                           "world_errors": world_errors, "players": figures,
                           "targets": checks}))  # fmt: skip
         return 0
@@ -66,6 +70,8 @@ def run(args) -> int:
         f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm; table's physics off "
         f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}; "
         f"played in {args.world}" + (" (default models)" if args.world == "pooltool" else "")
+        + f"; planner in {'game' if args.game else 'practice'} mode; poolbot model "
+        + repr(params.physics.model)
         + (f", {world_errors} shots pooltool failed on" if world_errors else "")
     )  # fmt: skip
     rows = [

@@ -260,16 +260,18 @@ class Stats:
 
 def play_rack(
     start: np.ndarray, player: str, params: Params, rng: np.random.Generator, stats: Stats,
-    log=None, table: Params | None = None,
+    log=None, table: Params | None = None, practice: bool = True,
 ) -> None:  # fmt: skip
     """Play one rack from the post-break table ``start`` and add to ``stats``; shots are played
-    on the physics of ``table`` (default ``params``: the model is exact)."""
+    on the physics of ``table`` (default ``params``: the model is exact). ``practice=False``:
+    the planner plans in game mode (a miss hands the table over: safeties allowed), though the
+    player still keeps the table."""
     from physics.planner import plan
 
     game_rules = rules.get("eight_ball")
     game = GameRecord()
     balls = start.copy()
-    alone = params.with_values({"planner": {"practice": True}})  # the table comes back
+    alone = params.with_values({"planner": {"practice": practice}})  # practice: it comes back
     game.observe(balls)
     visit_balls = 0
     visits = 0
@@ -338,7 +340,7 @@ def _nudge_cue(balls: np.ndarray, params: Params, rng: np.random.Generator) -> n
 
 
 def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), log=None,
-        model_error: float = 0.0):  # fmt: skip
+        model_error: float = 0.0, practice: bool = True):  # fmt: skip
     """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``. With
     ``model_error`` each rack is played on a table whose frictions and restitutions differ from
     the players' model by that relative σ (:func:`physics.planner.model_variant`)."""
@@ -351,6 +353,6 @@ def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), 
         for j, player in enumerate(players):
             t0 = time.perf_counter()
             play_rack(start, player, params, np.random.default_rng([seed, k, j + 1]),
-                      stats[player], log, table)  # fmt: skip
+                      stats[player], log, table, practice)  # fmt: skip
             stats[player].seconds += time.perf_counter() - t0
     return stats
