@@ -63,7 +63,7 @@ def test_vertical_spin_decays_linearly_and_never_reverses():
 
 
 def test_vertical_spin_rides_through_a_shot_in_closed_form():
-    p = Params()
+    p = Params().with_values({"physics": {"model": "seed"}})  # its cushion keeps the spin
     k = sim.make_consts(p)
     balls = np.full((16, 2), np.nan)
     balls[0] = (0.4, 0.46)

@@ -19,14 +19,17 @@ SPEED_TOL = 1e-6  # m/s
 CUT_ANGLE_TOL_DEG = 0.05  # thin cut: object ball along the line of centres
 OVERLAP_TOL = 1e-9  # m: no two balls ever closer than 2R by more than this
 ENERGY_TOL = 1e-12  # J: round-off allowance on "energy never increases"
+SPLIT_TOL = 1e-9  # m, s: a batch split over cores against one queue
 
 
 def big_table(**physics_values) -> Params:
-    """A 6 m × 3 m table with no pockets: room for a ball to slide and roll out undisturbed."""
+    """A 6 m × 3 m table with no pockets: room for a ball to slide and roll out undisturbed. The
+    seed's collision model (its closed forms are what these tests check; the realistic model's
+    responses are tested in test_collide_realistic.py)."""
     return Params().with_values(
         {
             "table": {"length": 6.0, "width": 3.0, "corner_mouth": 0.0, "side_mouth": 0.0},
-            "physics": physics_values,
+            "physics": {"model": "seed", **physics_values},
         }
     )
 
@@ -256,6 +259,10 @@ def test_a_batch_split_over_cores_equals_one_queue(monkeypatch):
     split = physics.simulate(balls, angles, speeds, Params())
     monkeypatch.setenv("POOLBOT_SIM_DEVICES", "1")
     whole = physics.simulate(balls, angles, speeds, Params())
-    for name in ("final", "pocket", "first_contact", "cushion_after_contact", "rest_time",
-                 "events"):  # fmt: skip
+    for name in ("pocket", "first_contact", "cushion_after_contact", "events"):
         np.testing.assert_array_equal(getattr(split, name), getattr(whole, name), err_msg=name)
+    # The realistic model's transcendental functions may round differently in another batch
+    # shape (a last-bit difference, ~1e-14 m after a shot): equal to rounding, not to the bit.
+    for name in ("final", "rest_time"):
+        np.testing.assert_allclose(getattr(split, name), getattr(whole, name), rtol=0,
+                                   atol=SPLIT_TOL, err_msg=name)  # fmt: skip
