@@ -53,8 +53,10 @@ class Physics:
     # 5 mu_sp g / (2 R) rad/s^2. pooltool's default (u_sp = u_sp_proportionality * R with
     # u_sp_proportionality = 10 * 2 / 5 / 9 per metre, for its R = 0.028575 m); to be measured.
     spinning_friction: float = 0.0127
-    # Collision responses (physics.sim.collisions): "seed" = seed eqs. (1)-(3), frictionless.
-    model: str = "seed"
+    # Collision responses (physics.sim.collisions): "realistic" = ball-ball friction and the
+    # cushion nose above the centre (pooltool's default models; the keys below); "seed" = seed
+    # eqs. (1)-(3), frictionless (tests, comparison).
+    model: str = "realistic"
     # Realistic collisions (physics/sim/realistic.py; the models pooltool 0.6.0 uses by
     # default). Ball-ball friction of a measured ball pair, mu(s) = a + b exp(-c s) at the
     # surfaces' slip speed s (Alciatore, TP A-14 fit; pooltool's defaults).

@@ -156,7 +156,12 @@ SAFE_LEAVE = 0.15  # the opponent's next-pot chance a good safety leaves, at mos
 
 
 def test_a_long_odds_pot_gives_way_to_a_safety_when_the_opponents_table_counts():
-    weighed = FAST.with_values({"planner": {"min_pot_chance": 0.0, "weight_opponent_table": 6.0}})
+    # HARD_POT's safety and its odds were laid out in the seed's physics (realistic throw and
+    # cushions move the safety's leave): this test is about the planner's weighing, not physics.
+    weighed = FAST.with_values({
+        "physics": {"model": "seed"},
+        "planner": {"min_pot_chance": 0.0, "weight_opponent_table": 6.0},
+    })  # fmt: skip
     p = plan(HARD_POT, "solids", weighed, paths=False)
     assert p.intent == "safety" and p.message.startswith("safety")
     assert p.opponent_value <= SAFE_LEAVE and p.predicted["first_contact"] == 7
