@@ -21,6 +21,7 @@ import numpy as np
 
 from physics import bench
 from physics.errors import BadInput
+from physics.layouts import random_layout
 from physics.params import Params
 
 SIGMAS = (0.0025, 0.005, 0.01, 0.02, 0.05)
@@ -48,7 +49,7 @@ def spreads(python: str, shots: int, seed: int, params: Params) -> dict:
     ref_d: list[float] = []
     off_d: dict[float, list[float]] = {s: [] for s in SIGMAS}
     for n in bench.LAYOUT_SIZES:
-        balls = bench.random_layout(n, rng, params)
+        balls = random_layout(params, rng, n)
         ours = physics.simulate(balls, a, v, params)
         ref = bench.run_pooltool(python, balls, a, v, params, "default")
         ok = np.asarray(ref["first_contact"]) != -2
