@@ -44,9 +44,11 @@ NUDGE_MARGIN = 0.1  # m: ... and how far from the cushions it lands
 
 
 def _simulate(balls, angles, speeds, params):
-    from physics import simulate
+    """A shot really played: in the current world (:mod:`physics.worlds`; poolbot's simulator
+    unless ``selfplay --world`` chose another)."""
+    from physics import worlds
 
-    return simulate(balls, np.atleast_1d(angles), np.atleast_1d(speeds), params)
+    return worlds.play(balls, angles, speeds, params)
 
 
 def break_rack(params: Params, rng: np.random.Generator) -> np.ndarray:
@@ -170,16 +172,18 @@ class Stats:
 
 def play_rack(
     start: np.ndarray, player: str, params: Params, rng: np.random.Generator, stats: Stats,
-    log=None, table: Params | None = None,
+    log=None, table: Params | None = None, practice: bool = True,
 ) -> None:  # fmt: skip
     """Play one rack from the post-break table ``start`` and add to ``stats``; shots are played
-    on the physics of ``table`` (default ``params``: the model is exact)."""
+    on the physics of ``table`` (default ``params``: the model is exact). ``practice=False``:
+    the planner plans in game mode (a miss hands the table over: safeties allowed), though the
+    player still keeps the table."""
     from physics.planner import plan
 
     game_rules = rules.get(params.planner.game)
     game = GameRecord(rules=params.planner.game)
     balls = start.copy()
-    alone = params.with_values({"planner": {"practice": True}})  # the table comes back
+    alone = params.with_values({"planner": {"practice": practice}})  # practice: it comes back
     game.observe(balls)
     visit_balls = 0
     visits = 0
@@ -245,7 +249,7 @@ def _nudge_cue(balls: np.ndarray, params: Params, rng: np.random.Generator) -> n
 
 
 def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), log=None,
-        model_error: float = 0.0):  # fmt: skip
+        model_error: float = 0.0, practice: bool = True):  # fmt: skip
     """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``. With
     ``model_error`` each rack is played on a table whose frictions and restitutions differ from
     the players' model by that relative σ (:func:`physics.noise.model_variant`)."""
@@ -256,6 +260,6 @@ def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), 
         for j, player in enumerate(players):
             t0 = time.perf_counter()
             play_rack(start, player, params, np.random.default_rng([seed, k, j + 1]),
-                      stats[player], log, table)  # fmt: skip
+                      stats[player], log, table, practice)  # fmt: skip
             stats[player].seconds += time.perf_counter() - t0
     return stats
