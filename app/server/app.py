@@ -53,6 +53,7 @@ STATUS_OF_CODE = {
     "too_many_balls": 422,
     "unidentifiable_ball": 422,
     "no_table": 422,
+    "english_pool_set": 422,
     "bad_calibration": 422,
     "busy": 409,
     "no_robot": 409,
