@@ -35,6 +35,12 @@ frozen dataclass, each batched through the simulator:
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
+Ball in hand (``plan(..., ball_in_hand=True)``) first runs :func:`ball_in_hand_stage` →
+:class:`Placement`: every free cue-ball placement (behind the head string when the rules say
+so) ranked by its best straight pot in one cheap batch, the best few simulated under noise with
+their best pots; the stages above then plan from the chosen spot, which the plan carries as
+``place``. A plan on the eight names its ``called_pocket``.
+
 Decisions: a table with no legal shot (every shot the robot can take fouls, or no ball to play)
 gives a :class:`Plan` whose ``shot`` is None, with a ``message`` and a ``hint`` — not an error,
 as the input was valid (seed §8.2.2: the PC then does not answer the µC). A plan's ``intent``
@@ -91,6 +97,16 @@ class Plan:
     opponent_value: float = 0.0  # mean opponent's next-pot chance where the visit ends
     position_value: float = 0.0  # mean value of the robot's next shot where the visit goes on
     sweep: dict | None = None  # the sweep's score over angle per power (Sweep.to_json)
+    place: list[float] | None = None  # ball in hand: where to put the cue ball, [x, y] m
+    placement: dict | None = None  # ball in hand: the placement search (Placement.to_json)
+
+    @property
+    def called_pocket(self) -> int | None:
+        """The pocket the shot calls for the final ball (the eight), when it pots it."""
+        if not self.predicted or not self.on_eight:
+            return None
+        final_ball = rules.get(rules.DEFAULT).FINAL_BALL
+        return next((int(k) for b, k in self.predicted["pocketed"] if b == final_ball), None)
 
     def to_json(self) -> dict:
         return {
@@ -111,6 +127,9 @@ class Plan:
             "opponent_value": self.opponent_value,
             "position_value": self.position_value,
             "sweep": self.sweep,
+            "place": self.place,
+            "placement": self.placement,
+            "called_pocket": self.called_pocket,
         }
 
 
@@ -501,6 +520,93 @@ def choice(table: Situation, sw: Sweep, ranked: Ranked, params: Params) -> Choic
     )  # fmt: skip
 
 
+@dataclass(frozen=True)
+class Placement:
+    """Ball in hand: where the cue ball goes, found by a search over free placements."""
+
+    spot: np.ndarray  # (2,) the chosen cue-ball centre, m
+    kitchen: bool  # the search kept behind the head string
+    considered: int  # free placements ranked by the cheap estimate
+    simulated: int  # placements whose best shots were simulated under noise
+    expected: float  # the best shot's expected score from the spot (Estimate.expected)
+    p_success: float  # ... and its success rate under noise
+    seconds: float
+
+    def to_json(self) -> dict:
+        return {"spot": np.round(self.spot, 5).tolist(), "kitchen": self.kitchen,
+                "considered": self.considered, "simulated": self.simulated,
+                "expected": self.expected, "p_success": self.p_success,
+                "seconds": self.seconds}  # fmt: skip
+
+
+PLACE_STEP = 0.04  # m between the placements of the search's grid
+PLACE_CLEARANCE = 0.002  # m: a placement is this far from every ball
+PLACE_TOP = 8  # placements (best by the cheap estimate) whose shots are simulated
+PLACE_SHOTS = 3  # best straight pots per placement simulated, each at powers 1 and 2
+PLACE_SAMPLES = 10  # noisy samples per shot (3 shots × 2 powers × 10: the small queue)
+
+
+def placements(balls: np.ndarray, params: Params, kitchen: bool = False) -> np.ndarray:
+    """``(P, 2)`` cue-ball centres on a ``PLACE_STEP`` grid where the cue ball fits: inside
+    the cushions, out of the pocket mouths, ``PLACE_CLEARANCE`` from every object ball; behind
+    the head string (``x ≤ L/4``) when ``kitchen``."""
+    from physics import geometry
+
+    R, L, W = params.ball.radius, params.table.length, params.table.width
+    margin = R + PLACE_CLEARANCE
+    far_x = L / 4 if kitchen else L - margin
+    xs = np.arange(margin, far_x + 1e-9, PLACE_STEP)
+    ys = np.arange(margin, W - margin + 1e-9, PLACE_STEP)
+    grid = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    others = balls[1:][~np.isnan(balls[1:, 0])]
+    if len(others):
+        gap = np.linalg.norm(grid[:, None] - others[None], axis=-1).min(axis=1)
+        grid = grid[gap > 2 * R + PLACE_CLEARANCE]
+    g = geometry.table_geometry(params)
+    return np.array([q for q in grid if g.in_pocket(q[0], q[1]) < 0]).reshape(-1, 2)
+
+
+def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) -> Placement:
+    """Ball in hand: rank every free placement (:func:`placements`) by its best straight pot
+    (the cheap estimate of ``physics.position``, all placements in one batch), then simulate
+    the ``PLACE_SHOTS`` best pots of each of the ``PLACE_TOP`` best placements at two powers
+    under noise (:func:`estimate`, the robust stage's machinery with position play) and keep
+    the placement whose best shot has the best expected score. With no straight pot anywhere
+    the placement with the best cheap estimate (or the head spot's nearest free point) wins."""
+    from physics import layouts
+
+    t0 = time.perf_counter()
+    spots = placements(table.balls, params, kitchen)
+    if not len(spots):
+        spot = layouts.free_spot(table.balls, layouts.head_spot(params), params)
+        return Placement(spot, kitchen, 0, 0, 0.0, 0.0, time.perf_counter() - t0)
+    tables = np.repeat(table.balls[None], len(spots), axis=0)
+    tables[:, 0] = spots
+    mask = np.zeros((len(spots), 16), bool)
+    mask[:, sorted(table.legal)] = True
+    chance, angle = position.pot_chances(tables, mask, params)
+    flat_chance = chance.reshape(len(spots), -1)
+    order = np.argsort(-flat_chance.max(axis=1), kind="stable")[:PLACE_TOP]
+    order = order[flat_chance[order].max(axis=1) > 0]
+    if not len(order):
+        return Placement(spots[np.argmax(flat_chance.max(axis=1))], kitchen, len(spots), 0,
+                         0.0, 0.0, time.perf_counter() - t0)  # fmt: skip
+    rng = np.random.default_rng([params.planner.seed, 2])
+    best = (-np.inf, 0.0, order[0])
+    for k in order:
+        shots = np.argsort(-flat_chance[k])[:PLACE_SHOTS]
+        shots = shots[flat_chance[k, shots] > 0]
+        angles = np.tile(angle.reshape(len(spots), -1)[k, shots], 2)
+        powers = np.repeat([1, 2], len(shots))
+        here = replace(table, balls=tables[k])
+        ev = estimate(here, angles, powers, PLACE_SAMPLES, 1, params, rng)
+        j = int(np.argmax(ev.expected))
+        if ev.expected[j] > best[0]:
+            best = (float(ev.expected[j]), float(ev.p_success[j]), k)
+    return Placement(spots[best[2]], kitchen, len(spots), len(order), best[0], best[1],
+                     time.perf_counter() - t0)  # fmt: skip
+
+
 def plan(
     balls,
     group: str = "open",
@@ -508,6 +614,8 @@ def plan(
     game=None,
     *,
     paths: bool = True,
+    ball_in_hand: bool = False,
+    kitchen: bool = False,
 ) -> Plan:
     """Plan the robot's next shot: candidates → sweep → robust → confirm → choice (position play
     inside robust and confirm), then the chosen shot's paths.
@@ -515,11 +623,22 @@ def plan(
     balls: ``(16, 2)`` centres in m, NaN rows for balls not on the table. group: the robot's
     group (one of the game's ``GROUPS``); a ``game`` (``physics.game.GameRecord``) given instead
     supplies the group and the rules, else the rules are ``params.planner.game``.
-    ``paths=False`` skips the drawing paths.
+    ``paths=False`` skips the drawing paths. With ``ball_in_hand`` (or a game, such as a
+    ``physics.match.Match``, whose ``robot_in_hand`` is true) the cue ball is first placed by
+    :func:`ball_in_hand_stage` (behind the head string when ``kitchen``; the cue ball's row may be
+    NaN) and the plan, made from there, carries the spot as ``place``.
     """
     t_start = time.perf_counter()
     params = params or Params()
-    table = _table(balls, group, params, game)
+    if game is not None and getattr(game, "robot_in_hand", False):
+        ball_in_hand, kitchen = True, bool(getattr(game, "kitchen", False))
+    table = _table(_with_cue(balls, params) if ball_in_hand else balls, group, params, game)
+    placed = None
+    if ball_in_hand and table.legal:
+        placed = ball_in_hand_stage(table, params, kitchen)
+        moved = table.balls.copy()
+        moved[0] = placed.spot
+        table = replace(table, balls=moved)
     on_eight = bool(table.rules.on_final(table.present, table.group))
     timings: dict[str, float] = {}
     counts: dict[str, int] = {}
@@ -572,7 +691,21 @@ def plan(
         paths=drawn, alternatives=chosen.alternatives, timings=timings, counts=counts,
         intent=chosen.intent, opponent_value=chosen.opponent_value,
         position_value=chosen.position_value, message=chosen.message, sweep=sw.to_json(),
+        place=None if placed is None else np.round(placed.spot, 5).tolist(),
+        placement=None if placed is None else placed.to_json(),
     )  # fmt: skip
+
+
+def _with_cue(balls, params: Params) -> np.ndarray:
+    """A ball-in-hand table: a missing cue ball stands in at the free point nearest the head
+    spot (the placement search moves it)."""
+    from physics import layouts
+
+    balls = np.array(balls, float)
+    if balls.shape == (16, 2) and np.isnan(balls[0]).any():
+        balls[0] = np.nan
+        balls[0] = layouts.free_spot(balls, layouts.head_spot(params), params)
+    return balls
 
 
 def _table(balls, group: str, params: Params, game) -> Situation:

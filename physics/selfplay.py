@@ -259,3 +259,165 @@ def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), 
                       stats[player], log, table)  # fmt: skip
             stats[player].seconds += time.perf_counter() - t0
     return stats
+
+
+# --- whole games against an opponent (``poolbot selfplay --games N --opponent ...``) -----------
+
+MAX_GAME_SHOTS = 150  # shots per game before it is abandoned (counted as neither's)
+OPPONENTS = ("baseline", "self")
+
+
+@dataclass
+class Side:
+    """One side's totals over whole games (``robot`` the planner, ``opponent`` the other)."""
+
+    name: str
+    player: str  # "planner" or "baseline"
+    shots: int = 0
+    fouls: int = 0
+    scratches: int = 0
+    balls: int = 0  # own-group balls (and the winning eight) pocketed by legal shots
+    visits: int = 0
+    ball_in_hand: int = 0  # visits begun with ball in hand
+    in_hand_pots: int = 0  # ... whose first shot potted
+    no_shot: int = 0
+    won: int = 0
+    broke: int = 0
+    won_breaking: int = 0
+
+    def to_json(self) -> dict:
+        n = max(self.shots, 1)
+        return {"player": self.player, "shots": self.shots, "fouls": self.fouls,
+                "fouls_per_shot": self.fouls / n, "scratches": self.scratches,
+                "balls": self.balls, "visits": self.visits,
+                "balls_per_visit": self.balls / max(self.visits, 1),
+                "ball_in_hand": self.ball_in_hand,
+                "ball_in_hand_pot_rate": self.in_hand_pots / max(self.ball_in_hand, 1),
+                "no_shot": self.no_shot, "won": self.won, "broke": self.broke,
+                "won_breaking": self.won_breaking}  # fmt: skip
+
+
+def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match, placing: bool):
+    """The shot of ``player`` on the table it sees: ``(angle, power, place or None)`` or None."""
+    from physics.planner import plan
+
+    if player == "planner":
+        p = plan(seen, group, params, paths=False, ball_in_hand=placing,
+                 kitchen=placing and match.kitchen)  # fmt: skip
+        if p.shot is None:
+            return None
+        return p.shot.angle, p.shot.power, None if p.place is None else np.array(p.place)
+    if placing:  # the baseline leaves the cue ball where it lies (the head spot if pocketed)
+        spot = seen[0] if not np.isnan(seen[0, 0]) else layouts.head_spot(params)
+        if match.kitchen and spot[0] > params.table.length / 4:
+            spot = layouts.head_spot(params)
+        seen = seen.copy()
+        seen[0] = np.nan
+        spot = layouts.free_spot(seen, spot, params)
+        seen[0] = spot
+        shot = baseline_shot(seen, group, params)
+        return None if shot is None else (shot[0], shot[1], spot)
+    shot = baseline_shot(seen, group, params)
+    return None if shot is None else (shot[0], shot[1], None)
+
+
+def play_game(players: dict, breaker: str, params: Params, rng: np.random.Generator,
+              sides: dict, table: Params | None = None, log=None) -> str | None:  # fmt: skip
+    """One whole game of the robot (``players["robot"]``) against the opponent, ``breaker``
+    breaking, through :class:`physics.match.Match`: the break, fouls with ball in hand (behind
+    the head string after a break scratch), groups, the eight. Shots are played with the noise
+    model on the physics of ``table`` (default ``params``); each player sees the table with the
+    position noise. Returns the result from the robot's side, None when abandoned."""
+    from physics.match import Match, Outcome
+
+    table = table or params
+    match = Match(rules=params.planner.game, breaker=breaker)
+    sides[breaker].broke += 1
+    balls = layouts.rack(params, rng)
+    apex = layouts.foot_spot(params)
+    aim = math.atan2(apex[1] - balls[0, 1], apex[0] - balls[0, 0])
+    aim, speed = noise.executed(aim, params.power_speed(3), params.noise, rng,
+                                aim_scale=BREAK_AIM_SPREAD)  # fmt: skip
+    final_ball = rules.get(params.planner.game).FINAL_BALL
+    shooter, placing, new_visit = breaker, False, False
+    sides[breaker].visits += 1
+    for k in range(MAX_GAME_SHOTS):
+        if k:  # the break is aimed above
+            shooter = match.turn
+            placing = match.ball_in_hand == shooter
+            seen = observe(balls, params, rng) if not np.isnan(balls[0, 0]) else balls
+            choice = _game_shot(players[shooter], seen, match.group_of(shooter), params, match,
+                                placing)  # fmt: skip
+            side = sides[shooter]
+            if new_visit:
+                side.visits += 1
+                side.ball_in_hand += placing
+            if choice is None:  # no legal shot: a foul, the other player has ball in hand
+                side.no_shot += 1
+                side.fouls += 1
+                match.ball_in_hand_to(other_player(shooter))
+                new_visit = True
+                continue
+            angle, power, place = choice
+            if place is not None:
+                balls = balls.copy()
+                balls[0] = place
+            aim, speed = noise.executed(angle, params.power_speed(power), params.noise, rng)
+        out = _simulate(balls, aim, speed, table)
+        turn = match.shot(shooter, balls, Outcome.of(out), params)
+        side = sides[shooter]
+        side.shots += 1
+        side.fouls += int(turn["foul"])
+        side.scratches += int(turn["scratch"])
+        if k and new_visit and placing:
+            side.in_hand_pots += int(turn["success"])
+        side.balls += turn.get("own_pots", 0)
+        if log:
+            log(shooter, out, turn, match)
+        balls = out.final[0].copy()
+        if turn.get("respot"):
+            balls = layouts.respot(balls, final_ball, layouts.foot_spot(params), params)
+        if match.over:
+            break
+        new_visit = match.turn != shooter
+    result = match.result
+    if result is not None:
+        winner = "robot" if result == "won" else "opponent"
+        sides[winner].won += 1
+        sides[winner].won_breaking += winner == breaker
+    return result
+
+
+def other_player(player: str) -> str:
+    return "opponent" if player == "robot" else "robot"
+
+
+def run_games(games: int, seed: int, params: Params, opponent: str = "baseline", log=None,
+              model_error: float = 0.0) -> dict:  # fmt: skip
+    """Play ``games`` whole games of the planner against ``opponent`` (``baseline`` or
+    ``self``), the break alternating (the robot breaks the even games); the figures as
+    ``{"games", "won", "lost", "abandoned", "breaker_won", "robot": {...}, "opponent": {...}}``.
+    The planner plays in game mode (``planner.practice`` off: a miss hands the table over)."""
+    if opponent not in OPPONENTS:
+        raise BadInput(f"unknown opponent {opponent!r}", hint=f"use one of {', '.join(OPPONENTS)}")
+    game_params = params.with_values({"planner": {"practice": False}})
+    players = {"robot": "planner", "opponent": "planner" if opponent == "self" else "baseline"}
+    sides = {name: Side(name, player) for name, player in players.items()}
+    results = []
+    t0 = time.perf_counter()
+    for g in range(games):
+        table = noise.model_variant(params, model_error, np.random.default_rng([seed, g, 99]))
+        breaker = "robot" if g % 2 == 0 else "opponent"
+        results.append(play_game(players, breaker, game_params, np.random.default_rng([seed, g]),
+                                 sides, table, log))  # fmt: skip
+    finished = sum(r is not None for r in results)
+    breaker_won = sides["robot"].won_breaking + sides["opponent"].won_breaking
+    return {
+        "games": games, "seed": seed, "opponent": opponent,
+        "won": sides["robot"].won / max(games, 1),
+        "won_games": sides["robot"].won, "lost_games": sides["opponent"].won,
+        "abandoned": games - finished,
+        "breaker_won": breaker_won / max(finished, 1),
+        "robot": sides["robot"].to_json(), "opponent_side": sides["opponent"].to_json(),
+        "seconds": time.perf_counter() - t0,
+    }  # fmt: skip

@@ -23,6 +23,10 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of racks, breaks and noise")
     p.add_argument("--no-baseline", action="store_true", help="play the planner only")
     p.add_argument("--verbose", action="store_true", help="print every shot on stderr")
+    p.add_argument("--games", type=int, default=0, metavar="N",
+                   help="play N whole games against --opponent instead of practice racks")
+    p.add_argument("--opponent", choices=("baseline", "self"), default="baseline",
+                   help="the robot's opponent in --games: the straight-in baseline or itself")
     p.add_argument("--model-error", type=float, default=0.0, metavar="SIGMA",
                    help="play each rack on a table whose frictions and restitutions differ "
                    "from the model by this relative sigma (e.g. 0.1)")
@@ -37,6 +41,8 @@ def run(args) -> int:
         raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
 
     params = load_params(args)
+    if args.games:
+        return _run_games(args, params)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None
     if not 0 <= args.model_error < 0.5:
@@ -111,3 +117,54 @@ def _log(player, out, verdict, game, intent) -> None:
         f"group {game.group}",
         file=sys.stderr,
     )
+
+
+TARGET_WON_VS_BASELINE = 0.9
+
+
+def _run_games(args, params) -> int:
+    """``--games N --opponent baseline|self``: whole games through ``physics.match``."""
+    from physics import selfplay
+
+    if args.games < 1:
+        raise BadInput(f"--games must be at least 1, not {args.games}", hint="e.g. --games 10")
+    if not 0 <= args.model_error < 0.5:
+        raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
+                       hint="a relative sigma, e.g. 0.1")  # fmt: skip
+    log = _log_game if args.verbose else None
+    figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,
+                                 args.model_error)  # fmt: skip
+    if args.opponent == "baseline":
+        met = figures["won"] >= TARGET_WON_VS_BASELINE
+        figures["target"] = (f"target won >= {TARGET_WON_VS_BASELINE:.0%} against the baseline: "
+                             f"{figures['won']:.0%} {'met' if met else 'NOT met'}")
+    if args.json:
+        print(json.dumps(figures))
+        return 0
+    r, o = figures["robot"], figures["opponent_side"]
+    print(f"selfplay: {args.games} games against {args.opponent}, seed {args.seed}; the break "
+          f"alternates")
+    print(f"games won by the robot: {figures['won_games']} of {args.games} "
+          f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
+          f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
+    rows = [("shots", "shots", "{:d}"), ("visits", "visits", "{:d}"),
+            ("balls per visit", "balls_per_visit", "{:.2f}"), ("fouls", "fouls", "{:d}"),
+            ("fouls per shot", "fouls_per_shot", "{:.1%}"), ("scratches", "scratches", "{:d}"),
+            ("visits with ball in hand", "ball_in_hand", "{:d}"),
+            ("  first shot potted", "ball_in_hand_pot_rate", "{:.0%}"),
+            ("tables with no shot", "no_shot", "{:d}"), ("games won", "won", "{:d}"),
+            ("games won breaking", "won_breaking", "{:d}")]  # fmt: skip
+    print(f"{'':28}{'robot':>12}{'opponent':>12}")
+    for label, key, fmt in rows:
+        print(f"{label:28}{fmt.format(r[key]):>12}{fmt.format(o[key]):>12}")
+    print(f"wall time, s: {figures['seconds']:.0f}")
+    if "target" in figures:
+        print(figures["target"])
+    return 0
+
+
+def _log_game(shooter, out, turn, match) -> None:
+    print(f"game {match.game} {shooter}: pots {turn['pocketed']}, {turn['reason']}, "
+          f"turn to {match.turn}, ball in hand {match.ball_in_hand}, robot's group "
+          f"{match.group}" + (f", result {match.result}" if match.result else ""),
+          file=sys.stderr)

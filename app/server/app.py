@@ -17,7 +17,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.server.routes import camera, events, pages, plan, robot, status
+from app.server.routes import camera, events, game, pages, plan, robot, status
 from app.server.services import Services
 from app.server.settings import Settings
 from physics.errors import BadInput
@@ -38,6 +38,8 @@ STATUS_OF_CODE = {
     "busy": 409,
     "no_robot": 409,
     "not_found": 404,
+    "not_robot_turn": 409,
+    "game_over": 409,
 }
 
 
@@ -60,7 +62,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         description="Control server of an autonomous 8-ball pool robot (DESIGN.md HTTP API).",
         lifespan=lifespan,
     )
-    for module in (pages, camera, plan, status, events, robot):
+    for module in (pages, camera, plan, status, events, robot, game):
         app.include_router(module.router)
     pages.mount_static(app)
 

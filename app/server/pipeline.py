@@ -44,6 +44,8 @@ NO_SHOT_HINT = (
     "request, rearrange or check the table state, then press take-shot again"
 )
 
+PLACE_HINT = ("put the cue ball on the spot drawn on the dashboard, then press take shot: the "
+              "photo confirms the placement (or the plan is remade from where the ball lies)")
 INTERNAL_HINT = "this is a bug in poolbot; the traceback is in the server log"
 
 # (x, y, angle, power, on_sent(attempt)) → attempts until receipted
@@ -68,6 +70,7 @@ class Pipeline:
         self.planner = planner
         self.send_shot = send_shot
         self.game = game  # → (group, game record) for the next plan
+        self.game_keeper = None  # app.server.game.GameKeeper: the robot's turns of a game
         self._jobs: queue.Queue = queue.Queue()
         self._busy = threading.Lock()  # held from a request's arrival to its end
         self._thread: threading.Thread | None = None
@@ -147,6 +150,14 @@ class Pipeline:
         default_group, record = self.game()
         group = group or default_group
         plan = self.planner.plan(balls, group, record)
+        self.store.save_json(item, "plan", plan)
+        self.last_plan = plan
+        self.hub.publish("plan", run=item, plan=plan)
+        return plan
+
+    def plan_turn(self, balls: np.ndarray, item: str) -> dict:
+        """The robot's turn of a game (``app.server.game``): plan, store, show."""
+        plan = self.game_keeper.plan_turn(balls, item, self.planner)
         self.store.save_json(item, "plan", plan)
         self.last_plan = plan
         self.hub.publish("plan", run=item, plan=plan)
@@ -240,9 +251,18 @@ class Pipeline:
         tl.begin("plan")
         self._publish_timeline()
         try:
-            plan = self.plan_state(balls, item)
+            if self.game_keeper is not None and tl.source == "mcu":
+                plan = self.plan_turn(balls, item)
+            else:
+                plan = self.plan_state(balls, item)
         except BadInput as exc:
             self._fail(tl, "plan", exc.to_json())
+            return None
+        if plan.get("awaiting_place"):
+            tl.finish("plan")
+            self._fail(tl, "plan", {"error": "place_cue_ball", "detail": "ball in hand: place "
+                                    f"the cue ball at {plan['place']} (drawn on the table)",
+                                    "hint": PLACE_HINT}, outcome="place")  # fmt: skip
             return None
         shot = plan.get("shot")
         if shot is None:

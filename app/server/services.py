@@ -39,6 +39,11 @@ class Services:
             else self.params  # fmt: skip
         self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
+        from app.server.game import GameKeeper
+
+        self.game = GameKeeper(self.store, self.hub, self.params)  # the game against a person
+        self.pipeline.game_keeper = self.game
+        self.pipeline.game = self.game.planning  # a real board too: the match's group
         self._warm_thread: threading.Thread | None = None
 
     @classmethod
@@ -62,7 +67,6 @@ class Services:
             url = self.robot.port_url
             if self.settings.camera == "virtual":
                 self.camera.source = self.robot.photo
-            self.pipeline.game = self.robot.game
         self.bridge = MicroBridge(url, self.hub, self.params, on_request=self.pipeline.shot_request)
         self.pipeline.send_shot = self.bridge.send_shot
         self.pipeline.start()
@@ -121,6 +125,7 @@ class Services:
                 "camera": self.camera.status(),
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
+            "match": self.game.to_json(),
             "last_plan": p.last_plan,
             "last_detection": p.last_detection,
             "photo": f"/api/photo/{p.last_photo}" if p.last_photo else None,

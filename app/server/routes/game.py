@@ -1,0 +1,109 @@
+"""``/api/game``: the game against a person (``app.server.game.GameKeeper``).
+
+- ``GET /api/game``: turn, groups, ball in hand (and its spot), called pocket, result, score
+- ``GET /api/game/history``: every turn of this game: photo, table state, plan, outcome
+- ``POST /api/game/new`` ``{"breaker": "robot"|"opponent"}``: a new game, the score kept
+- ``POST /api/game/group`` ``{"group": "solids"|"stripes"|"open"}``: the robot's group
+- ``POST /api/game/turn`` ``{"player": "robot"|"opponent"}``: whose turn it is
+- ``POST /api/game/ball-in-hand`` ``{"player": "robot", "kitchen": false}``: "I fouled"
+- ``POST /api/game/end`` ``{"result": "won"|"lost"}`` (the robot's): the game ends
+- ``POST /api/game/take-shot`` ``{"confirm": false}``: press take shot; off the robot's turn
+  only with ``confirm`` (else 409 ``not_robot_turn``)
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter
+from pydantic import BaseModel
+
+from app.server.deps import Authorized, ServicesDep
+from physics.errors import BadInput
+
+router = APIRouter(prefix="/api/game", tags=["game"])
+
+Player = Literal["robot", "opponent"]
+
+
+class NewGame(BaseModel):
+    breaker: Player = "robot"
+
+
+class SetGroup(BaseModel):
+    group: str
+
+
+class SetTurn(BaseModel):
+    player: Player
+
+
+class BallInHand(BaseModel):
+    player: Player = "robot"
+    kitchen: bool = False
+
+
+class EndGame(BaseModel):
+    result: Literal["won", "lost"]
+
+
+class TakeShot(BaseModel):
+    confirm: bool = False
+
+
+@router.get("")
+def game(services: ServicesDep) -> dict:
+    """The game's state (``physics.match.Match.to_json`` plus ``place``, ``called_pocket``)."""
+    return services.game.to_json()
+
+
+@router.get("/history")
+def history(services: ServicesDep) -> dict:
+    """``{"game", "turns": [{"photo", "state", "plan", "inferred", "outcome", ...}], "events"}``."""
+    return services.game.history_json()
+
+
+@router.post("/new", dependencies=[Authorized])
+def new_game(body: NewGame, services: ServicesDep) -> dict:
+    return services.game.control("new", breaker=body.breaker)
+
+
+@router.post("/group", dependencies=[Authorized])
+def set_group(body: SetGroup, services: ServicesDep) -> dict:
+    return services.game.control("group", group=body.group)
+
+
+@router.post("/turn", dependencies=[Authorized])
+def set_turn(body: SetTurn, services: ServicesDep) -> dict:
+    return services.game.control("turn", player=body.player)
+
+
+@router.post("/ball-in-hand", dependencies=[Authorized])
+def ball_in_hand(body: BallInHand, services: ServicesDep) -> dict:
+    """The person fouled: ``player`` (the robot) has ball in hand; its next plan places it."""
+    return services.game.control("ball_in_hand", player=body.player, kitchen=body.kitchen)
+
+
+@router.post("/end", dependencies=[Authorized])
+def end(body: EndGame, services: ServicesDep) -> dict:
+    return services.game.control("end", result=body.result)
+
+
+@router.post("/take-shot", dependencies=[Authorized])
+def take_shot(body: TakeShot, services: ServicesDep) -> dict:
+    """Press take shot (the virtual robot's button). Off the robot's turn the press needs
+    ``confirm``: it then becomes the robot's turn. A real board's button is on the machine."""
+    keeper = services.game
+    if keeper.match.over:
+        raise BadInput(f"the game is over: the robot {keeper.match.result}",
+                       hint="start a new game", code="game_over")
+    if keeper.match.turn != "robot":
+        if not body.confirm:
+            raise BadInput(f"it is the {keeper.match.turn}'s turn, not the robot's",
+                           hint="confirm to let the robot shoot anyway", code="not_robot_turn")
+        keeper.control("turn", player="robot")
+    if services.robot is None:
+        raise BadInput("there is no virtual robot: the server drives a real board",
+                       hint="press take shot on the machine itself", code="no_robot")
+    services.robot.press("shot")
+    return {"pressed": "shot", "game": keeper.to_json()}
