@@ -9,6 +9,7 @@ import json
 import numpy as np
 import pytest
 
+from physics.errors import BadInput
 from tests.app.test_api import assert_error
 from tests.app.test_pipeline import final_timeline, sparse_table
 
@@ -98,9 +99,9 @@ def test_observed_eight_ends_the_game(keeper):
     k.match.expected = {"predicted": {"pocketed": [[8, 3]]}}
     after = balls.copy()
     after[8] = np.nan
-    with pytest.raises(Exception) as err:
+    with pytest.raises(BadInput) as err:
         k.plan_turn(after, "0002-mcu", planner)
-    assert getattr(err.value, "code", None) == "game_over"
+    assert err.value.code == "game_over"
     assert k.match.result == "won" and k.to_json()["score"]["robot"] == 1
 
 
