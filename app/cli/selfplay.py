@@ -2,7 +2,12 @@
 the same breaks, by the straight-in baseline; prints both side by side, and whether the planner
 meets its targets: pots most attempts, rarely scratches, and runs twice the baseline's balls per
 visit (a planner that does not clearly beat aiming straight at the nearest pocket is not worth
-its compute)."""
+its compute).
+
+``poolbot selfplay --games N --opponent baseline|self``: whole games of 8-ball through
+``physics.match`` (breaks alternating, fouls, ball in hand, the eight), the planner in game mode
+against the baseline or itself; prints the win rate, balls per visit, fouls, ball in hand and the
+breaking side's win rate, and whether the robot wins 90 % against the baseline."""
 
 from __future__ import annotations
 
@@ -164,7 +169,7 @@ def _run_games(args, params) -> int:
 
 
 def _log_game(shooter, out, turn, match) -> None:
-    print(f"game {match.game} {shooter}: pots {turn['pocketed']}, {turn['reason']}, "
+    print(f"{shooter}: pots {turn['pocketed']}, {turn['reason']}, "
           f"turn to {match.turn}, ball in hand {match.ball_in_hand}, robot's group "
           f"{match.group}" + (f", result {match.result}" if match.result else ""),
           file=sys.stderr)

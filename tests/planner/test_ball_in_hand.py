@@ -83,3 +83,10 @@ def test_whole_games_against_the_baseline(params):
     assert figures["robot"]["shots"] > 0 and figures["opponent_side"]["broke"] == 0
     with pytest.raises(BadInput, match="unknown opponent"):
         selfplay.run_games(1, 0, params, "nobody")
+
+
+def test_selfplay_games_refuses_a_negative_count(capsys):
+    from app.cli import main
+
+    assert main(["selfplay", "--games", "-1"]) == 2
+    assert "--games" in capsys.readouterr().err
