@@ -36,6 +36,8 @@ function buildCard() {
   };
   add("game-take-shot", "take shot (game)", () => takeShot(), "primary");
   add("game-fouled", "I fouled: ball in hand", () => control("ball-in-hand", { player: "robot" }));
+  add("game-break-scratch", "I scratched on the break", () =>
+    control("ball-in-hand", { player: "robot", kitchen: true }));
   add("game-turn-robot", "robot's turn", () => control("turn", { player: "robot" }));
   add("game-turn-opponent", "my turn", () => control("turn", { player: "opponent" }));
   add("game-new-robot", "new game: robot breaks", () => control("new", { breaker: "robot" }));
