@@ -173,16 +173,17 @@ class Match:
         turn = {"shooter": shooter, "pocketed": pocketed, "scratch": scratch,
                 "placed": self.ball_in_hand == shooter}
         self.ball_in_hand, self.kitchen = None, False
+        v = game_rules.judge(outcome.batch(), present, shooter_group, params)
         if not self.broken:  # the break: only a scratch fouls, the table stays open
             self.broken = True
             foul = scratch
             success = not foul and any(b != game_rules.FINAL_BALL for b in pocketed)
+            final = game_rules.FINAL_BALL
             turn.update(kind="break", foul=foul, success=success,
-                        reason=game_rules.REASONS[4] if scratch else "legal",
-                        respot=[game_rules.FINAL_BALL] if game_rules.FINAL_BALL in pocketed else [])
+                        reason=game_rules.REASONS[int(v.reason[0])] if scratch else "legal",
+                        respot=[final] if final in pocketed else [])
             self._after(shooter, foul, success, KITCHEN_AFTER_BREAK_SCRATCH, turn)
             return turn
-        v = game_rules.judge(outcome.batch(), present, shooter_group, params)
         foul, success = bool(v.foul[0]), bool(v.success[0])
         turn.update(kind="shot", foul=foul, success=success,
                     reason=game_rules.REASONS[int(v.reason[0])],
