@@ -118,3 +118,84 @@ def test_take_shot_with_ball_in_hand_shows_the_spot(recorder, client_factory):
     plan = recorder.wait_for("plan", 5)["plan"]
     assert plan["awaiting_place"] and len(plan["place"]) == 2
     assert client.get("/api/game").json()["place"] == plan["place"]
+
+
+GAME_TURNS = 60  # robot turns before the scripted game is abandoned (a failure)
+
+
+def test_scripted_person_plays_a_whole_game_against_the_keeper(keeper, test_params):
+    """A whole game: the robot's turns through the keeper (photos = the true table), the
+    person's shots (the straight-in baseline) simulated between them, one foul of the person
+    ("I fouled": ball in hand), until the keeper sees the eight go down. A referee match with
+    full knowledge of every shot runs beside it; the keeper's groups and result must agree."""
+    import physics
+    from physics import layouts, noise, selfplay
+    from physics.match import Match, Outcome
+
+    k, planner = keeper
+    params = test_params
+    rng = np.random.default_rng(5)
+    referee = Match(breaker="robot")
+    balls = layouts.rack(params, rng)
+    brk = physics.simulate(balls, np.array([0.0]), np.array([params.power_speed(3)]), params)
+    referee.shot("robot", balls, Outcome.of(brk), params)
+    balls = layouts.respot_cue(layouts.respot(brk.final[0].copy(), 8, layouts.foot_spot(params),
+                                              params), params)  # fmt: skip
+    k.match.broken = True
+    k.match.turn = referee.turn
+    fouled = False
+    item = 0
+
+    def play(angle, power, shooter):
+        nonlocal balls
+        a, v = noise.executed(angle, params.power_speed(power), params.noise, rng)
+        out = physics.simulate(balls, np.atleast_1d(a), np.atleast_1d(v), params)
+        referee.shot(shooter, balls, Outcome.of(out), params)
+        balls = out.final[0].copy()
+        if shooter == "robot" and np.isnan(balls[0, 0]):  # the person takes ball in hand
+            balls = layouts.respot_cue(balls, params)
+
+    for _ in range(GAME_TURNS):
+        if referee.over:
+            break
+        if referee.turn == "opponent":
+            if not fouled and referee.group != "open":  # one foul: the person scratches
+                fouled = True
+                balls[0] = np.nan
+                referee.ball_in_hand_to("robot")
+                k.control("ball_in_hand", player="robot")
+                balls = layouts.respot_cue(balls, params)  # the cue ball comes back to hand
+                continue
+            shot = selfplay.baseline_shot(balls, referee.group_of("opponent"), params)
+            if shot is None:
+                referee.ball_in_hand_to("robot")
+                k.control("ball_in_hand", player="robot")
+                continue
+            play(shot[0], shot[1], "opponent")
+            continue
+        item += 1
+        try:
+            plan = k.plan_turn(balls, f"{item:04d}-mcu", planner)
+        except BadInput as exc:
+            assert exc.code == "game_over"
+            break
+        if plan.get("awaiting_place"):
+            balls[0] = np.nan
+            balls[0] = plan["place"]
+            item += 1
+            plan = k.plan_turn(balls, f"{item:04d}-mcu", planner)
+            assert plan["placement_check"]["confirmed"]
+        if plan["shot"] is None:
+            referee.ball_in_hand_to("opponent")
+            continue
+        play(plan["shot"]["angle"], plan["shot"]["power"], "robot")
+    assert referee.over, "the game did not end"
+    if not k.match.over:  # the robot's last shot ended it: the next photo shows it
+        with pytest.raises(BadInput):
+            k.plan_turn(balls, "9999-mcu", planner)
+    assert fouled
+    assert k.match.result == referee.result, (k.match.reason, referee.reason)
+    assert k.match.group == referee.group
+    history = k.history_json()
+    assert any(t.get("placement", {}).get("confirmed") for t in history["turns"])
+    assert k.match.score[{"won": "robot", "lost": "opponent"}[referee.result]] == 1
