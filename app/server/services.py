@@ -4,7 +4,8 @@
 planner stages, the pipeline, and the µC link: with ``settings.serial`` a real board through
 :class:`app.robot.bridge.MicroBridge`; without it the virtual robot (firmware on its simulated
 machine behind a pseudo-terminal), whose synthetic camera is the camera unless
-``camera == "phone"``.
+``camera == "phone"``. The game against a person (``app.server.game.GameKeeper``) is the
+pipeline's for every robot turn, with a real board and the virtual robot alike.
 The planner warm-up runs on its own thread so the server answers at once; the pipeline's first
 plan simply waits for the planner lock.
 """
@@ -16,6 +17,7 @@ import threading
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
 from app.server.events import EventHub
+from app.server.game import GameKeeper
 from app.server.pipeline import Pipeline
 from app.server.settings import Settings
 from app.server.stages import PlannerStage, VisionStage
@@ -39,8 +41,6 @@ class Services:
             else self.params  # fmt: skip
         self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
-        from app.server.game import GameKeeper
-
         self.game = GameKeeper(self.store, self.hub, self.params)  # the game against a person
         self.pipeline.game_keeper = self.game
         self.pipeline.game = self.game.planning  # a real board too: the match's group
