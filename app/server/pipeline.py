@@ -56,6 +56,8 @@ NO_SHOT_HINT = (
     "request, rearrange or check the table state, then press take-shot again"
 )
 
+PLACE_HINT = ("put the cue ball on the spot drawn on the dashboard, then press take shot: the "
+              "photo confirms the placement (or the plan is remade from where the ball lies)")
 INTERNAL_HINT = "this is a bug in poolbot; the traceback is in the server log"
 REQUEST_LIMIT = 300.0  # s a request may stay in hand before the watchdog ends it
 NOT_STORED = "not stored: {detail}"
@@ -94,6 +96,7 @@ class Pipeline:
         self.send_shot = send_shot
         self.game = game  # → (group, game record) for the next plan
         self.request_limit = request_limit
+        self.game_keeper = None  # app.server.game.GameKeeper: the robot's turns of a game
         self._jobs: queue.Queue = queue.Queue()
         self._hand_lock = threading.Lock()
         self._hand: Request | None = None  # from a request's arrival to its end
@@ -246,6 +249,14 @@ class Pipeline:
         self.hub.publish("plan", run=item, plan=plan)
         return plan
 
+    def plan_turn(self, balls: np.ndarray, item: str) -> dict:
+        """The robot's turn of a game (``app.server.game``): plan, store, show."""
+        plan = self.game_keeper.plan_turn(balls, item, self.planner)
+        self.store.save_json(item, "plan", plan)
+        self.last_plan = plan
+        self.hub.publish("plan", run=item, plan=plan)
+        return plan
+
     # -- the worker ---------------------------------------------------------------------------
     def _work(self) -> None:
         while True:
@@ -350,9 +361,18 @@ class Pipeline:
         tl.begin("plan")
         self._publish_timeline()
         try:
-            plan = self.plan_state(balls, item)
+            if self.game_keeper is not None and tl.source == "mcu":
+                plan = self.plan_turn(balls, item)
+            else:
+                plan = self.plan_state(balls, item)
         except BadInput as exc:
             self._fail(tl, "plan", exc.to_json())
+            return None
+        if plan.get("awaiting_place"):
+            tl.finish("plan")
+            self._fail(tl, "plan", {"error": "place_cue_ball", "detail": "ball in hand: place "
+                                    f"the cue ball at {plan['place']} (drawn on the table)",
+                                    "hint": PLACE_HINT}, outcome="place")  # fmt: skip
             return None
         shot = plan.get("shot")
         if shot is None:

@@ -4,7 +4,8 @@
 planner stages, the pipeline, and the µC link: with ``settings.serial`` a real board through
 :class:`app.robot.bridge.MicroBridge`; without it the virtual robot (firmware on its simulated
 machine behind a pseudo-terminal), whose synthetic camera is the camera unless
-``camera == "phone"``.
+``camera == "phone"``. The game against a person (``app.server.game.GameKeeper``) is the
+pipeline's for every robot turn, with a real board and the virtual robot alike.
 The planner warm-up runs on its own thread so the server answers at once; the pipeline's first
 plan simply waits for the planner lock.
 """
@@ -18,6 +19,7 @@ from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
 from app.server.admission import Admission
 from app.server.events import EventHub
+from app.server.game import GameKeeper
 from app.server.pipeline import Pipeline
 from app.server.security import scrub
 from app.server.settings import Settings
@@ -51,6 +53,9 @@ class Services:
             else self.params  # fmt: skip
         self.planner = PlannerStage(plans)
         self.pipeline = Pipeline(self.hub, self.store, self.camera, self.vision, self.planner)
+        self.game = GameKeeper(self.store, self.hub, self.params)  # the game against a person
+        self.pipeline.game_keeper = self.game
+        self.pipeline.game = self.game.planning  # a real board too: the match's group
         self._warm_thread: threading.Thread | None = None
         self.watchdog = Watchdog(self.pipeline, self.store)
 
@@ -77,7 +82,6 @@ class Services:
             url = self.robot.port_url
             if self.settings.camera == "virtual":
                 self.camera.source = self.robot.photo
-            self.pipeline.game = self.robot.game
         self.bridge = MicroBridge(url, self.hub, self.params, on_request=self.pipeline.shot_request)
         self.pipeline.send_shot = self.bridge.send_shot
         self.pipeline.start()
@@ -152,6 +156,7 @@ class Services:
                 "camera": self.camera.status(),
             },
             "game": self.robot.game_json() if self.robot else {"group": "open"},
+            "match": self.game.to_json(),
             "last_plan": p.last_plan,
             "last_plan_run": p.last_plan_run,
             "last_detection": p.last_detection,
