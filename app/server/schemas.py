@@ -162,6 +162,22 @@ class Status(Model):
     table: Table = Field(description="the table geometry the dashboard draws (physics.geometry)")
 
 
+class Game(Model):
+    """The game against a person (``physics.match.Match``): whose turn, groups, ball in hand."""
+
+    turn: str | None = Field(None, description="robot or opponent")
+    over: bool | None = Field(None, description="the game has ended")
+    result: str | None = Field(None, description="won or lost (the robot's), once over")
+    place: list[float] | None = Field(None, description="[x, y] m: where to put the cue ball")
+    called_pocket: int | None = Field(None, description="pocket 0-5 called for the eight")
+
+
+class GameHistory(Model):
+    """Every turn of this game: photo, table state, plan, what was inferred, outcome."""
+
+    turns: list[dict[str, Any]] = Field(default_factory=list)
+
+
 class Event(Model):
     """One server-sent event (``data:`` line of ``GET /api/events``)."""
 

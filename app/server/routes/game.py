@@ -19,6 +19,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel
 
 from app.server.deps import Authorized, ServicesDep
+from app.server.schemas import Game, GameHistory, responses
 from physics.errors import BadInput
 
 router = APIRouter(prefix="/api/game", tags=["game"])
@@ -51,45 +52,52 @@ class TakeShot(BaseModel):
     confirm: bool = False
 
 
-@router.get("")
+@router.get("", response_model=None, responses=responses(Game, "the game", 422))
 def game(services: ServicesDep) -> dict:
     """The game's state (``physics.match.Match.to_json`` plus ``place``, ``called_pocket``)."""
     return services.game.to_json()
 
 
-@router.get("/history")
+@router.get("/history", response_model=None,
+            responses=responses(GameHistory, "the turns of this game", 422))
 def history(services: ServicesDep) -> dict:
     """``{"game", "turns": [{"photo", "state", "plan", "inferred", "outcome", ...}], "events"}``."""
     return services.game.history_json()
 
 
-@router.post("/new", dependencies=[Authorized])
+@router.post("/new", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def new_game(body: NewGame, services: ServicesDep) -> dict:
     return services.game.control("new", breaker=body.breaker)
 
 
-@router.post("/group", dependencies=[Authorized])
+@router.post("/group", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def set_group(body: SetGroup, services: ServicesDep) -> dict:
     return services.game.control("group", group=body.group)
 
 
-@router.post("/turn", dependencies=[Authorized])
+@router.post("/turn", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def set_turn(body: SetTurn, services: ServicesDep) -> dict:
     return services.game.control("turn", player=body.player)
 
 
-@router.post("/ball-in-hand", dependencies=[Authorized])
+@router.post("/ball-in-hand", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def ball_in_hand(body: BallInHand, services: ServicesDep) -> dict:
     """The person fouled: ``player`` (the robot) has ball in hand; its next plan places it."""
     return services.game.control("ball_in_hand", player=body.player, kitchen=body.kitchen)
 
 
-@router.post("/end", dependencies=[Authorized])
+@router.post("/end", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def end(body: EndGame, services: ServicesDep) -> dict:
     return services.game.control("end", result=body.result)
 
 
-@router.post("/take-shot", dependencies=[Authorized])
+@router.post("/take-shot", dependencies=[Authorized], response_model=None,
+             responses=responses(Game, "the game after it", 400, 401, 409, 422))
 def take_shot(body: TakeShot, services: ServicesDep) -> dict:
     """Press take shot (the virtual robot's button). Off the robot's turn the press needs
     ``confirm``: it then becomes the robot's turn. A real board's button is on the machine."""
