@@ -65,13 +65,14 @@ def main(args) -> int:
 
     from app.server.app import create_app
     from app.server.services import Services
-    from app.server.settings import load_params, make_settings
+    from app.server.settings import make_settings
     from app.server.storage import FaultyDisk
+    from physics.params import Params
 
     if args.plans < 1 or args.cancels < 1 or args.uploads < 1:
         raise BadInput("--plans, --cancels and --uploads need at least 1",
                        hint="poolbot bench load --plans 100 --cancels 50 --uploads 8")
-    params = load_params(args.params)
+    params = Params.from_args(args)
     figures: dict = {}
     with tempfile.TemporaryDirectory(prefix="poolbot-bench-load-") as data:
         disk = FaultyDisk()
@@ -340,5 +341,4 @@ def _print(f: dict) -> None:
           + f" (target ≤ {RECOVER_TARGET_S:.0f} s), busy after: {d['busy_after']}")
     for kind, v in n.items():
         print(f"board noise ({kind}, {v['bytes_sent']} bytes): {v['events_per_s']:.0f} "
-              f"events/s, event log {v['log_bytes_per_s'] / 1e3:.1f} kB/s (bridge of this "
-              "branch, unmodified)")
+              f"events/s, event log {v['log_bytes_per_s'] / 1e3:.1f} kB/s")
