@@ -74,6 +74,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from physics.errors import BadInput
+from physics.jsonable import plain
 from physics.params import Params
 from physics.records import ShotRecord, read_records
 
@@ -990,7 +991,7 @@ def main(args) -> int:
     if args.json:
         out = result.to_json()
         out.update({"bad_lines": problems, "left_out": left})
-        json.dump(_finite(out), sys.stdout, allow_nan=False)
+        json.dump(plain(out), sys.stdout, allow_nan=False)
         print()
     else:
         print(report(result))
@@ -1000,19 +1001,6 @@ def main(args) -> int:
         Params.load(args.output)  # what we wrote must load
         say(f"wrote {args.output}")
     return 0
-
-
-def _finite(x):
-    """``x`` with every NaN or infinite float as None (JSON has neither)."""
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    if isinstance(x, float | np.floating):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer | np.bool_):
-        return x.item()
-    return x
 
 
 def report(result: FitResult) -> str:

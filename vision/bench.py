@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from physics.jsonable import plain
+
 TARGETS = {
     "median_mm": 2.0, "p95_mm": 5.0, "recall": 0.99, "precision": 0.99, "id_16": 0.98,
     "whole_state": 0.90, "seconds_per_photo": 0.5,
@@ -46,15 +48,19 @@ def register(parser) -> None:
     parser.add_argument("--labels", metavar="JSON", help="label file (default vision/data)")
 
 
-def default_frames() -> Path:
-    env = os.environ.get("POOLBOT_FRAMES")
-    if env:
-        return Path(env)
+def shared_data(folder: str, env: str) -> Path:
+    """``$env`` if set, else ``shared/data/<folder>`` beside the checkout (or a worktree's)."""
+    if os.environ.get(env):
+        return Path(os.environ[env])
     repo = Path(__file__).resolve().parent.parent
-    for up in (repo.parent, repo.parent.parent):  # ../shared beside the checkout (or a worktree's)
-        if (up / "shared" / "data" / "broadcast-frames").is_dir():
-            return up / "shared" / "data" / "broadcast-frames"
-    return repo.parent / "shared" / "data" / "broadcast-frames"
+    for up in (repo.parent, repo.parent.parent):
+        if (up / "shared" / "data" / folder).is_dir():
+            return up / "shared" / "data" / folder
+    return repo.parent / "shared" / "data" / folder
+
+
+def default_frames() -> Path:
+    return shared_data("broadcast-frames", "POOLBOT_FRAMES")
 
 
 def kind(n: int) -> str:
@@ -201,20 +207,7 @@ def _real(args, params) -> int:
                        hint="give --real-photos DIR or set $POOLBOT_REAL_PHOTOS")
     out = bench_real.run(params, folder, args.labels)
     if args.json:
-        print(json.dumps(_finite(out)))
+        print(json.dumps(plain(out)))
     else:
         bench_real.print_report(out)
     return 0
-
-
-def _finite(value):
-    """The figures as strict JSON: numpy numbers as floats, a share of nothing (NaN) as null."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not np.isfinite(value):
-        return None
-    return value

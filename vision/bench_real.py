@@ -24,7 +24,6 @@ are those of the pipeline itself.
 
 from __future__ import annotations
 
-import os
 import time
 import traceback
 from pathlib import Path
@@ -38,14 +37,9 @@ TARGETS = {"table_found": 1.0, "recall": 0.97, "precision": 0.98, "cue": 0.95, "
 
 
 def default_photos() -> Path:
-    env = os.environ.get("POOLBOT_REAL_PHOTOS")
-    if env:
-        return Path(env)
-    repo = Path(__file__).resolve().parent.parent
-    for up in (repo.parent, repo.parent.parent):  # ../shared beside the checkout (or a worktree's)
-        if (up / "shared" / "data" / "real-photos").is_dir():
-            return up / "shared" / "data" / "real-photos"
-    return repo.parent / "shared" / "data" / "real-photos"
+    from vision.bench import shared_data
+
+    return shared_data("real-photos", "POOLBOT_REAL_PHOTOS")
 
 
 def score_photo(label, image, params) -> dict:

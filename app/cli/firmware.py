@@ -19,6 +19,7 @@ import threading
 
 from app.cli import add_common, load_params
 from physics.errors import BadInput
+from physics.jsonable import plain
 
 BUTTONS = ("move", "cancel", "shot", "stop")
 
@@ -39,23 +40,13 @@ def register(sub) -> None:
     p.set_defaults(func=main)
 
 
-def _clean(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    return value
-
-
 class _Printer:
     def __init__(self, out):
         self.out = out
         self.lock = threading.Lock()
 
     def __call__(self, kind: str, data: dict) -> None:
-        line = json.dumps({"event": kind, **_clean(data)})
+        line = json.dumps({"event": kind, **plain(data)})
         with self.lock:
             self.out.write(line + "\n")
             self.out.flush()

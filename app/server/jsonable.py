@@ -1,40 +1,12 @@
-"""Plain-JSON conversion for everything the server sends or stores.
-
-Browsers' ``JSON.parse`` rejects ``NaN``; numpy values are not JSON. :func:`plain` turns numpy
-arrays and scalars into lists and numbers and every non-finite float into ``null``.
-"""
+"""The server's JSON responses: :func:`physics.jsonable.plain` applied to every answer."""
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
 from typing import Any
 
-import numpy as np
+from physics.jsonable import plain
 
-
-def plain(value: Any) -> Any:
-    """A copy of ``value`` made of dict/list/str/int/float/bool/None only."""
-    if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, float | np.floating):
-        f = float(value)
-        return f if math.isfinite(f) else None
-    if isinstance(value, Path):
-        return str(value)
-    if value is None or isinstance(value, str | int | bool):
-        return value
-    if hasattr(value, "to_json"):
-        return plain(value.to_json())
-    return str(value)
+__all__ = ["plain", "plain_response_class"]
 
 
 def plain_response_class():

@@ -12,6 +12,7 @@ from app.cli import main as cli_main
 from physics import calibrate
 from physics.bench_calibrate import simulated_records
 from physics.errors import BadInput
+from physics.jsonable import plain
 from physics.params import Params
 from physics.records import (
     ShotRecord,
@@ -135,7 +136,7 @@ def test_fit_recovers_the_power_speeds_and_writes_a_loadable_file(tmp_path):
         "cue_rest_mm_median"]
     text = calibrate.report(result)
     assert "physics.rolling_friction" in text and "first contact agrees" in text
-    figures = json.loads(json.dumps(calibrate._finite(result.to_json()), allow_nan=False))
+    figures = json.loads(json.dumps(plain(result.to_json()), allow_nan=False))
     assert figures["powers"][1]["value"] == pytest.approx(result.powers[1]["value"])
     path = tmp_path / "fitted.toml"
     path.write_text(result.to_toml())
