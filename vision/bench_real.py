@@ -206,7 +206,7 @@ def print_report(out: dict) -> None:
         (f"centre error median ({c['errors_counted']} balls)", f"{c['median_mm']:.1f} mm",
          "<= 5 mm", c["median_mm"] <= TARGETS["median_mm"]),
         ("centre error 95th percentile", f"{c['p95_mm']:.1f} mm", "", None),
-        ("time per photo (median, under load)", f"{c['seconds_per_photo']:.2f} s", "", None),
+        ("time per photo (median)", f"{c['seconds_per_photo']:.2f} s", "", None),
     ]
     for name, value, target, ok in lines:
         mark = "" if ok is None else ("  met" if ok else "  NOT met")
