@@ -21,7 +21,7 @@ import numpy as np
 from jax.sharding import Mesh
 from jax.sharding import PartitionSpec as P
 
-from physics import sim
+from physics import compiled, sim
 from physics.errors import BadInput
 from physics.params import Params
 
@@ -63,12 +63,13 @@ def _compiled_paths(max_events: int):
         )
         return outcome, paths
 
-    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0, None)))
+    return compiled.jit(jax.vmap(one, in_axes=(None, None, 0, 0, None)), "paths", max_events)
 
 
 @cache
 def _compiled_queue(lanes: int, max_events: int):
-    return jax.jit(partial(sim.run_queue, lanes=lanes, max_events=max_events))
+    return compiled.jit(partial(sim.run_queue, lanes=lanes, max_events=max_events), "queue",
+                        lanes, max_events)
 
 
 @cache
@@ -82,7 +83,7 @@ def _compiled_split(devices: int, lanes: int, max_events: int):
     mesh = Mesh(np.array(jax.devices()[:devices]), ("d",))
     split = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P("d"), P("d"), P("d")),
                           out_specs=P("d"), check_vma=False)  # fmt: skip
-    return jax.jit(split)
+    return compiled.jit(split, "split", devices, lanes, max_events)
 
 
 def split_devices() -> int:

@@ -38,8 +38,10 @@ function log(text, isError = false) {
 
 async function startVideo() {
   if (!navigator.mediaDevices || !navigator.mediaDevices.getUserMedia) {
-    $("video-state").textContent =
-      "no live camera on this page (it needs https or localhost): use “upload a photo”";
+    $("video-state").textContent = window.isSecureContext
+      ? "this browser gives the page no camera: use “upload a photo”"
+      : "no live camera over plain http: start the server with “poolbot serve --https” and " +
+        `open https://${location.host}/camera (or use “upload a photo”)`;
     return;
   }
   try {

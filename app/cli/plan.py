@@ -4,8 +4,9 @@ The input is read by :func:`app.table_input.read_file`: a photo (an image suffix
 start like a JPEG or PNG) goes through ``vision.detect``; a ``.json`` file holds
 ``[[x, y] or null × 16]`` or ``{"balls": [...], "group": ...}`` (its ``group`` is the robot's
 group unless ``--group`` is given); anything else is the 16-line table-state file. A cold first
-run says on stderr that it compiles the simulator; the compiled programs are kept in the
-persistent cache shared with ``poolbot serve``, so a later run starts warm.
+run says on stderr that it compiles the simulator; the compiled programs are kept on disk
+(``physics.compiled``, shared with ``poolbot serve``), so a later run loads them, starting as
+soon as the input is read.
 Exit status: 0 with a shot, 1 when no shot was found (the message and a hint on stderr;
 ``--json`` still prints the plan), 2 on bad input.
 """
@@ -37,14 +38,17 @@ def register(sub) -> None:
 def run(args) -> int:
     from app.cli.progress import announce_compiles
     from app.table_input import read_file
-    from physics.planner import plan
+    from physics import compiled
 
     params = load_params(args)
-    announce_compiles()
     balls, warnings = read_file(args.source, params)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     group = args.group or file_group(args.source) or "open"
+    compiled.prefetch()  # the input is good: load the simulator while the planner is imported
+    announce_compiles()
+    from physics.planner import plan
+
     result = plan(balls, group, params, paths=not args.no_paths)
     if args.json:
         print(json.dumps(result.to_json()))

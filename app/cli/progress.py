@@ -2,7 +2,9 @@
 10 s.
 
 JAX logs a persistent-cache miss (``jax._src.compiler``, DEBUG) just before it compiles a
-program and records the compile's duration when it is done (``jax.monitoring``). A program whose
+program, ``physics.compiled`` logs (DEBUG) before it traces one of the simulator's programs that
+it found neither in memory nor on disk, and JAX records each compile's duration when it is done
+(``jax.monitoring``). A program whose
 compile is still running ``ANNOUNCE_AFTER`` seconds after its miss gets the line, once per
 process: the small programs compiled on every run (a few ms each) stay silent, and a warm run —
 every big program loaded from the cache — prints nothing.
@@ -18,6 +20,7 @@ ANNOUNCE_AFTER = 2.0  # s a compile must run before the line is printed (a warm 
 # only tiny programs, a few tens of ms each; the simulator's first compile takes ~10 s)
 MESSAGE = "compiling the simulator (first run only, ~10 s)…"
 MISS = "PERSISTENT COMPILATION CACHE MISS"
+STARTS = {"jax._src.compiler": MISS, "physics.compiled": "compiling program"}  # logger: line
 COMPILED = "/jax/core/compile/backend_compile_duration"
 
 _lock = threading.Lock()
@@ -60,14 +63,15 @@ def _on_duration(event: str, duration: float, **_) -> None:
 
 
 class _MissFilter(logging.Filter):
-    """Sees the compiler's cache misses; lets through only what the logger showed before."""
+    """Sees the lines that start a compile; lets through only what the logger showed before."""
 
-    def __init__(self, shown_from: int):
+    def __init__(self, shown_from: int, start: str):
         super().__init__()
         self.shown_from = shown_from
+        self.start = start
 
     def filter(self, record: logging.LogRecord) -> bool:
-        if record.levelno < logging.INFO and str(record.msg).startswith(MISS):
+        if record.levelno < logging.INFO and record.getMessage().startswith(self.start):
             _on_miss()
         return record.levelno >= self.shown_from
 
@@ -82,10 +86,11 @@ def announce_compiles(stream=None) -> None:
     _installed = True
     import jax.monitoring
 
-    logger = logging.getLogger("jax._src.compiler")
-    shown_from = logger.getEffectiveLevel()
-    logger.addFilter(_MissFilter(shown_from))
-    logger.setLevel(logging.DEBUG)
+    for name, start in STARTS.items():
+        logger = logging.getLogger(name)
+        shown_from = logger.getEffectiveLevel()
+        logger.addFilter(_MissFilter(shown_from, start))
+        logger.setLevel(logging.DEBUG)
     jax.monitoring.register_event_duration_secs_listener(_on_duration)
 
 

@@ -7,6 +7,9 @@ photos come from the phone camera page (``/camera``) or any client posting image
 
 Listens on 127.0.0.1 unless ``--host`` says otherwise; then an access token is generated (or
 taken from ``--token`` / ``POOLBOT_TOKEN``) and printed, with the addresses to open on a phone.
+With ``--https`` it speaks TLS with its own certificate (``app.cli.tls``: made on first use, kept
+in the data folder, its fingerprint printed), or with ``--cert``/``--key``: a phone's browser gives
+the camera page its live camera only over https.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import socket
 import sys
 
 from app.cli import add_common, load_params
-from app.server.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT
+from app.server.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT, is_loopback
+from physics.errors import BadInput
 
 
 def register(sub) -> None:
@@ -38,6 +42,12 @@ def register(sub) -> None:
     p.add_argument("--time-scale", type=float, default=1.0, metavar="K",
                    help="run the virtual machine K times faster than real time")
     p.add_argument("--no-warm", action="store_true", help="do not warm up the planner at start")
+    p.add_argument("--https", action="store_true",
+                   help="speak https (a phone's browser gives the camera page its live camera "
+                   "only over https): a certificate is made on first use and kept in the data "
+                   "folder")
+    p.add_argument("--cert", metavar="PEM", help="with --https: your own certificate file")
+    p.add_argument("--key", metavar="PEM", help="with --https: the private key of --cert")
     add_common(p)
     p.set_defaults(func=main)
 
@@ -54,21 +64,44 @@ def main(args) -> int:
         warm_planner=not args.no_warm, seed=args.seed, robot_time_scale=args.time_scale,
     )
     check_port_free(settings.host, settings.port)
-    _announce(settings)
+    certificate = tls_certificate(args, settings)
+    _announce(settings, certificate)
     if settings.warm_planner:
         from app.cli.progress import announce_compiles
+        from physics import compiled
 
+        compiled.prefetch()  # the warm-up's programs load while the server starts
         announce_compiles()  # the warm-up's first compile says so on stderr
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level="warning", timeout_graceful_shutdown=2)
+    app = create_app(settings)
+    ssl = {}
+    if certificate:
+        ssl = {"ssl_certfile": str(certificate.cert), "ssl_keyfile": str(certificate.key)}
+        app.state.tls = {"fingerprint": certificate.fingerprint}  # shown on the dashboard
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="warning",
+                timeout_graceful_shutdown=2, **ssl)
     return 0
+
+
+def tls_certificate(args, settings):
+    """The certificate ``--https`` serves (``app.cli.tls.Certificate``), None without it."""
+    from app.cli import tls
+
+    if not args.https:
+        if args.cert or args.key:
+            raise BadInput("--cert and --key are for https",
+                           hint="add --https: poolbot serve --https --cert CERT.pem --key KEY.pem")
+        return None
+    if bool(args.cert) != bool(args.key):
+        raise BadInput("--cert and --key go together",
+                       hint="give both, or neither to let poolbot make its own certificate")
+    if args.cert:
+        return tls.own_certificate(args.cert, args.key)
+    return tls.server_certificate(settings.data_dir, _hosts(settings))
 
 
 def check_port_free(host: str, port: int) -> None:
     """:class:`BadInput` when ``host:port`` cannot be listened on (another server has it),
     checked before anything starts, so that the user sees the reason instead of uvicorn's."""
-    from physics.errors import BadInput
-
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     try:
         with socket.socket(family, socket.SOCK_STREAM) as s:
@@ -86,15 +119,32 @@ def check_port_free(host: str, port: int) -> None:
         ) from None
 
 
-def _announce(settings) -> None:
-    hosts = [settings.host]
+def _hosts(settings) -> list[str]:
+    """The addresses to open the server at."""
     if settings.host in ("0.0.0.0", "::"):
-        hosts = [_lan_address() or "localhost"]
+        return [_lan_address() or "localhost"]
+    return [settings.host]
+
+
+def _announce(settings, certificate=None) -> None:
     query = f"?token={settings.token}" if settings.token else ""
-    for host in hosts:
-        base = f"http://{host}:{settings.port}"
+    scheme = "https" if certificate else "http"
+    for host in _hosts(settings):
+        base = f"{scheme}://{host}:{settings.port}"
         print(f"poolbot: dashboard    {base}/{query}")
         print(f"poolbot: camera page  {base}/camera{query}")
+    if certificate:
+        made = "made now, " if certificate.made else ""
+        print(f"poolbot: certificate  {certificate.cert} ({made}SHA-256 fingerprint below)")
+        print(f"poolbot:              {certificate.fingerprint}")
+        print("poolbot: on the phone the browser warns that it does not know this certificate: "
+              "check that the fingerprint it shows is the one above (Chrome: tap the warning's "
+              "lock or 'Not secure', then certificate details; Safari: Show Details, "
+              "View Certificate), then go on (Chrome: Advanced, Proceed; Safari: visit this "
+              "website). The camera page then has the live camera.")
+    elif not is_loopback(settings.host):
+        print("poolbot: plain http: a phone's browser gives the camera page no live camera "
+              "(photos can still be uploaded); add --https for it")
     if settings.token:
         print(f"poolbot: access token {settings.token}  (uploads and robot buttons need it)")
     link = settings.serial or "virtual robot (firmware on a simulated machine, pseudo-terminal)"

@@ -153,3 +153,71 @@ def test_a_cold_run_says_it_compiles_and_a_second_process_is_warm(tmp_path):
     assert warm.returncode == 0, warm.stderr
     assert MESSAGE not in warm.stderr, warm.stderr
     assert warm.stdout == cold.stdout
+
+
+def test_the_servers_certificate_is_made_once_and_kept(tmp_path):
+    from app.cli import tls
+
+    first = tls.server_certificate(tmp_path, ["192.168.1.20"])
+    assert first.made and first.cert.is_file() and first.key.is_file()
+    assert first.key.stat().st_mode & 0o077 == 0, "the private key is readable by others"
+    assert len(first.fingerprint.split(":")) == 32  # SHA-256, as a browser shows it
+    again = tls.server_certificate(tmp_path, ["192.168.1.20"])
+    assert not again.made and again.fingerprint == first.fingerprint
+    moved = tls.server_certificate(tmp_path, ["192.168.1.21"])  # a new address: a new one
+    assert moved.made and moved.fingerprint != first.fingerprint
+
+
+def test_https_needs_both_cert_and_key_or_neither(tmp_path, capsys):
+    data = str(tmp_path / "d")
+    rc = main(["serve", "--https", "--cert", str(tmp_path / "c.pem"), "--no-warm", "--data", data])
+    assert rc == 2 and "go together" in capsys.readouterr().err
+    rc = main(["serve", "--cert", "c.pem", "--key", "k.pem", "--no-warm", "--data", data])
+    assert rc == 2 and "add --https" in capsys.readouterr().err
+
+
+def test_serve_https_answers_over_tls_with_the_printed_fingerprint(tmp_path):
+    import hashlib
+    import ssl
+    import time
+
+    import httpx
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    server = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--https", "--no-warm", "--port", str(port),
+         "--data", str(tmp_path / "data")],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=ROOT)  # fmt: skip
+    try:
+        lines = []
+        while not any("camera page" in line for line in lines):
+            line = server.stdout.readline()
+            assert line, "serve ended: " + "".join(lines)
+            lines.append(line)
+        while not lines[-1].startswith("poolbot: on the phone"):
+            lines.append(server.stdout.readline())
+        text = "".join(lines)
+        assert f"https://127.0.0.1:{port}/camera" in text
+        fingerprint = lines[-2].split()[-1]
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                answer = httpx.get(f"https://127.0.0.1:{port}/api/status", verify=False,
+                                   timeout=5)
+                break
+            except httpx.TransportError:
+                assert time.monotonic() < deadline, "no answer over https"
+                time.sleep(0.3)
+        assert answer.status_code == 200
+        assert answer.json()["tls"]["fingerprint"] == fingerprint
+        der = ssl.PEM_cert_to_DER_cert(ssl.get_server_certificate(("127.0.0.1", port)))
+        served = hashlib.sha256(der).hexdigest().upper()
+        assert fingerprint.replace(":", "") == served, "the printed fingerprint is not served"
+        with pytest.raises(httpx.TransportError):  # plain http is not answered
+            httpx.get(f"http://127.0.0.1:{port}/api/status", timeout=5)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)

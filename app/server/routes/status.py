@@ -3,7 +3,7 @@ of this run, e.g. the last one with its detections drawn)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse
 
 from app.server.deps import ServicesDep
@@ -18,9 +18,15 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 @router.get("/status", response_model=None,
             responses=responses(Status, "the snapshot the dashboard shows"))
-def status(services: ServicesDep) -> dict:
-    """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows."""
-    return services.status()
+def status(services: ServicesDep, request: Request) -> dict:
+    """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows;
+    over https also ``tls``, the server certificate's SHA-256 ``fingerprint`` (that a phone's
+    browser asks the user to accept)."""
+    out = services.status()
+    tls = getattr(request.app.state, "tls", None)  # set by ``poolbot serve --https``
+    if tls:
+        out = {**out, "tls": tls}
+    return out
 
 
 @router.get("/photo/{name}", response_model=None, response_class=FileResponse, responses={
