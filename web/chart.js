@@ -7,8 +7,12 @@
 
 const SVG = "http://www.w3.org/2000/svg";
 const WIDTH = 380, HEIGHT = 190;
-const LEFT = 34, RIGHT = 8, TOP = 16, BOTTOM = 34;
-export const SCORE_RANGE = [-3, 3]; // the fixed scale; scores beyond it sit on its edge
+const LEFT = 34, RIGHT = 8, TOP = 20, BOTTOM = 34; // the legend's row lies above TOP
+// The fixed scale: an aim as aimed scores −2.5 (a scratch) to +4 (four balls potted); the chosen
+// shot's expected score adds up to +2 for the position it leaves. Beyond it a score sits on its
+// edge, labelled "off scale" (a −10 for potting the eight early, a +10 winning on it).
+export const SCORE_RANGE = [-3, 4];
+const LABEL_GAP = 6; // px between the chosen dot and its label
 const POWER_CLASSES = ["power-1", "power-2", "power-3"];
 const POWER_NAMES = ["soft", "medium", "hard"];
 
@@ -93,7 +97,10 @@ class ScoreChart extends HTMLElement {
         const off = this.plan.score > hi || this.plan.score < lo;
         el("circle", { cx: x(deg), cy: y(this.plan.score), r: 4, class: "chosen-dot",
                        "data-off-scale": off ? "1" : "0" }, svg);
-        const t = el("text", { x: x(deg) + (deg > 270 ? -6 : 6), y: y(this.plan.score) - 6,
+        // Above the dot, or below it near the top, so that it never meets the legend.
+        const above = y(this.plan.score) - LABEL_GAP > TOP + 8;
+        const t = el("text", { x: x(deg) + (deg > 270 ? -LABEL_GAP : LABEL_GAP),
+                               y: y(this.plan.score) + (above ? -LABEL_GAP : LABEL_GAP + 8),
                                "text-anchor": deg > 270 ? "end" : "start",
                                class: "chosen-label" }, svg);
         t.textContent = `chosen ${this.plan.score.toFixed(2)}${off ? " (off scale)" : ""}`;

@@ -10,7 +10,7 @@
 import "./table.js";
 import "./chart.js";
 import "./timeline.js";
-import { connectEvents, post, setToken, token } from "./api.js";
+import { connectEvents, getJSON, post, setToken, token } from "./api.js";
 import { POWER_NAMES } from "./balls.js";
 
 const ERRORS_SHOWN = 8;
@@ -77,8 +77,12 @@ function kindOf(shot) {
     return { text: "safety: pots nothing as aimed, leaves the opponent little",
              label: "opponent's chance", value: shot.opponent_value };
   }
-  return { text: `pot attempt: ${pots(shot.predicted && shot.predicted.pocketed)}`,
-           label: "success", value: shot.success_probability };
+  const potted = shot.predicted && shot.predicted.pocketed;
+  // The planner rates a pot over noisy strokes; the one stroke exactly as aimed may miss.
+  const text = potted && potted.length ? `pot attempt: ${pots(potted)}`
+    : `pot attempt: pots nothing exactly as aimed, ${pct(shot.success_probability || 0)} of ` +
+      "strokes with the robot's noise pot";
+  return { text, label: "success", value: shot.success_probability };
 }
 
 function scoreScale() {
@@ -93,6 +97,8 @@ function isRobots(run) {
 }
 
 function showPlan(plan, run) {
+  // A plan was made, so the planner is compiled, though it was not warmed at start (--no-warm).
+  if (plan && state.planner && state.planner.state === "cold") showPlanner({ state: "ready" });
   if (!isRobots(run)) {
     const note = $("other-plan");
     note.hidden = false;
@@ -362,8 +368,10 @@ function nowMessage() {
   }
   const cam = s.links && s.links.camera;
   if (cam && cam.kind === "phone" && !cam.pages) {
-    return ["warn", "no camera page is open", "open /camera on the phone (see the README for " +
-            "https on a phone), or upload a photo there"];
+    const live = location.protocol === "https:" ? ""
+      : " (its live camera needs https: start the server with poolbot serve --https)";
+    return ["warn", "no camera page is open", `open ${location.host}/camera on the phone${live},` +
+            " or upload a photo there"];
   }
   return ["ok", "ready", s.virtual ? "press take shot: the robot photographs, plans and plays"
     : "press take shot on the machine"];
@@ -396,6 +404,20 @@ function showGame(game) {
   $("game-state").textContent = parts.join(" · ");
 }
 
+// Over https, the certificate's fingerprint (a phone's browser asks the user to accept it).
+async function showCertificate() {
+  if (location.protocol !== "https:" || $("tls-fingerprint")) return;
+  const tls = (await getJSON("/api/status").catch(() => ({}))).tls;
+  if (!tls || $("tls-fingerprint")) return;
+  const p = document.createElement("p");
+  p.id = "tls-fingerprint";
+  p.className = "muted tls";
+  p.style.cssText = "margin: 0.25rem 1rem; font-size: 0.85em; overflow-wrap: anywhere";
+  p.textContent = `https with this server's own certificate, SHA-256 ${tls.fingerprint}: ` +
+    "a phone's browser warns about it once; accept it if it shows the same fingerprint";
+  document.querySelector("header").after(p);
+}
+
 function showTimeline(tl) {
   state.timeline = tl;
   $("timeline").setTimeline(tl);
@@ -423,6 +445,7 @@ function hello(status) {
   if (status.timeline) showTimeline(status.timeline);
   if (status.photo) showPhoto(status.photo, status.last_detection, false);
   $("token-form").hidden = !(status.auth && !token());
+  showCertificate();
   showNow();
 }
 

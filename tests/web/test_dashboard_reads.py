@@ -26,10 +26,12 @@ def sparse_table(robot):
     return balls
 
 
-def open_dashboard(browser, base, viewport=DESKTOP):
+def open_dashboard(browser, base, viewport=DESKTOP, on_console=None):
     page = browser.new_page(viewport=viewport)
     errors = []
     page.on("pageerror", lambda exc: errors.append(str(exc)))
+    if on_console:
+        page.on("console", lambda msg: on_console(msg.text) if msg.type == "error" else None)
     page.goto(base + "/")
     page.wait_for_selector("body[data-ready='1']", timeout=PAGE_WAIT_MS)
     page.wait_for_selector("#link-events.up", timeout=PAGE_WAIT_MS)
@@ -40,7 +42,8 @@ def test_layout_reads_at_desktop_and_phone_size(live_server, browser_factory, sc
     base, services = live_server()
     sparse_table(services.robot)
     browser = browser_factory()
-    page, errors = open_dashboard(browser, base, DESKTOP)
+    failed = []  # a resource the page asked for and did not get (the favicon included)
+    page, errors = open_dashboard(browser, base, DESKTOP, on_console=failed.append)
     page.wait_for_selector("pool-table .ball[data-ball='8']", timeout=PAGE_WAIT_MS)
     for button in ("#btn-shot", "#btn-move", "#btn-cancel", "#btn-rack"):
         box = page.locator(button).bounding_box()
@@ -62,6 +65,7 @@ def test_layout_reads_at_desktop_and_phone_size(live_server, browser_factory, sc
     assert number["height"] >= MIN_NUMBER_PX, number
     screenshot(phone, "dashboard-phone", full_page=True)
     assert errors == [] and phone_errors == []
+    assert failed == [], failed
 
 
 def test_a_shot_is_explained_and_replayed(live_server, browser_factory, screenshot, diagnosis):
@@ -74,6 +78,7 @@ def test_a_shot_is_explained_and_replayed(live_server, browser_factory, screensh
     except Exception as exc:
         raise AssertionError(f"no shot played; server: {diagnosis(services)}") from exc
     # The kind of shot in words, its figure labelled by what it is, the score with its scale.
+    assert page.locator("#link-planner").inner_text() == "planner"  # it planned: not "cold"
     kind = page.locator("#shot-kind").inner_text()
     label = page.locator("#shot-success-label").inner_text()
     assert kind.startswith(("pot attempt", "position shot", "safety")), kind
@@ -99,11 +104,16 @@ def test_a_shot_is_explained_and_replayed(live_server, browser_factory, screensh
     assert "score" in chart.inner_html() and "aim" in chart.inner_html()
     ticks = [t for t in page.locator("score-chart text.tick").all_text_contents()
              if re.fullmatch(r"[+-]?\d", t)]
-    assert ticks[0] == "-3" and ticks[-1] == "+3"
+    assert ticks[0] == "-3" and ticks[-1] == "+4"  # web/chart.js SCORE_RANGE
     dot = page.locator("score-chart .chosen-dot")
     assert dot.count() == 1
     cy = float(dot.get_attribute("cy"))
     assert 0 < cy < float(chart.get_attribute("viewBox").split()[3])
+    label = page.locator("score-chart .chosen-label").bounding_box()
+    legend = page.locator("score-chart g.legend").bounding_box()
+    assert (label["y"] >= legend["y"] + legend["height"]
+            or label["x"] >= legend["x"] + legend["width"]), ("the label hides the legend",
+                                                             label, legend)
     screenshot(page, "dashboard-shot-explained")
     # The replay moves the balls along the predicted paths, then puts the table back.
     page.click("#btn-replay")
