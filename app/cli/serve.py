@@ -22,6 +22,13 @@ from app.cli import add_common, load_params
 from app.server.settings import CAMERAS, DEFAULT_HOST, DEFAULT_PORT, is_loopback
 from physics.errors import BadInput
 
+PHONE_STEPS = (  # printed at start with --https
+    "the browser warns that it does not know this certificate (it is this PC's own):",
+    "check that it shows the fingerprint above (Chrome: tap 'Not secure', then the",
+    "certificate; Safari: Show Details, view the certificate), then go on (Chrome:",
+    "Advanced, Proceed; Safari: visit this website): the camera page films live.",
+)
+
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="the server and dashboard (virtual robot without --serial)")
@@ -137,11 +144,8 @@ def _announce(settings, certificate=None) -> None:
         made = "made now, " if certificate.made else ""
         print(f"poolbot: certificate  {certificate.cert} ({made}SHA-256 fingerprint below)")
         print(f"poolbot:              {certificate.fingerprint}")
-        print("poolbot: on the phone the browser warns that it does not know this certificate: "
-              "check that the fingerprint it shows is the one above (Chrome: tap the warning's "
-              "lock or 'Not secure', then certificate details; Safari: Show Details, "
-              "View Certificate), then go on (Chrome: Advanced, Proceed; Safari: visit this "
-              "website). The camera page then has the live camera.")
+        for k, line in enumerate(PHONE_STEPS):
+            print(f"poolbot: {'on the phone' if k == 0 else '':<12} {line}")
     elif not is_loopback(settings.host):
         print("poolbot: plain http: a phone's browser gives the camera page no live camera "
               "(photos can still be uploaded); add --https for it")

@@ -202,6 +202,7 @@ def test_serve_https_answers_over_tls_with_the_printed_fingerprint(tmp_path):
         text = "".join(lines)
         assert f"https://127.0.0.1:{port}/camera" in text
         fingerprint = lines[-2].split()[-1]
+        assert len(fingerprint.split(":")) == 32, lines[-2]
         deadline = time.monotonic() + 60
         while True:
             try:
