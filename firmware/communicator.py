@@ -15,7 +15,9 @@
 - ``report_error(code)`` tells the PC about an error (v2 only; v1 has no such message).
 
 ``service(now_us)`` is called from the controller's loop; it reads the UART, acts, and returns
-what happened: a list of ``("receipt", None)``, ``("shot", Shot)``, ``("gave_up", attempts)``.
+what happened: a list of ``("receipt", None)``, ``("shot", Shot)``, ``("gave_up", attempts)``,
+``("stop", None)`` (the PC's emergency stop, receipted at once; a resent stop is receipted
+again by the link and not handed on twice).
 """
 
 from firmware import protocol
@@ -116,6 +118,10 @@ class Communicator:
                 },
             )
             out.append(("shot", message))
+        elif message.kind == protocol.KIND_STOP:
+            self.link.receipt(message)
+            self.emit("received", {"message": "stop", "protocol": 2})
+            out.append(("stop", None))
         elif message.kind == protocol.KIND_RECEIPT:
             if self.waiting_receipt and self.link.answers(message, self._pending):
                 self.waiting_receipt = False

@@ -18,6 +18,9 @@ Rules (seed §2, §5.4, §8.1; where the seed is silent the decision is written 
   requesting or awaiting the shot abandons the request. Every cancel starts a cooldown during
   which commands are ignored (§8.1.3); a cancel during the cooldown starts it again, so a
   user can keep hitting stop blindly. Cancel in ``error`` also puts the lamp out.
+- The PC's emergency stop (a v2 ``stop`` frame, receipted by the communicator) is a stop
+  button pressed from afar: it acts as cancel, at once in a waiting state, and before the
+  next motor step (and before the striker) during a motion or homing.
 - Every shot frame is receipted (by the communicator). Only in ``requesting`` or
   ``awaiting_shot`` is it executed — a shot in ``requesting`` means the PC's 200 was lost,
   and counts as that receipt. A shot after cancel, or one that nobody asked for, is ignored
@@ -31,8 +34,9 @@ Rules (seed §2, §5.4, §8.1; where the seed is silent the decision is written 
 
 Every event goes to ``emit(kind, data)`` with the machine time ``t`` (s) added; kinds:
 ``state``, ``position``, ``sent``, ``received``, ``button``, ``presses_ignored``,
-``press_ignored``, ``cancel``, ``shot_ignored``, ``shot_executed``, ``error``, ``link`` (the
-protocol version spoken, or the count of garbage bytes from the PC). An error is also reported
+``press_ignored``, ``cancel``, ``stop`` (the PC's stop received), ``shot_ignored``,
+``shot_executed``, ``error``, ``link`` (the protocol version spoken, or the count of garbage
+bytes from the PC). An error is also reported
 to the PC when the link speaks v2.
 """
 
@@ -75,6 +79,7 @@ class Controller:
         self._cooldown_until_us = 0
         self._shot_deadline_us = 0
         self._request_cancelled = False
+        self._stop_pending = False  # the PC's stop came during a motion: end it at the next step
         self._next_comm_us = 0
         self._next_report_us = 0
 
@@ -113,8 +118,7 @@ class Controller:
         """One pass: sample buttons, serve the UART, check flags and timeouts, then wait."""
         now = self.clock.now_us()
         self.monitor.poll(now)
-        for what, value in self.comm.service(now):
-            self._on_comm(what, value)
+        self._serve_comm(now)
         now = self.clock.now_us()
         if now >= self._next_check_us:
             self._next_check_us = now + self.config.check_period_us
@@ -172,6 +176,7 @@ class Controller:
             self._request()
 
     def _on_cancel(self):
+        self._stop_pending = False
         if self.mode in (REQUESTING, AWAITING_SHOT):
             self.comm.stop_waiting()
             self._request_cancelled = True
@@ -186,11 +191,25 @@ class Controller:
         self._set_mode(REQUESTING)
         self.comm.request(self.clock.now_us())
 
+    def _serve_comm(self, now):
+        happened = self.comm.service(now)
+        for what, _ in happened:
+            if what == "stop":  # acts before a shot read with it: that shot never strikes
+                self._stop_pending = True
+        for what, value in happened:
+            self._on_comm(what, value)
+
     def _on_comm(self, what, value):
         if what == "receipt":
             if self.mode == REQUESTING:
                 self._shot_deadline_us = self.clock.now_us() + self.config.shot_timeout_us
                 self._set_mode(AWAITING_SHOT)
+        elif what == "stop":
+            self.emit("stop", {"state": self.mode})
+            if self.mode in (MOVING, EXECUTING, HOMING):
+                self._stop_pending = True  # the motion's next check ends it, as cancel does
+            else:
+                self._on_cancel()
         elif what == "gave_up":
             if self.mode == REQUESTING:
                 self._error("no_receipt", f"no receipt from the PC after {value} requests")
@@ -216,12 +235,13 @@ class Controller:
         """The check before every motor step: True stops the motion (cancel raised)."""
         now = self.clock.now_us()
         self.monitor.poll(now)
-        if self.monitor.cancel_raised:
+        if self.monitor.cancel_raised or self._stop_pending:
             return True
         if now >= self._next_comm_us:
             self._next_comm_us = now + self.config.comm_period_us
-            for what, value in self.comm.service(now):
-                self._on_comm(what, value)
+            self._serve_comm(now)
+            if self._stop_pending:
+                return True
         if now >= self._next_report_us:
             self._next_report_us = now + self.config.position_report_period_us
             self._report_position()
@@ -265,7 +285,7 @@ class Controller:
         if not self._run_motion(self.interpreter.plan_shot(shot)):
             return
         self.monitor.poll(self.clock.now_us())
-        if self.monitor.cancel_raised:  # the last check before the striker fires
+        if self.monitor.cancel_raised or self._stop_pending:  # the last check before striking
             self._stopped_by_cancel()
             return
         pulse = self.interpreter.strike(shot.power)

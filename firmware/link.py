@@ -22,6 +22,9 @@ Negotiation (v1 is the seed's protocol, v2 the framed one of ``protocol``):
   no longer speaks (a reflashed board, a PC restarted on older software).
 - The µC's v2 frames (requests, error reports) take the next sequence number whose frame holds
   no byte 55, 170 or 200, so even a peer that stopped speaking v2 never misreads them.
+- The emergency stop (PC → µC) is always a v2 frame, clean for v1, whatever was negotiated: a
+  seed board drops it as garbage, a v2 board acts on it and receipts it in v2. It marks
+  nothing as agreed (it may come before any hello).
 - The PC only answers, so a board reflashed with seed firmware behind a port that stayed open
   would go unheard: its 55s are garbage once v2 is agreed. So when a 55 is dropped for that
   reason, the PC end probes (a hello asking for a hello back, at most once per
@@ -135,7 +138,12 @@ class Link:
         return seq, frame
 
     def _frame_of(self, out):
-        """The bytes of one send of ``out`` in the version spoken now."""
+        """The bytes of one send of ``out`` in the version spoken now (a stop: always v2)."""
+        if out.kind == protocol.KIND_STOP:
+            if out.seq is None:
+                out.seq, frame = self._new_seq(protocol.encode_stop)
+                return frame
+            return protocol.encode_stop(out.seq)
         if out.kind == protocol.KIND_REQUEST:
             if self.version == 2:
                 if out.seq is None:
@@ -210,7 +218,8 @@ class Link:
                 self._on_hello(message)
                 continue
             if message.version == 2 and self.v2:
-                self.heard = True  # it sends v2 only after hearing us, and parses v2
+                if kind != protocol.KIND_STOP:  # a stop may come before any hello
+                    self.heard = True  # it sends v2 only after hearing us, and parses v2
                 if kind != protocol.KIND_RECEIPT:
                     if self._seen.get(kind) == message.seq:
                         self.duplicates += 1
@@ -267,6 +276,7 @@ class PcLink(Link):
         self._last_probe_us = None
         self._seed_seen = 0
         self.pending = None  # the Outgoing shot waiting for its receipt
+        self.stop_pending = None  # the Outgoing emergency stop, until receipted
         self.requests = 0  # accepted (delivered) requests
         self.requests_merged = 0  # requests within the cooldown of the last accepted one
         self.receipts_sent = 0
@@ -282,6 +292,13 @@ class PcLink(Link):
         """Send a shot and make it the one in flight; resend with ``send(link.pending)``."""
         self.pending = self.shot(x, y, angle, power)
         return self.pending
+
+    def send_stop(self) -> Outgoing:
+        """Send the emergency stop (a v2 frame, see above); resend with
+        ``send(link.stop_pending)`` until ``stop_pending.receipted``."""
+        self.stop_pending = Outgoing(protocol.KIND_STOP)
+        self.send(self.stop_pending)
+        return self.stop_pending
 
     def tick(self, now_us) -> None:
         """Time passes: an unanswered probe that is older than ``probe_timeout_us`` means the
@@ -327,7 +344,10 @@ class PcLink(Link):
                 self.requests += 1
                 out.append(message)
             elif kind == protocol.KIND_RECEIPT:
-                if (
+                stop = self.stop_pending
+                if stop is not None and not stop.receipted and self.answers(message, stop):
+                    stop.receipted = True  # the caller sees it on stop_pending
+                elif (
                     self.pending is not None
                     and not self.pending.receipted
                     and self.answers(message, self.pending)

@@ -18,7 +18,7 @@ v2 (one frame layout for every message; 7 to 64 bytes)::
     1       1      LEN    bytes of the whole frame, START to END: 7 + payload (7..64)
     2       1      SEQ    sequence number 0..255 of the sender; a resend keeps it; a receipt
                           carries the SEQ of the frame it answers
-    3       1      TYPE   1 hello, 2 shot request, 3 receipt, 4 shot, 5 error report
+    3       1      TYPE   1 hello, 2 shot request, 3 receipt, 4 shot, 5 error report, 6 stop
     4       LEN-7  PAYLOAD
     LEN-3   2      CRC    CRC-16/CCITT-FALSE (poly 0x1021, init 0xffff, no reflection, no final
                           xor; check value 0x29b1) of LEN, SEQ, TYPE and PAYLOAD, big-endian
@@ -30,17 +30,23 @@ v2 (one frame layout for every message; 7 to 64 bytes)::
               receipt  none: LEN 7 (both ways; SEQ = the SEQ receipted)
               shot     x, y, angle float64 little-endian, power byte: LEN 32 (PC → µC)
               error    one code byte (``ERROR_CODES``): LEN 8 (µC → PC)
+              stop     none: LEN 7 (PC → µC): the emergency stop, acted on as a stop button
+
+The stop is v2 only (the seed's v1 has no such message). The PC sends it as a v2 frame whatever
+was negotiated, with a SEQ that keeps the frame clean for v1, so a seed board drops it as
+garbage (and never receipts it) while any v2 board acts on it; since it may come before any
+hello, a stop does not turn the receiver's v1 off.
 
 API::
 
     encode_shot(x, y, angle, power) -> bytes        # the 26-byte v1 shot frame
     REQUEST_BYTES, RECEIPT_BYTES                    # b"\\x37", b"\\xc8"
     encode_frame(type, seq, payload) -> bytes       # any v2 frame; encode_hello/_request/
-                                                    # _receipt/_shot_v2/_error for each message
+                                                    # _receipt/_shot_v2/_error/_stop for each
     p = Parser(accept=FROM_PC, v2=True)             # the µC's receiver (FROM_MCU on the PC)
     p.v1                                            # v1 bytes read as messages (see below)
     for message in p.feed(chunk, now_us):           # any chunk of bytes, any split
-        message.kind       # "request" | "receipt" | "shot" | "hello" | "error"
+        message.kind       # "request" | "receipt" | "shot" | "hello" | "error" | "stop"
         message.version    # 1 or 2; message.seq: the v2 SEQ (None in v1)
         message.x, .y, .angle, .power               # shots only, exactly as on the wire
     p.garbage, p.bad_frames                         # bytes dropped; v2 candidates rejected
@@ -116,6 +122,7 @@ TYPE_REQUEST = const(2)
 TYPE_RECEIPT = const(3)
 TYPE_SHOT = const(4)
 TYPE_ERROR = const(5)
+TYPE_STOP = const(6)
 HELLO_MAGIC = b"PB"
 VERSION = const(2)  # the highest version this codec speaks
 HELLO_HEARD = const(1)  # hello flag bit: the sender has heard the receiver's hello
@@ -128,6 +135,7 @@ KIND_RECEIPT = "receipt"
 KIND_SHOT = "shot"
 KIND_HELLO = "hello"
 KIND_ERROR = "error"
+KIND_STOP = "stop"
 
 
 def crc16(data, start=0, end=None) -> int:
@@ -316,6 +324,11 @@ def encode_shot_v2(seq: int, x: float, y: float, angle: float, power: int) -> by
     return encode_frame(TYPE_SHOT, seq, struct.pack(_SHOT_PAYLOAD_FORMAT, x, y, angle, power))
 
 
+def encode_stop(seq: int) -> bytes:
+    """The emergency stop (PC → µC, v2 only)."""
+    return encode_frame(TYPE_STOP, seq)
+
+
 def error_byte(code: str) -> int:
     """The wire byte of an error code (0, "other", for a code the protocol has no byte for)."""
     for i in range(len(ERROR_CODES)):
@@ -442,7 +455,9 @@ class Parser:
                     continue
                 self.frames += 1
                 out.append(message)
-                if message.kind != KIND_HELLO:
+                if message.kind == KIND_STOP:
+                    pass  # sent whatever was agreed: it says nothing of the peer's version
+                elif message.kind != KIND_HELLO:
                     self.v1 = False  # the peer speaks v2 now: its seed bytes are noise
                 elif not message.heard:
                     self.v1 = True  # the peer (re)started: it speaks v1 until it hears us
@@ -513,4 +528,10 @@ class Parser:
                 return _NOT_FOR_US
             code = buf[p]
             return ErrorReport(ERROR_CODES[code] if code < len(ERROR_CODES) else "other", seq)
+        if frame_type == TYPE_STOP:
+            if size:
+                return None
+            if not self._accept_shot:
+                return _NOT_FOR_US
+            return Signal(KIND_STOP, TYPE_STOP, seq, 2)
         return None

@@ -23,6 +23,13 @@ up to ``serial.attempts`` times (:func:`app.robot.retry.until_answered`), then r
 the status then reads ``connected: true`` with ``silent: true`` and ``error`` saying so, until
 the board is heard again.
 
+:meth:`MicroBridge.stop` is the emergency stop over the link: the v2 ``stop`` frame is written
+at once by the caller's thread (never behind a shot waiting for its receipt: the link and the
+port are held only for the write of one frame), and the reader resends it every
+``serial.receipt_timeout`` until the board receipts it, ``serial.attempts`` sends in all; then a
+``link`` event says that the board did not confirm it (a seed board has no stop over the link:
+its own stop button is the only one).
+
 The port is any pyserial URL (a device, ``socket://host:port``, a pseudo-terminal), opened by
 ``opener`` (``serial.serial_for_url``; tests give a fake port). If it fails (a board
 unplugged), the reader reports the link down and reopens it every ``REOPEN_PERIOD``; each
@@ -97,6 +104,9 @@ class MicroBridge:
         self.requests = 0
         self.receipts = 0
         self.shots_sent = 0
+        self.stops_sent = 0
+        self.stop_state: str | None = None  # None, "sent", "receipted" or "unconfirmed"
+        self._stop_resend_at: float | None = None  # monotonic s of the next resend
 
     # -- life cycle -----------------------------------------------------------------------
     def start(self) -> None:
@@ -146,6 +156,7 @@ class MicroBridge:
             "requests": self.requests,
             "receipts": self.receipts,
             "shots_sent": self.shots_sent,
+            "stop": self.stop_state,
             "link": link,
         }
 
@@ -189,6 +200,58 @@ class MicroBridge:
                 self._set_silent(True, s.attempts)
             raise
         return attempts
+
+    def stop(self) -> dict:
+        """The emergency stop: the stop frame goes out now (resent by the reader until
+        receipted); returns what was done, for the caller to show."""
+        if not self.link.v2:
+            return {"sent": False, "protocol": 1, "detail": "this server speaks the seed protocol "
+                    "only, which has no stop over the link: press the machine's stop button"}
+        with self._link_lock:
+            out = self.link.send_stop()
+            self._stop_resend_at = time.monotonic() + self.params.serial.receipt_timeout
+        self.stops_sent += 1
+        self.stop_state = "sent"
+        sent = self.connected
+        self.hub.publish("mcu", message="stop", attempt=1, seq=out.seq)
+        detail = ("the stop was sent to the board" if sent else
+                  f"the link is down ({self.error}): the stop is resent when it is back")
+        return {"sent": sent, "protocol": 2, "detail": detail}
+
+    def _resend_stop(self) -> None:
+        """The reader's turn: resend an unreceipted stop, or give up after ``attempts``."""
+        if self._stop_resend_at is None:
+            return
+        s = self.params.serial
+        with self._link_lock:
+            out = self.link.stop_pending
+            if out is None:
+                self._stop_resend_at = None
+                return
+            if out.receipted:
+                self._stop_resend_at = None
+                receipted, give_up = True, False
+            elif time.monotonic() < self._stop_resend_at:
+                return
+            elif out.attempts >= s.attempts:
+                self._stop_resend_at = None
+                self.link.stop_pending = None
+                receipted, give_up = False, True
+            else:
+                self.link.send(out)
+                self._stop_resend_at = time.monotonic() + s.receipt_timeout
+                receipted, give_up, attempt = False, False, out.attempts
+        if receipted:
+            self.stop_state = "receipted"
+            self.hub.publish("mcu", message="stop_receipt", protocol=2)
+        elif give_up:
+            self.stop_state = "unconfirmed"
+            self.hub.publish("link", link="mcu", state="retry", detail=(
+                f"the board did not receipt the stop after {s.attempts} sends: it may speak only "
+                "the seed protocol, which has no stop over the link; press its stop button"))
+        else:
+            self.stops_sent += 1
+            self.hub.publish("mcu", message="stop", attempt=attempt, seq=out.seq)
 
     # -- internals --------------------------------------------------------------------------
     def _open(self) -> bool:
@@ -254,6 +317,7 @@ class MicroBridge:
             if data:
                 self.last_seen = time.time()
             self._receive(data)
+            self._resend_stop()
 
     def _receive(self, data: bytes) -> None:
         now = _now_us()

@@ -2,9 +2,12 @@
 
 Three kinds of work, kept apart so that no kind can starve another:
 
-- **Controls** (the robot's buttons: move, cancel, shot, rack) are ``async`` routes that press at
-  once on the event loop (``app.server.routes.robot``), never behind a plan or a pool: a cancel is
-  answered in milliseconds however many plans wait.
+- **Controls** (the robot's buttons: move, cancel, shot, rack, stop) are ``async`` routes with
+  ``async`` dependencies that press at once on the event loop (``app.server.routes.robot``),
+  never behind a plan or a pool: a cancel is answered in milliseconds however many plans wait.
+  What a control must write to a port (the emergency stop over the serial link, which a stalled
+  Bluetooth port could block) runs on its own one-thread control executor
+  (:meth:`Admission.control`), with a deadline, so that the event loop never blocks on it.
 - **Heavy work** (``/api/plan``, ``/api/detect``: decode, vision, plan)
   runs on the heavy executor (:meth:`Admission.heavy`), one plan at a time in arrival order (the
   planner is one batch computation that already uses every core).
@@ -38,6 +41,7 @@ HEAVY_WORKERS = 2  # decode/vision of one upload may overlap the plan of another
 DEFAULT_LIMIT = 16
 DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
 RETRY_HINT = "the planner is busy: try again after the seconds in Retry-After"
+CONTROL_WAIT = 0.5  # s a control waits for its write to a port before it answers anyway
 
 class Admission:
     """The executors of a running server and the bound on heavy requests in hand."""
@@ -45,6 +49,7 @@ class Admission:
     def __init__(self, limit: int = DEFAULT_LIMIT):
         self.limit = limit
         self._heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
+        self._controls = ThreadPoolExecutor(1, thread_name_prefix="control")
         self.in_hand = 0
         self.refused = 0
         self.closing = False
@@ -65,6 +70,13 @@ class Admission:
                            hint="the server is stopping or was cleared: send it again",
                            code="unavailable") from None
 
+    async def control(self, fn, *args, wait: float = CONTROL_WAIT):
+        """``fn(*args)`` on the control executor (no plan ever runs there); ``TimeoutError``
+        after ``wait`` seconds (``fn`` still finishes on its thread)."""
+        loop = asyncio.get_running_loop()
+        future = loop.run_in_executor(self._controls, functools.partial(fn, *args))
+        return await asyncio.wait_for(asyncio.shield(future), wait)
+
     def drop_waiting(self) -> int:
         """Drop the heavy work not yet started (its requests end); returns how many waited."""
         old, self._heavy = self._heavy, ThreadPoolExecutor(HEAVY_WORKERS,
@@ -77,6 +89,7 @@ class Admission:
         """Refuse new heavy work (503), drop what waits, let what runs finish."""
         self.closing = True
         self._heavy.shutdown(wait=False, cancel_futures=True)
+        self._controls.shutdown(wait=False)
 
     def enter(self) -> bool:
         with self._lock:

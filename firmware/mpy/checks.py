@@ -329,6 +329,34 @@ def check_v2_duplicate_and_noise():
     assert len(machine.strikes()) == 1 and c.comm.link.duplicates == 1
 
 
+def check_v2_stop_mid_motion_and_while_awaiting():
+    stop = protocol.encode_stop(33)
+    assert protocol.Parser(protocol.FROM_MCU, v2=True).feed(stop) == []  # not for the PC
+    assert protocol.Parser(protocol.FROM_PC).feed(stop) == []  # garbage to a seed board
+    c, machine, link, clock = sim.build()
+    c.start()
+    machine.press("move")
+    sent_at = clock.now_us() + 1500 * MS
+    link.deliver(stop, sent_at)  # mid-motion: no more than a comm period of steps after it
+    assert c.run_until(lambda: c.mode == "cooldown", 10 * S)
+    late = [
+        t
+        for t, n, v in machine.recording.entries
+        if n.startswith("step_") and v and t > sent_at + c.config.comm_period_us
+    ]
+    assert len(late) <= 1, late
+    assert protocol.encode_receipt(33) in link.sent(hellos=False)
+    assert c.comm.parser.v1  # a stop agrees nothing: the seed's bytes are still read
+    pc = sim.ScriptedPC(shot=protocol.Shot(0.5, 0.5, 1.0, 1), shot_delay_us=2 * S)
+    c, machine, link, clock = sim.build(peer=pc)
+    c.start()
+    machine.press("shot")
+    assert c.run_until(lambda: c.mode == "awaiting_shot", S)
+    link.deliver(protocol.encode_stop(34))
+    c.run_for(4 * S)
+    assert machine.strikes() == [] and machine.steps() == (0, 0, 0)  # the late shot ignored
+
+
 def check_pc_probes_a_board_that_went_seed_only():
     from firmware.link import ROLE_MCU, Link, PcLink
 
