@@ -526,7 +526,22 @@ async function press(button) {
   }
 }
 
+// The emergency stop (POST /api/robot/stop): it reaches a real board too, over the serial link,
+// so it is never disabled like the virtual robot's buttons.
+async function emergencyStop() {
+  try {
+    const answer = await post("/api/robot/stop");
+    state.notice = { at: Date.now(), title: "stopped",
+                     detail: answer.link && answer.link.detail || "the request in hand is cancelled" };
+    showNow();
+  } catch (err) {
+    addError({ stage: "robot", error: err.body?.error, detail: err.message, hint: err.body?.hint });
+    if (err.status === 401) $("token-form").hidden = false;
+  }
+}
+
 function start() {
+  $("btn-stop").addEventListener("click", emergencyStop);
   for (const b of document.querySelectorAll("[data-button]")) {
     b.addEventListener("click", () => press(b.dataset.button));
   }

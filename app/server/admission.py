@@ -51,6 +51,7 @@ class Admission:
         self._heavy = ThreadPoolExecutor(HEAVY_WORKERS, thread_name_prefix="heavy")
         self._controls = ThreadPoolExecutor(1, thread_name_prefix="control")
         self.in_hand = 0
+        self.queued = 0  # heavy calls submitted and not yet ended (waiting or running)
         self.refused = 0
         self.closing = False
         self._lock = threading.Lock()
@@ -61,6 +62,7 @@ class Admission:
         (``unavailable``) if it was dropped before it started (the server is stopping)."""
         loop = asyncio.get_running_loop()
         future = loop.run_in_executor(self._heavy, functools.partial(fn, *args, **kwargs))
+        self.queued += 1  # on the event loop only: no lock needed
         try:
             return await future
         except asyncio.CancelledError:
@@ -69,6 +71,8 @@ class Admission:
             raise BadInput("the server dropped this request before it started",
                            hint="the server is stopping or was cleared: send it again",
                            code="unavailable") from None
+        finally:
+            self.queued -= 1
 
     async def control(self, fn, *args, wait: float = CONTROL_WAIT):
         """``fn(*args)`` on the control executor (no plan ever runs there); ``TimeoutError``

@@ -300,3 +300,44 @@ def test_a_reconnect_flood_is_refused_past_the_stream_limit():
 
     asyncio.run(flood())
     assert hub.count("dashboard") == SUBSCRIBER_LIMIT
+
+
+def test_decodes_are_bounded_and_the_rest_wait(monkeypatch):
+    from app import table_input
+    from app.server.stages import DECODES, VisionStage
+
+    active, peak, release = [0], [0], threading.Event()
+    lock = threading.Lock()
+
+    def held_decode(data, params):
+        with lock:
+            active[0] += 1
+            peak[0] = max(peak[0], active[0])
+        release.wait(WAIT)
+        with lock:
+            active[0] -= 1
+        return data
+
+    monkeypatch.setattr(table_input, "decode_photo", held_decode)
+    stage = VisionStage(Params())
+    burst = [threading.Thread(target=stage.decode, args=(b"x",)) for _ in range(3 * DECODES)]
+    for t in burst:
+        t.start()
+    deadline = time.monotonic() + WAIT
+    while active[0] < DECODES:
+        assert time.monotonic() < deadline, "no decode started"
+        time.sleep(0.01)
+    time.sleep(0.2)  # room for a decode past the bound to start, if the bound did not hold
+    assert peak[0] == DECODES and sum(t.is_alive() for t in burst) == 3 * DECODES
+    release.set()
+    for t in burst:
+        t.join(WAIT)
+    assert peak[0] == DECODES and active[0] == 0
+
+
+def test_a_server_that_is_stopping_refuses_plans_with_503_and_retry_after(client_factory):
+    client, services = client_factory()
+    services.admission.close()
+    r = client.post("/api/plan", json={"balls": [[0.5, 0.46], [1.2, 0.5]] + [None] * 14})
+    assert r.status_code == 503 and r.json()["error"] == "unavailable" and r.json()["hint"]
+    assert int(r.headers["retry-after"]) >= 1

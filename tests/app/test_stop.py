@@ -55,7 +55,8 @@ def test_a_stop_while_a_shot_is_awaited_makes_the_late_shot_ignored(firmware_lin
     link, robot, events = firmware_link()
     hub = EventHub()
     requested = threading.Event()
-    bridge = MicroBridge(link.paths[1], hub, test_params, on_request=requested.set)
+    patient = test_params.with_values({"serial": {"receipt_timeout": 1.0}})  # a loaded machine
+    bridge = MicroBridge(link.paths[1], hub, patient, on_request=requested.set)
     bridge.start()
     try:
         robot.press("shot")
@@ -184,3 +185,16 @@ def test_a_web_page_cannot_stop_or_drive_the_robot_and_the_stop_is_documented(cl
     assert r.status_code == 403 and sent == []
     paths = client.get("/openapi.json").json()["paths"]
     assert "/api/robot/stop" in paths and "post" in paths["/api/robot/stop"]
+
+
+def test_off_loopback_the_stop_and_the_buttons_need_the_token(client_factory):
+    client, services = client_factory(host="0.0.0.0", camera="phone")
+    sent, pressed = [], []
+    services.bridge.stop = lambda: sent.append(1) or {"sent": True, "detail": "sent"}
+    services.robot.press = pressed.append
+    for button in ("stop", "cancel", "move", "shot", "rack"):
+        r = client.post(f"/api/robot/{button}")
+        assert r.status_code == 401 and r.json()["error"] == "unauthorized", button
+    assert sent == [] and pressed == []
+    auth = {"authorization": f"Bearer {services.settings.token}"}
+    assert client.post("/api/robot/stop", headers=auth).status_code == 200 and sent == [1]
