@@ -6,13 +6,20 @@ Three kinds of work, kept apart so that no kind can starve another:
   ``async`` dependencies that press at once on the event loop (``app.server.routes.robot``),
   never behind a plan or a pool: a cancel is answered in milliseconds however many plans wait.
   What a control must write to a port (the emergency stop over the serial link, which a stalled
-  Bluetooth port could block) runs on its own one-thread control executor
-  (:meth:`Admission.control`), with a deadline, so that the event loop never blocks on it.
+  Bluetooth port could block) is handed to its own one-thread control executor
+  (:meth:`Admission.control_soon`) and not awaited: the loop never blocks on a port, and the
+  answer does not wait for a thread to be scheduled on a loaded machine.
 - **Heavy work** (``/api/plan``, ``/api/detect``: decode, vision, plan)
   runs on the heavy executor (:meth:`Admission.heavy`), one plan at a time in arrival order (the
   planner is one batch computation that already uses every core).
 - Everything else (status, photos, events) stays on the server's default thread pool, which the
   heavy work no longer fills.
+- **Big answers are rendered off the event loop.** A plan's answer holds every ball's path (a
+  few hundred kB of JSON); FastAPI would encode a returned dict on the event loop (its
+  ``jsonable_encoder``, then the response's render), which under a stream of finishing plans
+  held every control for hundreds of ms. :meth:`Admission.heavy_answer` renders the answer to
+  JSON bytes on the heavy thread that made it, and :func:`json_answer` does so on the thread
+  of a sync route (``/api/status``, which carries the last plan).
 
 :class:`Admission` (with its ASGI :class:`HeavyGateMiddleware`) bounds the heavy requests in
 hand: past ``limit`` (running and waiting together) a request is refused at once with 429 and
@@ -26,22 +33,27 @@ from __future__ import annotations
 import asyncio
 import functools
 import json
+import logging
 import math
 import threading
 import time
 from collections import deque
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
+
+from starlette.responses import Response
 
 from physics.errors import BadInput
+from physics.jsonable import plain
 
 # Camera frames are not gated: they answer the robot's own capture requests (bounded by the
 # decode semaphore of app.server.stages).
+log = logging.getLogger("poolbot.admission")
+
 HEAVY_PATHS = {"/api/plan", "/api/detect"}
 HEAVY_WORKERS = 2  # decode/vision of one upload may overlap the plan of another
 DEFAULT_LIMIT = 16
 DURATIONS_KEPT = 20  # recent heavy durations behind the Retry-After estimate
 RETRY_HINT = "the planner is busy: try again after the seconds in Retry-After"
-CONTROL_WAIT = 0.5  # s a control waits for its write to a port before it answers anyway
 
 class Admission:
     """The executors of a running server and the bound on heavy requests in hand."""
@@ -74,12 +86,20 @@ class Admission:
         finally:
             self.queued -= 1
 
-    async def control(self, fn, *args, wait: float = CONTROL_WAIT):
-        """``fn(*args)`` on the control executor (no plan ever runs there); ``TimeoutError``
-        after ``wait`` seconds (``fn`` still finishes on its thread)."""
-        loop = asyncio.get_running_loop()
-        future = loop.run_in_executor(self._controls, functools.partial(fn, *args))
-        return await asyncio.wait_for(asyncio.shield(future), wait)
+    async def heavy_answer(self, fn, *args, **kwargs) -> Response:
+        """:meth:`heavy`, with the answer rendered to JSON on the heavy thread too."""
+        return await self.heavy(lambda: json_answer(fn(*args, **kwargs)))
+
+    def control_soon(self, fn, *args) -> Future:
+        """``fn(*args)`` on the control executor (no plan ever runs there), now, not awaited;
+        an exception it raises is logged."""
+        try:
+            future = self._controls.submit(fn, *args)
+        except RuntimeError:  # the server is stopping: a stop still goes out, on this thread
+            future = Future()
+            future.set_result(fn(*args))
+        future.add_done_callback(_log_failure)
+        return future
 
     def drop_waiting(self) -> int:
         """Drop the heavy work not yet started (its requests end); returns how many waited."""
@@ -116,6 +136,19 @@ class Admission:
 
     def status(self) -> dict:
         return {"in_hand": self.in_hand, "limit": self.limit, "refused": self.refused}
+
+
+def _log_failure(future: Future) -> None:
+    if not future.cancelled() and future.exception() is not None:
+        log.error("a control failed", exc_info=future.exception())
+
+
+def json_answer(content) -> Response:
+    """``content`` as a ready JSON response (the server's own form: :func:`plain`, NaN →
+    null), rendered on the calling thread."""
+    body = json.dumps(plain(content), ensure_ascii=False, allow_nan=False,
+                      separators=(",", ":")).encode("utf-8")
+    return Response(body, media_type="application/json")
 
 
 class HeavyGateMiddleware:

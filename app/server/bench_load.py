@@ -4,11 +4,15 @@ The whole server runs in this process as ``poolbot serve`` runs it (virtual robo
 camera, vision, planner, uvicorn on 127.0.0.1 on a free port), with its run store on a
 :class:`app.server.storage.FaultyDisk` that the benchmark can fill. It prints:
 
-- **cancel latency under queued plans**: ``--plans`` (default 100) table-state plans are posted
-  at once and kept in hand (the admission bound is raised to admit them all), then *cancel* is
-  pressed ``--cancels`` times over HTTP; p50 / p99 of the answer time (target p99 ≤ 100 ms), and
-  the same for ``/api/status``. With the default bound (16) the plans past it get 429 at once:
-  how many is printed too.
+- **cancel latency under queued plans**: the server warms its planner as ``poolbot serve`` does
+  (while it compiles, *cancel* is pressed ``--cancels`` times too: the "during the warm-up"
+  figures), then ``--plans`` (default 100) table-state plans are posted at once and kept in hand
+  (the admission bound is raised to admit them all); once every one of them waits on the heavy
+  executor, *cancel* is pressed ``--cancels`` times over HTTP, then the emergency *stop* as
+  often; p50 / p99 of the answer time (target p99 ≤ 100 ms), and the same for ``/api/status``.
+  The presses come from a separate process, as a browser's do (a client thread in this process
+  would wait for the same interpreter lock as the server it measures). With the default bound
+  (16) the plans past it get 429 at once: how many is printed too.
 - **memory at the peak of a burst of uploads**: ``--uploads`` (default 8) photos of
   ``--upload-mp`` megapixels (default 40) posted to ``/api/detect`` at once; the process's
   resident memory sampled every 10 ms, before and at the peak (target ≤ 1.5 GB).
@@ -31,6 +35,8 @@ import os
 import random
 import socket
 import statistics
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -45,6 +51,26 @@ START_WAIT = 60.0  # s for uvicorn to listen, plans to be in hand, ...
 PLAY_WAIT = 600.0  # s for a shot to be played with the disk full (a cold planner compiles)
 SPARSE_TABLE = [[0.5, 0.46], [1.2, 0.5], [1.4, 0.3], [1.0, 0.7]] + [None] * 12
 SAMPLE_S = 0.01  # memory sampling period
+PRESS_GAP_S = 0.02  # s between two presses of the presser
+# The presser: a separate process (as a browser is) that presses a control route N times and
+# times each answer, then GET /api/status after each press; prints {"press": [s], "status": [s]}.
+PRESSER = """
+import json, sys, time
+import httpx
+base, route, n, gap = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+press, status, codes = [], [], []
+with httpx.Client(base_url=base, timeout=600) as c:
+    c.get("/api/status")
+    for _ in range(n):
+        t0 = time.perf_counter()
+        codes.append(c.post(route).status_code)
+        press.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        c.get("/api/status")
+        status.append(time.perf_counter() - t0)
+        time.sleep(gap)
+print(json.dumps({"press": press, "status": status, "codes": codes}))
+"""
 
 
 def register(parser) -> None:
@@ -77,7 +103,7 @@ def main(args) -> int:
     with tempfile.TemporaryDirectory(prefix="poolbot-bench-load-") as data:
         disk = FaultyDisk()
         settings = make_settings(data_dir=data, params=params, plan_queue=args.plans + 8,
-                                 warm_planner=False, seed=3)
+                                 warm_planner=True, seed=3)
         services = Services.start(settings, disk)
         port = _free_port()
         server = uvicorn.Server(uvicorn.Config(create_app(services=services), host="127.0.0.1",
@@ -88,6 +114,7 @@ def main(args) -> int:
         try:
             _wait(lambda: server.started, "the server did not start")
             with httpx.Client(base_url=base, timeout=PLAY_WAIT) as client:
+                figures["warmup"] = _cancel_while_warming(base, services, args)
                 figures["cancel"] = _cancel_under_plans(base, client, services, args)
                 figures["disk"] = _full_disk(client, services, disk, args)
                 figures["memory"] = _upload_burst(client, services, args)
@@ -102,6 +129,7 @@ def main(args) -> int:
     else:
         _print(figures)
     ok = (figures["cancel"]["cancel_p99_s"] <= CANCEL_TARGET_S
+          and figures["cancel"]["stop_p99_s"] <= CANCEL_TARGET_S
           and figures["disk"]["recover_s"] is not None
           and figures["disk"]["recover_s"] <= RECOVER_TARGET_S
           and figures["memory"]["peak_rss_b"] <= MEMORY_TARGET_B)
@@ -158,6 +186,31 @@ def big_mp(jpeg: bytes) -> float:
     return w * h / 1e6
 
 
+def _press(base: str, route: str, n: int) -> dict:
+    """``n`` presses of ``route`` from a separate process: their answer times, and those of
+    ``/api/status`` after each."""
+    done = subprocess.run([sys.executable, "-c", PRESSER, base, route, str(n), str(PRESS_GAP_S)],
+                          capture_output=True, text=True, timeout=PLAY_WAIT)
+    if done.returncode != 0:
+        raise RuntimeError(f"the presser failed: {done.stderr.strip()[-500:]}")
+    out = json.loads(done.stdout.strip().splitlines()[-1])
+    if any(code != 200 for code in out["codes"]):
+        raise RuntimeError(f"{route} was refused: {sorted(set(out['codes']))}")
+    return out
+
+
+def _cancel_while_warming(base, services, args) -> dict:
+    """Cancels pressed while the planner compiles (or loads from the cache) at start."""
+    out = _press(base, "/api/robot/cancel", args.cancels)
+    warming = services.planner.state in ("cold", "warming")
+    if not services.wait_warm(PLAY_WAIT):
+        raise RuntimeError(f"the planner did not warm up: {services.planner.error}")
+    c = out["press"]
+    return {"cancels": len(c), "cancel_p50_s": _pct(c, 50), "cancel_p99_s": _pct(c, 99),
+            "cancel_max_s": max(c), "still_warming_after": warming,
+            "warm_s": services.planner.warm_seconds}
+
+
 def _cancel_under_plans(base, client, services, args) -> dict:
     import httpx
 
@@ -174,16 +227,11 @@ def _cancel_under_plans(base, client, services, args) -> dict:
     for t in plans:
         t.start()
     _wait(lambda: services.admission.in_hand >= args.plans, "the plans were not all in hand")
-    cancels, statuses = [], []
-    for _ in range(args.cancels):
-        t0 = time.perf_counter()
-        r = client.post("/api/robot/cancel")
-        cancels.append(time.perf_counter() - t0)
-        assert r.status_code == 200, r.text
-        t0 = time.perf_counter()
-        client.get("/api/status")
-        statuses.append(time.perf_counter() - t0)
-        time.sleep(0.02)
+    # Queued: every plan waits on (or runs in) the heavy executor, none is still being read.
+    _wait(lambda: services.admission.queued >= args.plans, "the plans did not all queue")
+    pressed = _press(base, "/api/robot/cancel", args.cancels)
+    cancels, statuses = pressed["press"], pressed["status"]
+    stops = _press(base, "/api/robot/stop", args.cancels)["press"]
     in_hand = services.admission.in_hand
     # The default bound (or the plans in hand, if fewer): what a burst past it gets.
     services.admission.limit = min(DEFAULT_LIMIT, max(1, in_hand))
@@ -194,6 +242,8 @@ def _cancel_under_plans(base, client, services, args) -> dict:
             "cancel_p50_s": _pct(cancels, 50), "cancel_p99_s": _pct(cancels, 99),
             "cancel_first_s": cancels[0], "cancel_max_s": max(cancels),
             "cancels_over_target": sum(c > CANCEL_TARGET_S for c in cancels),
+            "stop_p50_s": _pct(stops, 50), "stop_p99_s": _pct(stops, 99),
+            "stop_max_s": max(stops),
             "status_p50_s": _pct(statuses, 50), "status_p99_s": _pct(statuses, 99),
             "refused_past_default_bound": refused, "tried_past_default_bound": 10}
 
@@ -316,15 +366,23 @@ def _pct(values: list[float], q: float) -> float:
 
 
 def _print(f: dict) -> None:
-    c, m, d, n = f["cancel"], f["memory"], f["disk"], f["noise"]
+    c, m, d, n, w = f["cancel"], f["memory"], f["disk"], f["noise"], f["warmup"]
     ms = 1000
     print("poolbot bench load — the server under load and faults, HTTP on 127.0.0.1")
+    print(f"cancel while the planner warms up ({w['cancels']} cancels"
+          + ("" if w["still_warming_after"] else ", the warm-up ended first")
+          + f"; warm-up {w['warm_s'] or 0:.1f} s): p50 {w['cancel_p50_s'] * ms:.1f} ms, "
+          f"p99 {w['cancel_p99_s'] * ms:.1f} ms, max {w['cancel_max_s'] * ms:.1f} ms")
     print(f"cancel under {c['plans_in_hand']} plans in hand ({c['cancels']} cancels): "
           f"p50 {c['cancel_p50_s'] * ms:.1f} ms, p99 {c['cancel_p99_s'] * ms:.1f} ms "
           f"(target p99 ≤ {CANCEL_TARGET_S * ms:.0f} ms: "
           f"{'met' if c['cancel_p99_s'] <= CANCEL_TARGET_S else 'MISSED'})")
     print(f"  first {c['cancel_first_s'] * ms:.1f} ms, max {c['cancel_max_s'] * ms:.1f} ms, "
           f"{c['cancels_over_target']} over {CANCEL_TARGET_S * ms:.0f} ms")
+    print(f"emergency stop under the same load: p50 {c['stop_p50_s'] * ms:.1f} ms, "
+          f"p99 {c['stop_p99_s'] * ms:.1f} ms, max {c['stop_max_s'] * ms:.1f} ms "
+          f"(target p99 ≤ {CANCEL_TARGET_S * ms:.0f} ms: "
+          f"{'met' if c['stop_p99_s'] <= CANCEL_TARGET_S else 'MISSED'})")
     print(f"status under the same load: p50 {c['status_p50_s'] * ms:.1f} ms, "
           f"p99 {c['status_p99_s'] * ms:.1f} ms")
     print(f"past the bound: {c['refused_past_default_bound']} of "

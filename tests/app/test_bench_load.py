@@ -14,7 +14,8 @@ def test_bench_load_runs_every_stage_and_the_server_recovers(capsys):
                "--upload-mp", "1", "--noise-s", "0.5", "--json"])
     assert rc in (0, 1)  # 1: a target missed on a loaded machine, still a full report
     out = json.loads(capsys.readouterr().out)
-    assert out["cancel"]["cancels"] == 3
+    assert out["cancel"]["cancels"] == 3 and out["warmup"]["cancels"] == 3
+    assert out["cancel"]["stop_p99_s"] >= out["cancel"]["stop_p50_s"] > 0  # stops were pressed
     assert out["cancel"]["refused_past_default_bound"] == out["cancel"]["tried_past_default_bound"]
     assert out["disk"]["state_while_full"] == "full" and out["disk"]["recover_s"] is not None
     assert out["disk"]["busy_after"] is False

@@ -197,4 +197,5 @@ def test_off_loopback_the_stop_and_the_buttons_need_the_token(client_factory):
         assert r.status_code == 401 and r.json()["error"] == "unauthorized", button
     assert sent == [] and pressed == []
     auth = {"authorization": f"Bearer {services.settings.token}"}
-    assert client.post("/api/robot/stop", headers=auth).status_code == 200 and sent == [1]
+    assert client.post("/api/robot/stop", headers=auth).status_code == 200
+    wait_until(lambda: sent == [1], "the stop never went to the link")

@@ -1,9 +1,11 @@
 """``POST /api/detect`` (photo → table state) and ``POST /api/plan`` (photo or table state →
-plan). Both keep what they receive and produce in the run folder, like the µC pipeline."""
+plan). Both keep what they receive and produce in the run folder, like the µC pipeline. The plan
+is rendered to JSON on the heavy thread that made it, never on the event loop (issue 15)."""
 
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
+from fastapi.responses import Response
 
 from app import table_input
 from app.server.deps import Authorized, ServicesDep, read_body, read_image_upload
@@ -44,7 +46,7 @@ async def detect(request: Request, services: ServicesDep) -> dict:
     responses=responses(PlanOut, "the plan (shot null when none is worth taking)",
                         400, 401, 413, 415, 422),
 )
-async def plan(request: Request, services: ServicesDep) -> dict:
+async def plan(request: Request, services: ServicesDep) -> Response:
     """Body: a photo (as for ``/api/detect``), or JSON ``{"balls": [[x, y] or null × 16],
     "group": "open" | "solids" | "stripes"}``. Returns the plan: the shot, its score and
     success, the predicted outcome and paths, the runners-up and the message saying why."""
@@ -58,10 +60,10 @@ async def plan(request: Request, services: ServicesDep) -> dict:
             raise BadInput(f"unknown group {group!r}", hint=f"group is one of {', '.join(groups)}")
         balls = table_input.balls_from_json(body, services.params)
         services.store.save_state(item, balls)
-        return await services.admission.heavy(pipeline.plan_state, balls, item, group)
+        return await services.admission.heavy_answer(pipeline.plan_state, balls, item, group)
     data = await read_image_upload(request, services.settings.upload_limit)
     balls, _ = await services.admission.heavy(pipeline.detect_photo, data, item)
-    return await services.admission.heavy(pipeline.plan_state, balls, item)
+    return await services.admission.heavy_answer(pipeline.plan_state, balls, item)
 
 
 def _json(raw: bytes) -> dict:

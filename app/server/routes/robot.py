@@ -15,8 +15,8 @@ With the virtual robot its stop button is pressed too when the link could not ta
 
 Every route here is ``async`` with ``async`` dependencies, so it is answered on the server's
 event loop at once: never behind a plan, a thread pool or a lock that plans hold (issue 15;
-``app.server.admission``). The port write of the stop runs on the control executor, with a
-deadline, so a stalled port cannot block the loop.
+``app.server.admission``). The port write of the stop is handed to the control executor and
+not awaited, so a stalled port cannot block the loop.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ class RobotStopped(Model):
     stopped: bool = Field(description="always true: the request in hand is cancelled")
     cancelled: bool = Field(description="a shot request was in hand and will not be answered")
     link: dict[str, Any] = Field(
-        description="the stop over the serial link: sent (bool), protocol, detail")
+        description="the stop over the serial link: sent (the frame goes out now, bool), "
+        "protocol, detail")
     robot: dict[str, Any] | None = Field(
         description="the virtual robot's state, or null with a real board")
 
@@ -101,13 +102,14 @@ async def new_rack(services: ControlServices) -> dict:
              responses=responses(RobotStopped, "stopped", 401))
 async def stop(services: ControlServices) -> dict:
     """The emergency stop: the request in hand is cancelled (no shot is sent after this
-    answer) and the stop frame goes to the board over the serial link at once (protocol v2;
-    resent until receipted). The firmware ends any motion before its next step, never fires the
-    striker, ignores a late shot and cools down. Works with a real board and the virtual robot;
-    a seed board (v1) cannot be stopped over the link: ``link.sent`` is false and the detail
-    says to press its stop button."""
+    answer) and the stop frame is written to the board over the serial link at once (protocol
+    v2; resent until receipted: ``/api/status`` → ``links.mcu.stop`` says ``receipted``). The
+    firmware ends any motion before its next step, never fires the striker, ignores a late shot
+    and cools down. Works with a real board and the virtual robot; a seed board (v1) cannot be
+    stopped over the link: ``link.sent`` is false and the detail says to press its stop
+    button."""
     cancelled = services.pipeline.cancel("stop was pressed on the dashboard")
-    link = await _stop_over_link(services)
+    link = _stop_over_link(services)
     robot = services.robot
     if robot is not None and not link["sent"]:
         robot.press("stop")  # the virtual machine's own stop button
@@ -116,12 +118,17 @@ async def stop(services: ControlServices) -> dict:
             "robot": robot.status() if robot is not None else None}
 
 
-async def _stop_over_link(services) -> dict:
+def _stop_over_link(services) -> dict:
+    """Hand the stop to the control thread (a port write must not block the event loop, nor
+    the answer wait for a thread); what the answer can say of it now."""
     bridge = services.bridge
     if bridge is None:
         return {"sent": False, "protocol": None, "detail": "there is no µC link"}
-    try:
-        return await services.admission.control(bridge.stop)
-    except TimeoutError:
-        return {"sent": False, "protocol": 2, "detail": "the serial port did not take the stop "
-                "at once: it is written as soon as the port is free"}
+    if not bridge.link.v2:
+        return bridge.stop()  # says why, writes nothing
+    services.admission.control_soon(bridge.stop)
+    if not bridge.connected:
+        return {"sent": False, "protocol": 2, "detail": f"the link is down ({bridge.error}): "
+                "the stop is resent while the board is reopened"}
+    return {"sent": True, "protocol": 2, "detail": "the stop is being written to the board; "
+            "/api/status → links.mcu.stop says when it is receipted"}

@@ -4,8 +4,9 @@ of this run, e.g. the last one with its detections drawn)."""
 from __future__ import annotations
 
 from fastapi import APIRouter
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response
 
+from app.server.admission import json_answer
 from app.server.deps import ServicesDep
 from app.server.schemas import Status, responses
 from app.server.storage import NAME_LIMIT
@@ -18,9 +19,11 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 @router.get("/status", response_model=None,
             responses=responses(Status, "the snapshot the dashboard shows"))
-def status(services: ServicesDep) -> dict:
-    """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows."""
-    return services.status()
+def status(services: ServicesDep) -> Response:
+    """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows
+    (rendered on this route's pool thread: the last plan is a few hundred kB of JSON, which
+    must not hold up the event loop that answers the robot's controls)."""
+    return json_answer(services.status())
 
 
 @router.get("/photo/{name}", response_model=None, response_class=FileResponse, responses={
