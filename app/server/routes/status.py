@@ -4,8 +4,9 @@ of this run, e.g. the last one with its detections drawn)."""
 from __future__ import annotations
 
 from fastapi import APIRouter, Request
-from fastapi.responses import FileResponse
+from fastapi.responses import FileResponse, Response
 
+from app.server.admission import json_answer
 from app.server.deps import ServicesDep
 from app.server.schemas import Status, responses
 from app.server.storage import NAME_LIMIT
@@ -18,15 +19,16 @@ router = APIRouter(prefix="/api", tags=["status"])
 
 @router.get("/status", response_model=None,
             responses=responses(Status, "the snapshot the dashboard shows"))
-def status(services: ServicesDep, request: Request) -> dict:
+def status(services: ServicesDep, request: Request) -> Response:
     """``{"links": {"mcu", "camera"}, "game", "last_plan", ...}``: what the dashboard shows;
     over https also ``tls``, the server certificate's SHA-256 ``fingerprint`` (that a phone's
-    browser asks the user to accept)."""
+    browser asks the user to accept). Rendered on this route's pool thread: the last plan is a
+    few hundred kB of JSON, which must not hold up the event loop that answers the controls."""
     out = services.status()
     tls = getattr(request.app.state, "tls", None)  # set by ``poolbot serve --https``
     if tls:
         out = {**out, "tls": tls}
-    return out
+    return json_answer(out)
 
 
 @router.get("/photo/{name}", response_model=None, response_class=FileResponse, responses={
