@@ -284,6 +284,8 @@ class Side:
     visits: int = 0
     ball_in_hand: int = 0  # visits begun with ball in hand
     in_hand_pots: int = 0  # ... whose first shot potted
+    lie_shots: int = 0  # the same visits played instead from where the cue ball lay (planner)
+    lie_pots: int = 0  # ... whose shot potted
     no_shot: int = 0
     won: int = 0
     broke: int = 0
@@ -297,6 +299,9 @@ class Side:
                 "balls_per_visit": self.balls / max(self.visits, 1),
                 "ball_in_hand": self.ball_in_hand,
                 "ball_in_hand_pot_rate": self.in_hand_pots / max(self.ball_in_hand, 1),
+                "left_where_it_lies": self.lie_shots,
+                "left_where_it_lies_pot_rate": (self.lie_pots / self.lie_shots
+                                                if self.lie_shots else None),
                 "no_shot": self.no_shot, "won": self.won, "broke": self.broke,
                 "won_breaking": self.won_breaking}  # fmt: skip
 
@@ -325,13 +330,43 @@ def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match,
     return None if shot is None else (shot[0], shot[1], None)
 
 
+def _lie_pots(seen: np.ndarray, balls: np.ndarray, group: str, params: Params,
+              table: Params, match, rng: np.random.Generator) -> bool:
+    """The counterfactual of a planner's ball in hand: the shot it would plan and play (with
+    its own noise draw, so the game itself is unchanged) leaving the cue ball where it lies
+    (its nearest free spot to the head spot when pocketed, or when behind the head string is
+    required and it lies beyond); whether that shot pots."""
+    from physics.match import Outcome
+    from physics.planner import plan
+
+    spot = balls[0] if not np.isnan(balls[0, 0]) else layouts.head_spot(params)
+    if match.kitchen and spot[0] > params.table.length / 4:
+        spot = layouts.head_spot(params)
+    lie = balls.copy()
+    lie[0] = np.nan
+    lie[0] = layouts.free_spot(lie, spot, params)
+    view = seen.copy()
+    view[0] = lie[0]
+    p = plan(view, group, params, paths=False)
+    if p.shot is None:
+        return False
+    aim, speed = noise.executed(p.shot.angle, params.power_speed(p.shot.power), params.noise, rng)
+    out = Outcome.of(_simulate(lie, aim, speed, table))
+    game_rules = rules.get(match.rules)
+    v = game_rules.judge(out.batch(), ~np.isnan(lie[:, 0]), group, params)
+    return bool(v.success[0])
+
+
 def play_game(players: dict, breaker: str, params: Params, rng: np.random.Generator,
-              sides: dict, table: Params | None = None, log=None) -> str | None:  # fmt: skip
+              sides: dict, table: Params | None = None, log=None,
+              lie_rng: np.random.Generator | None = None) -> str | None:  # fmt: skip
     """One whole game of the robot (``players["robot"]``) against the opponent, ``breaker``
     breaking, through :class:`physics.match.Match`: the break, fouls with ball in hand (behind
     the head string after a break scratch), groups, the eight. Shots are played with the noise
     model on the physics of ``table`` (default ``params``); each player sees the table with the
-    position noise. Returns the result from the robot's side, None when abandoned."""
+    position noise. Every planner visit with ball in hand is also planned and played (on the
+    side, with ``lie_rng``) from where the cue ball lay, for the placement's worth. Returns the
+    result from the robot's side, None when abandoned."""
     from physics.match import Match, Outcome
 
     table = table or params
@@ -344,6 +379,7 @@ def play_game(players: dict, breaker: str, params: Params, rng: np.random.Genera
                                 aim_scale=BREAK_AIM_SPREAD)  # fmt: skip
     final_ball = rules.get(params.planner.game).FINAL_BALL
     shooter, placing, new_visit = breaker, False, False
+    lie_rng = lie_rng or np.random.default_rng(7)  # the counterfactual's noise
     sides[breaker].visits += 1
     for k in range(MAX_GAME_SHOTS):
         if k:  # the break is aimed above
@@ -356,6 +392,10 @@ def play_game(players: dict, breaker: str, params: Params, rng: np.random.Genera
             if new_visit:
                 side.visits += 1
                 side.ball_in_hand += placing
+                if placing and players[shooter] == "planner":
+                    side.lie_shots += 1
+                    side.lie_pots += _lie_pots(seen, balls, match.group_of(shooter), params,
+                                               table, match, lie_rng)  # fmt: skip
             if choice is None:  # no legal shot: a foul, the other player has ball in hand
                 side.no_shot += 1
                 side.fouls += 1
@@ -413,7 +453,7 @@ def run_games(games: int, seed: int, params: Params, opponent: str = "baseline",
         table = noise.model_variant(params, model_error, np.random.default_rng([seed, g, 99]))
         breaker = "robot" if g % 2 == 0 else "opponent"
         results.append(play_game(players, breaker, game_params, np.random.default_rng([seed, g]),
-                                 sides, table, log))  # fmt: skip
+                                 sides, table, log, np.random.default_rng([seed, g, 7])))
     finished = sum(r is not None for r in results)
     breaker_won = sides["robot"].won_breaking + sides["opponent"].won_breaking
     return {

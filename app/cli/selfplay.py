@@ -156,9 +156,17 @@ def _run_games(args, params) -> int:
     if not 0 <= args.model_error < 0.5:
         raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
                        hint="a relative sigma, e.g. 0.1")  # fmt: skip
+    from physics import worlds
+
+    if args.world == "pooltool" and args.model_error:
+        raise BadInput("--model-error plays on poolbot's physics, not in --world pooltool",
+                       hint="leave out --model-error: pooltool is off the model")  # fmt: skip
     log = _log_game if args.verbose else None
-    figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,
-                                 args.model_error)  # fmt: skip
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+        figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,
+                                     args.model_error)  # fmt: skip
+    figures["world"] = args.world
+    figures["world_errors"] = len(getattr(world, "errors", []))
     if args.opponent == "baseline":
         met = figures["won"] >= TARGET_WON_VS_BASELINE
         figures["target"] = (f"target won >= {TARGET_WON_VS_BASELINE:.0%} against the baseline: "
@@ -168,7 +176,9 @@ def _run_games(args, params) -> int:
         return 0
     r, o = figures["robot"], figures["opponent_side"]
     print(f"selfplay: {args.games} games against {args.opponent}, seed {args.seed}; the break "
-          f"alternates")
+          f"alternates; played in {args.world}"
+          + (f" ({figures['world_errors']} shots pooltool failed on)"
+             if figures["world_errors"] else ""))  # fmt: skip
     print(f"games won by the robot: {figures['won_games']} of {args.games} "
           f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
           f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
@@ -177,11 +187,13 @@ def _run_games(args, params) -> int:
             ("fouls per shot", "fouls_per_shot", "{:.1%}"), ("scratches", "scratches", "{:d}"),
             ("visits with ball in hand", "ball_in_hand", "{:d}"),
             ("  first shot potted", "ball_in_hand_pot_rate", "{:.0%}"),
+            ("  left where it lay: potted", "left_where_it_lies_pot_rate", "{:.0%}"),
             ("tables with no shot", "no_shot", "{:d}"), ("games won", "won", "{:d}"),
             ("games won breaking", "won_breaking", "{:d}")]  # fmt: skip
     print(f"{'':28}{'robot':>12}{'opponent':>12}")
     for label, key, fmt in rows:
-        print(f"{label:28}{fmt.format(r[key]):>12}{fmt.format(o[key]):>12}")
+        cells = ["-" if f[key] is None else fmt.format(f[key]) for f in (r, o)]
+        print(f"{label:28}{cells[0]:>12}{cells[1]:>12}")
     print(f"wall time, s: {figures['seconds']:.0f}")
     if "target" in figures:
         print(figures["target"])
