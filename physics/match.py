@@ -11,13 +11,18 @@ It learns in two ways:
   the rules (``physics.rules``) judge it; fouls give the other player ball in hand, a shot that
   pots an own ball keeps the visit going, the first legal pot on an open table assigns the
   groups, the eight ends the game (won when the shooter was on it and did not foul, else lost).
+- :meth:`Match.robot_played` — the robot's own shot played where its outcome is known in full
+  (the virtual robot's table): judged like :meth:`Match.shot` at once, so the robot's turn ends
+  when it misses or fouls, and the dashboard says whose turn it is before the next photo.
 - :meth:`Match.observe` — the table state at the robot's turn (a photo), compared with the
-  table the robot last shot from. What it can infer (decisions, since two photos cannot show
-  everything): a missing cue ball means the person scratched (ball in hand for the robot);
-  gone balls the robot's shot was predicted to pot, or of the robot's group, are the robot's,
-  the rest the person's; on an open table the first pots of one group assign the groups; the
-  eight gone is the robot's win when the robot was on it and shot at it, else the person's pot
-  (won by the person when their group was cleared, else lost by them).
+  table the robot last shot from (or, after :meth:`Match.robot_played`, the table its shot
+  left: every ball gone since is then the person's). What it can infer (decisions, since two
+  photos cannot show everything): a missing cue ball means the person scratched (ball in
+  hand for the robot); gone balls the robot's shot was predicted to pot, or of the robot's
+  group, are the robot's, the rest the person's; on an open table the first pots of one group
+  assign the groups; the eight gone is the robot's win when the robot was on it and shot at
+  it, else the person's pot (won by the person when their group was cleared, else lost by
+  them).
 
 Whatever it cannot see, the user sets or corrects (:meth:`new_game`, :meth:`set_group`,
 :meth:`set_turn`, :meth:`ball_in_hand_to`, :meth:`end`).
@@ -97,6 +102,8 @@ class Match:
     turns: list[dict] = field(default_factory=list)
     last: np.ndarray | None = None  # (16, 2) the table the robot last shot from (observe)
     expected: dict | None = None  # the robot's last shot: its predicted outcome (observe)
+    settled: bool = False  # the robot's last shot was judged in full (``robot_played``): every
+    #                        ball gone by the next photo is the person's
 
     def __post_init__(self) -> None:
         _player(self.breaker)
@@ -129,7 +136,7 @@ class Match:
         self.breaker, self.turn, self.group = breaker, breaker, "open"
         self.broken, self.ball_in_hand, self.kitchen = False, None, False
         self.result, self.reason, self.turns = None, "", []
-        self.last, self.expected = None, None
+        self.last, self.expected, self.settled = None, None, False
         self._log("new_game", breaker=breaker)
 
     def set_group(self, group: str) -> None:
@@ -212,11 +219,24 @@ class Match:
     # -- the real board: what the photo at the robot's turn shows --------------------------------
     def robot_shot(self, balls, plan: dict | None) -> None:
         """The robot is about to shoot from ``balls`` with ``plan`` (the plan object): kept to
-        compare the next photo with."""
+        compare the next photo with (or to judge the shot by, :meth:`robot_played`)."""
         self.last = np.asarray(balls, float).copy()
         self.expected = plan
+        self.settled = False
         self.ball_in_hand, self.kitchen = None, False
-        self.broken = True
+
+    def robot_played(self, before, outcome: Outcome, after, params) -> dict | None:
+        """The robot's shot from ``before`` was played with a known ``outcome`` (the virtual
+        robot's table): judged at once (:meth:`shot`), so the turn passes when it misses or
+        fouls; ``after`` (the table it left) is what the next photo is compared with, every
+        ball gone since being the person's. None (nothing judged) when the robot was not
+        shooting: the game over, a new game since, or a stroke the match did not send."""
+        if self.over or self.last is None or self.settled or self.turn != "robot":
+            return None
+        turn = self.shot("robot", before, outcome, params)
+        self.last = np.asarray(after, float).copy()
+        self.expected, self.settled = None, True
+        return turn
 
     def observe(self, balls) -> dict:
         """The table at the robot's turn (``(16, 2)``, the cue ball row NaN when not seen):
@@ -230,10 +250,20 @@ class Match:
         if self.over:
             return turn
         if self.last is None:
-            if not cue_seen and self.broken:
-                self.ball_in_hand_to("robot")
+            if not self.broken and self.breaker == "opponent":  # the person's break is done
+                self.broken = True
+                if not cue_seen:
+                    turn["reason"] = ("no cue ball on the table: the opponent scratched on the "
+                                      "break, ball in hand behind the head string")
+                    self.ball_in_hand_to("robot", kitchen=KITCHEN_AFTER_BREAK_SCRATCH)
+            elif not cue_seen and self.broken:
+                turn["reason"] = "no cue ball on the table: ball in hand"
+                self.ball_in_hand_to("robot", kitchen=self.kitchen)
             self.turn = "robot"
+            turn.update(ball_in_hand=self.ball_in_hand, kitchen=self.kitchen)
+            self._log("observed", **turn)
             return turn
+        self.broken = True
         before = ~np.isnan(self.last[:, 0])
         now = ~np.isnan(balls[:, 0])
         gone = [int(b) for b in np.flatnonzero(before & ~now) if b != game_rules.CUE]
@@ -241,7 +271,8 @@ class Match:
                      .get("pocketed", [])}  # fmt: skip
         unassigned = game_rules.GROUPS[0]
         own = set(rules_group_balls(game_rules, self.group, self.last))
-        robots = [b for b in gone if b in predicted or (self.group != unassigned and b in own)]
+        robots = [] if self.settled else [
+            b for b in gone if b in predicted or (self.group != unassigned and b in own)]
         persons = [b for b in gone if b not in robots]
         turn.update(robot_pocketed=robots, opponent_pocketed=persons)
         eight = game_rules.FINAL_BALL
@@ -265,6 +296,8 @@ class Match:
         if not cue_seen:
             self.ball_in_hand, self.kitchen = "robot", False
             turn["reason"] = "no cue ball on the table: the opponent scratched, ball in hand"
+        elif self.ball_in_hand != "robot":  # the person's ball in hand was taken and played
+            self.ball_in_hand, self.kitchen = None, False
         self.turn = "robot"
         turn.update(ball_in_hand=self.ball_in_hand)
         self._log("observed", **turn)

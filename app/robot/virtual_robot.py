@@ -111,6 +111,9 @@ class VirtualRobot:
         self._closed = False
         self._rack_lock = threading.Lock()
         self._racks_wanted = 0  # "new rack" presses not yet served: 0, 1 (running) or 2 (queued)
+        # Told of every stroke played, ``on_played(what, before, out, after)`` (the server's
+        # game keeper: the robot's shot of a game against a person judged at once).
+        self.on_played = None
 
     # -- life cycle --------------------------------------------------------------------------
     @property
@@ -266,6 +269,12 @@ class VirtualRobot:
                          pocketed=pocketed, foul=foul, game=record.to_json(),
                          first_contact=fc if fc >= 0 else None, before=table_state.to_json(before),
                          paths=shot_paths(out))
+        if self.on_played is not None:
+            try:
+                self.on_played(what, before, out, final)
+            except Exception as exc:  # the table keeps playing; the listener's fault is shown
+                self.hub.publish("robot", event="error", code="played_failed",
+                                 detail=f"the stroke's listener failed: {type(exc).__name__}")
         with self._played:
             self._played.notify_all()
         if record.record.result is not None:

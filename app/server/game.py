@@ -12,6 +12,8 @@ change:
   again. That photo confirms the placement when the cue ball lies within ``PLACE_TOLERANCE`` of
   the spot (the planned shot is sent, aimed from where the ball really lies); otherwise the plan
   is remade from where it lies.
+- ``played(what, before, out, after)``: the virtual robot's stroke with its outcome in full:
+  the robot's shot is judged at once and the turn passes when it missed or fouled.
 - the user's controls: new game, who breaks, the robot's group, whose turn, ball in hand, end.
 
 Every change is written whole to ``<run>/game-NNN-history.json`` (``NNN`` the game's number):
@@ -30,7 +32,7 @@ from app.server.events import EventHub
 from app.server.storage import RunStore
 from physics import robot, table_state
 from physics.errors import BadInput
-from physics.match import Match
+from physics.match import Match, Outcome
 from physics.params import Params
 
 PLACE_TOLERANCE = 0.02  # m: a placed cue ball this close to the spot confirms the placement
@@ -84,6 +86,24 @@ class GameKeeper:
                 m.robot_shot(balls, plan)
             self._record(entry)
             return plan
+
+    def played(self, what: str, before: np.ndarray, out, after: np.ndarray) -> None:
+        """The virtual robot's stroke was played (``out`` the simulator's result, ``after`` the
+        table it left): the robot's shot of this game is judged at once (``Match.robot_played``)
+        and the turn handed over when it missed or fouled. A real board has no such report: its
+        shot is judged from the next photo."""
+        if what != "shot":
+            return
+        with self.lock:
+            turn = self.match.robot_played(before, Outcome.of(out), after, self.params)
+            if turn is None:
+                return
+            shot = next((h for h in reversed(self.history) if "plan" in h), None)
+            if shot is not None:
+                shot["outcome"] = {k: turn.get(k) for k in
+                                   ("pocketed", "scratch", "foul", "reason", "turn_to",
+                                    "ball_in_hand", "result")}  # fmt: skip
+            self._record({"played": turn, "time": time.time()}, turn=False)
 
     def _placed(self, balls: np.ndarray, pending: dict, planner, entry: dict) -> dict:
         """The photo after the person placed the cue ball for the robot's ball in hand."""

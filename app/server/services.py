@@ -78,6 +78,7 @@ class Services:
 
             self.robot = VirtualRobot(self.hub, self.params, seed=self.settings.seed,
                                       time_scale=self.settings.robot_time_scale)
+            self.robot.on_played = self.game.played  # the robot's shots judged as played
             self.robot.start()
             url = self.robot.port_url
             if self.settings.camera == "virtual":

@@ -179,3 +179,60 @@ def test_outcome_of_a_simulated_shot():
     out = physics.simulate(balls, np.array([0.0]), np.array([4.5]), P)
     o = Outcome.of(out)
     assert o.pocket.shape == (16,) and isinstance(o.first_contact, int)
+
+
+def test_robot_played_hands_the_turn_over_on_a_miss_keeps_it_on_a_pot():
+    m = broken()
+    m.turn = "robot"
+    before = table(1, 2, 9, 10)
+    m.robot_shot(before, {"predicted": {"pocketed": [[1, 2]]}})
+    after = before.copy()
+    after[1] = np.nan
+    turn = m.robot_played(before, outcome(pocketed=[1], first=1), after, P)
+    assert turn["success"] and m.turn == "robot" and m.group == "solids"
+    assert m.robot_played(before, outcome(), after, P) is None  # judged once only
+    m.robot_shot(after, {"predicted": {"pocketed": [[2, 0]]}})
+    turn = m.robot_played(after, outcome(first=2), after, P)  # a miss, no foul
+    assert not turn["success"] and not turn["foul"] and m.turn == "opponent"
+    assert m.ball_in_hand is None
+    # The person then pots one of the robot's solids and one of theirs: both theirs.
+    now = after.copy()
+    now[[2, 9]] = np.nan
+    seen = m.observe(now)
+    assert seen["robot_pocketed"] == [] and seen["opponent_pocketed"] == [2, 9]
+    assert m.turn == "robot" and not m.over
+
+
+def test_robot_played_foul_gives_the_person_ball_in_hand_then_clears_it():
+    m = broken()
+    m.set_group("solids")
+    m.turn = "robot"
+    before = table(1, 9)
+    m.robot_shot(before, None)
+    m.robot_played(before, outcome(first=9), before, P)  # the person's ball first: a foul
+    assert m.turn == "opponent" and m.ball_in_hand == "opponent"
+    m.observe(before)  # the person placed the cue ball and played: the robot's turn, no hand
+    assert m.turn == "robot" and m.ball_in_hand is None
+
+
+def test_robot_played_eight_ends_the_game_before_the_next_photo():
+    m = broken()
+    m.set_group("solids")
+    m.turn = "robot"
+    before = table(8, 9)
+    m.robot_shot(before, {"predicted": {"pocketed": [[8, 2]]}})
+    m.robot_played(before, outcome(pocketed=[8], first=8), before, P)
+    assert m.result == "won" and m.score["robot"] == 1
+
+
+def test_person_breaks_and_scratches_robot_places_behind_the_head_string():
+    m = Match(breaker="opponent")
+    assert m.turn == "opponent" and not m.broken
+    now = table(*range(1, 16))
+    now[0] = np.nan  # the cue ball went in on the person's break
+    turn = m.observe(now)
+    assert m.broken and m.robot_in_hand and m.kitchen and m.turn == "robot"
+    assert "break" in turn["reason"]
+    m2 = Match(breaker="opponent")
+    m2.observe(table(*range(1, 16)))  # a clean break: the robot plays from where the ball lies
+    assert m2.broken and m2.ball_in_hand is None and m2.turn == "robot"
