@@ -5,7 +5,11 @@
 // After each photo the page follows it on the event stream and says what became of it: planned,
 // sent to the robot, or not planned and why (vision could not read it, no shot found).
 
+// In a game with ball in hand for the robot, the page draws the spot to put the cue ball on.
+
 import { connectEvents, post, setToken, token } from "./api.js";
+import { keepPlaceSpot } from "./place.js";
+import "./table.js";
 
 const JPEG_QUALITY = 0.92;
 const LOG_KEPT = 6;
@@ -120,12 +124,42 @@ function follow(event) {
   }
 }
 
+// Ball in hand for the robot: the spot on a drawing of the table (the game's "place").
+const placing = { place: null, redraw: () => {} };
+
+function showGame(match) {
+  if (!match) return;
+  placing.place = match.place || null;
+  $("place-card").hidden = !placing.place;
+  $("place-text").textContent = placing.place
+    ? `ball in hand: put the cue ball on the ringed spot (${placing.place[0].toFixed(3)}, `
+      + `${placing.place[1].toFixed(3)}) m, then press take shot` : "";
+  placing.redraw();
+}
+
+function onGameEvent(event) {
+  const table = $("place-table");
+  if (event.type === "hello") {
+    if (event.status.table) table.setGeometry(event.status.table);
+    if (event.status.robot && event.status.robot.balls) table.setBalls(event.status.robot.balls);
+    showGame(event.status.match);
+  } else if (event.type === "game") {
+    showGame(event.game);
+  } else if (event.type === "table" && event.balls) {
+    table.setBalls(event.balls);
+  } else if (event.type === "photo" && event.detection && event.detection.balls) {
+    table.setBalls(event.detection.balls);
+  }
+}
+
 function start() {
+  placing.redraw = keepPlaceSpot($("place-table"), () => placing.place);
   startVideo();
   $("btn-send").disabled = true; // until there is a live preview to grab from
   connectEvents("camera", (event) => {
     if (event.type === "capture") onCapture(event);
     follow(event);
+    onGameEvent(event);
     if (event.type === "hello") $("token-form").hidden = !(event.status.auth && !token());
   }, (up) => { $("link-events").className = `pill ${up ? "up" : "down"}`; });
   $("btn-send").addEventListener("click", async () => {

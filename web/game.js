@@ -5,9 +5,8 @@
 // the robot's turn a press asks for confirmation. State from GET /api/game and "game" events.
 
 import { connectEvents, getJSON, post } from "./api.js";
+import { keepPlaceSpot } from "./place.js";
 
-const SVG = "http://www.w3.org/2000/svg";
-const SPOT_RING = 1.4; // the drawn spot's radius, in ball radii
 const GROUPS = ["open", "solids", "stripes"];
 
 const game = { state: null };
@@ -67,7 +66,7 @@ function show(state) {
   document.getElementById("game-group").value = state.group;
   const inHand = document.getElementById("game-in-hand");
   inHand.textContent = state.ball_in_hand
-    ? `ball in hand: ${state.ball_in_hand}${state.kitchen ? " (behind the head string)" : ""}`
+    ? `ball in hand: ${state.ball_in_hand === "robot" ? "robot" : "you"}${state.kitchen ? " (behind the head string)" : ""}`
       + (state.place ? ` · place the cue ball at (${state.place[0].toFixed(3)}, `
         + `${state.place[1].toFixed(3)}) m` : "")
     : "";
@@ -85,26 +84,7 @@ function show(state) {
 }
 
 // The ball-in-hand spot on <pool-table>, redrawn after every render of the table.
-function drawSpot() {
-  const table = document.getElementById("table");
-  const svg = table && table.querySelector("svg");
-  if (!svg) return;
-  const old = svg.querySelector(".place-spot");
-  if (old) old.remove();
-  const place = game.state && game.state.place;
-  const geometry = table.geometry;
-  if (!place || !geometry) return;
-  const spot = document.createElementNS(SVG, "circle");
-  spot.setAttribute("class", "place-spot");
-  spot.setAttribute("cx", place[0]);
-  spot.setAttribute("cy", geometry.width - place[1]);
-  spot.setAttribute("r", geometry.ball_radius * SPOT_RING);
-  spot.setAttribute("fill", "none");
-  spot.setAttribute("stroke", "#ffd54f");
-  spot.setAttribute("stroke-width", 0.006);
-  spot.setAttribute("stroke-dasharray", "0.012 0.008");
-  svg.appendChild(spot);
-}
+let drawSpot = () => {};
 
 function showError(err) {
   document.getElementById("game-error").textContent =
@@ -153,7 +133,7 @@ async function start() {
   buildCard();
   guardShotButton();
   const table = document.getElementById("table");
-  if (table) new MutationObserver(drawSpot).observe(table, { childList: true });
+  drawSpot = keepPlaceSpot(table, () => game.state && game.state.place);
   connectEvents("dashboard", (event) => {
     if (event.type === "game") show(event.game);
     else if (event.type === "hello" && event.status && event.status.match) show(event.status.match);

@@ -108,9 +108,14 @@ class GameKeeper:
     def _placed(self, balls: np.ndarray, pending: dict, planner, entry: dict) -> dict:
         """The photo after the person placed the cue ball for the robot's ball in hand."""
         spot = np.asarray(pending["spot"], float)
-        off = float(np.linalg.norm(balls[0] - spot)) if not np.isnan(balls[0, 0]) else np.inf
+        if np.isnan(balls[0, 0]):  # not placed yet: the spot is still awaited
+            self.pending_place = pending
+            entry["placement"] = {"spot": pending["spot"], "distance": None, "confirmed": False,
+                                  "detail": "no cue ball on the table yet"}  # fmt: skip
+            return {**pending["plan"], "awaiting_place": True}
+        off = float(np.linalg.norm(balls[0] - spot))
         within = off <= PLACE_TOLERANCE
-        entry["placement"] = {"spot": pending["spot"], "distance": off if within else None,
+        entry["placement"] = {"spot": pending["spot"], "distance": off,
                               "confirmed": bool(within)}  # fmt: skip
         self.match.ball_in_hand, self.match.kitchen = None, False
         if within:
@@ -120,8 +125,7 @@ class GameKeeper:
             plan["placement_check"] = {"distance": off, "confirmed": True}
             return plan
         plan = planner.plan(balls, self.match.group, self.match)
-        return {**plan, "placement_check": {"distance": None if off == np.inf else off,
-                                            "confirmed": False}}
+        return {**plan, "placement_check": {"distance": off, "confirmed": False}}
 
     # -- the user's controls ------------------------------------------------------------------
     def control(self, action: str, **values) -> dict:

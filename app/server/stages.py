@@ -121,6 +121,9 @@ class PlannerStage:
         alts = [a for a in plan.get("alternatives") or [] if a.get("paths") is None]
         if not alts or plan.get("paths") is None:
             return
+        if plan.get("place") is not None:  # ball in hand: the shots start from the placement
+            balls = np.array(balls, float)
+            balls[0] = plan["place"]
         angles = np.array([a["shot"]["angle"] for a in alts], float)
         speeds = np.array([self.params.power_speed(int(a["shot"]["power"])) for a in alts])
         out = physics.simulate(balls, angles, speeds, self.params, paths=True)

@@ -8,11 +8,13 @@
 - ``POST /api/game/ball-in-hand`` ``{"player": "robot", "kitchen": false}``: "I fouled"
 - ``POST /api/game/end`` ``{"result": "won"|"lost"}`` (the robot's): the game ends
 - ``POST /api/game/take-shot`` ``{"confirm": false}``: press take shot; off the robot's turn
-  only with ``confirm`` (else 409 ``not_robot_turn``)
+  only with ``confirm`` (else 409 ``not_robot_turn``); a machine still waiting for the shot of
+  a plan that asked for the cue ball to be placed is cancelled first
 """
 
 from __future__ import annotations
 
+import time
 from typing import Literal
 
 from fastapi import APIRouter
@@ -23,6 +25,21 @@ from app.server.schemas import Game, GameHistory, responses
 from physics.errors import BadInput
 
 router = APIRouter(prefix="/api/game", tags=["game"])
+
+WAITING = ("requesting", "awaiting_shot")  # the µC's states of a request the PC has in hand
+FREE_WAIT = 5.0  # s for the machine to come back to idle after its wait is cancelled
+
+
+def _free_machine(robot) -> None:
+    """The machine still waits for the shot of a request that ended without one (a plan that
+    asked for the cue ball to be placed: the µC is not told): cancel that wait first, so that
+    the press is a new request. On a real board the person presses cancel, then take shot."""
+    if robot.state not in WAITING:
+        return
+    robot.press("cancel")
+    deadline = time.monotonic() + FREE_WAIT
+    while robot.state not in ("idle", "error") and time.monotonic() < deadline:
+        time.sleep(0.02)
 
 Player = Literal["robot", "opponent"]
 
@@ -113,5 +130,6 @@ def take_shot(body: TakeShot, services: ServicesDep) -> dict:
     if services.robot is None:
         raise BadInput("there is no virtual robot: the server drives a real board",
                        hint="press take shot on the machine itself", code="no_robot")
+    _free_machine(services.robot)
     services.robot.press("shot")
     return {"pressed": "shot", "game": keeper.to_json()}
