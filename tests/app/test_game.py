@@ -199,3 +199,27 @@ def test_scripted_person_plays_a_whole_game_against_the_keeper(keeper, test_para
     history = k.history_json()
     assert any(t.get("placement", {}).get("confirmed") for t in history["turns"])
     assert k.match.score[{"won": "robot", "lost": "opponent"}[referee.result]] == 1
+
+
+def test_robot_shot_judged_as_played_and_a_cue_less_table_is_ball_in_hand(keeper, test_params):
+    import physics
+
+    k, planner = keeper
+    k.control("group", group="solids")
+    balls = table()
+    k.plan_turn(balls, "0001-mcu", planner)
+    # The robot's stroke as played: away from every ball, into the head cushion (a foul).
+    out = physics.simulate(balls, np.array([np.pi]), np.array([0.3]), test_params)
+    k.played("shot", balls, out, np.asarray(out.final[0]))
+    assert k.match.turn == "opponent" and k.match.ball_in_hand == "opponent"
+    assert k.history_json()["turns"][-1]["outcome"]["turn_to"] == "opponent"
+    k.played("shot", balls, out, np.asarray(out.final[0]))  # told twice: judged once
+    assert k.match.score == {"robot": 0, "opponent": 0} and k.match.turn == "opponent"
+    # The person scratched: the robot's photo has no cue ball, which is ball in hand.
+    k.control("turn", player="robot")
+    cue_less = table()
+    cue_less[0] = np.nan
+    first = k.plan_turn(cue_less, "0002-mcu", planner)
+    assert first["awaiting_place"] and k.match.robot_in_hand
+    again = k.plan_turn(cue_less, "0003-mcu", planner)  # not placed yet: still awaited
+    assert again["awaiting_place"] and k.to_json()["place"] == first["place"]
