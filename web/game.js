@@ -66,7 +66,8 @@ function show(state) {
   document.getElementById("game-group").value = state.group;
   const inHand = document.getElementById("game-in-hand");
   inHand.textContent = state.ball_in_hand
-    ? `ball in hand: ${state.ball_in_hand === "robot" ? "robot" : "you"}${state.kitchen ? " (behind the head string)" : ""}`
+    ? `ball in hand: ${state.ball_in_hand === "robot" ? "robot" : "you"}`
+      + (state.kitchen ? " (behind the head string)" : "")
       + (state.place ? ` · place the cue ball at (${state.place[0].toFixed(3)}, `
         + `${state.place[1].toFixed(3)}) m` : "")
     : "";
