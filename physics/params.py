@@ -28,8 +28,28 @@ class Table:
 
     length: float = 1.848  # L, m, along x
     width: float = 0.921  # W, m, along y
-    corner_mouth: float = 0.1  # w_c, m; 0 = no corner pockets
-    side_mouth: float = 0.114  # w_s, m; 0 = no side pockets
+    # Pocket mouths, m, between the jaw points: where each cushion nose line meets the line of
+    # the pocket's facing (before the rounding of the nose); 0 = no pocket of that kind.
+    corner_mouth: float = 0.1  # w_c, m (seed §7.1; pooltool's 7 ft table: 0.118)
+    side_mouth: float = 0.114  # w_s, m (seed §7.1; pooltool's 7 ft table: 0.137)
+    # Facings: each runs from its jaw point into the pocket, turned this far from the pocket's
+    # axis towards it (the throat narrows). 0 = walls parallel to the axis. Degrees; pooltool's
+    # "7 Ft Showood" pocket table (objects/table/collection.py); to be measured (protractor).
+    corner_facing_angle: float = 5.3
+    side_facing_angle: float = 7.14
+    # Radius of the rounded nose where a rail turns into its facing, m (pooltool's 7 ft table;
+    # 0 = a sharp point jaw); to be measured (a radius gauge on the jaw's nose).
+    corner_jaw_radius: float = 0.02095
+    side_jaw_radius: float = 0.00795
+    # Depth of the throat: a ball is gone once its centre is this far behind the mouth line
+    # (the line between the jaw points), along the pocket's axis, m. From pooltool's 7 ft table:
+    # its corner pocket circle (r 62 mm, 41.7 mm behind the rails' corner) begins 38.7 mm behind
+    # the mouth line on the axis and 44 mm at a ball's edge of the throat; its side circle
+    # (r 64.5 mm, 68.5 mm behind the rail) 4 mm on the axis and 14-18 mm at the throat's edge.
+    # 0 = the seed's pocket (gone on the mouth line). To be measured: how far in a ball still
+    # rests on the slate.
+    corner_depth: float = 0.04
+    side_depth: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -282,6 +302,12 @@ class Params:
             (ph.gravity > 0 and ph.time_step > 0, "gravity and time_step must be positive"),
             (ph.spinning_friction >= 0, "spinning_friction must be >= 0"),
             (t.corner_mouth >= 0 and t.side_mouth >= 0, "pocket mouths must be >= 0"),
+            (
+                0 <= t.corner_facing_angle < 45 and 0 <= t.side_facing_angle < 45,
+                "facing angles must be in [0, 45) degrees",
+            ),
+            (t.corner_jaw_radius >= 0 and t.side_jaw_radius >= 0, "jaw radii must be >= 0"),
+            (t.corner_depth >= 0 and t.side_depth >= 0, "pocket depths must be >= 0"),
             (len(self.powers.speeds) == 3, "powers.speeds needs three speeds (power 1, 2, 3)"),
             (all(s > 0 for s in self.powers.speeds), "power speeds must be positive"),
         ]

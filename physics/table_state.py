@@ -121,8 +121,9 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
         pocket = g.in_pocket(x, y)
         if pocket >= 0:
             raise BadInput(
-                f"ball {n} at ({x:.4f}, {y:.4f}) is inside the mouth of pocket {pocket}",
-                hint="a ball there has fallen in: take it out of the state",
+                f"ball {n} at ({x:.4f}, {y:.4f}) is behind the drop line of pocket {pocket}",
+                hint="a ball there has fallen in: take it out of the state (a ball resting "
+                "in the jaws, in front of the drop line, is on the table)",
                 code="invalid_table_state",
             )
         if not g.on_cloth(x, y, e) and not g.in_mouth(x, y, e):
@@ -151,13 +152,13 @@ def validate(balls: np.ndarray, params: Params | None = None) -> np.ndarray:
 
 
 def in_pocket(x: float, y: float, params: Params) -> int:
-    """Pocket number whose mouth region holds centre (x, y) beyond its drop line, else -1."""
+    """Pocket number whose throat holds centre (x, y) beyond its drop line, else -1."""
     return table_geometry(params).in_pocket(x, y)
 
 
 def in_mouth(x: float, y: float, params: Params, tol: float = EDGE_TOLERANCE) -> bool:
-    """Whether centre (x, y) hangs in a pocket's mouth: between the jaws (touching neither, to
-    ``tol``), in front of the drop line."""
+    """Whether centre (x, y) rests in a pocket's mouth: between the jaws, touching neither nose
+    nor facing (to ``tol``), in front of the drop line."""
     return table_geometry(params).in_mouth(x, y, tol)
 
 

@@ -24,6 +24,7 @@ from physics.sim.state import (
     KIND_WALL,
     N_BALLS,
     N_DROPS,
+    N_FACINGS,
     N_JAWS,
     N_LINES,
     PAIR_I,
@@ -38,7 +39,7 @@ from physics.sim.state import (
 
 __all__ = [
     "GONE", "KIND_PAIR", "KIND_TRANSITION", "KIND_WALL", "MODELS", "N_BALLS", "N_DROPS",
-    "N_JAWS", "N_LINES", "PAIR_I", "PAIR_J", "ROLLING", "SLIDING", "STILL", "Consts", "Outcome",
-    "State", "accelerations", "advance", "apply_event", "initial_state", "make_consts",
+    "N_FACINGS", "N_JAWS", "N_LINES", "PAIR_I", "PAIR_J", "ROLLING", "SLIDING", "STILL", "Consts",
+    "Outcome", "State", "accelerations", "advance", "apply_event", "initial_state", "make_consts",
     "next_event", "refresh", "run", "run_queue", "slip", "spin",
 ]  # fmt: skip

@@ -1,5 +1,5 @@
 """What an event does to a shot: ``apply_event`` dispatches on its kind to a small function per
-kind (a mode change, a cushion / pocket / jaw, a ball–ball contact), each giving the new
+kind (a mode change, a cushion / pocket / jaw / facing, a ball–ball contact), each giving the new
 velocities, slips and vertical spins of the balls involved; then the modes, the shot's record
 (pockets, first contact, cushion after contact) and the re-solved event times.
 
@@ -7,8 +7,9 @@ Collisions go through the chosen model's responses (``physics.sim.collisions``).
 sit the rules that keep an impulse model of balls pressed together finite (below): they are the
 event scheme's, not a collision model's, and apply to every model.
 
-A pocket takes a ball whose centre crosses its drop line at most ``v_sink`` fast; a faster one
-bounces back off the pocket's back.
+A pocket takes a ball whose centre crosses its drop line (the back of its throat) at most
+``v_sink`` fast; a faster one bounces back off the pocket's back. A ball meeting a facing
+rebounds as off a rail, so one driven in too fast or at a bad angle rattles out.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from physics.sim.state import (
     KIND_TRANSITION,
     KIND_WALL,
     N_DROPS,
+    N_FACINGS,
     N_JAWS,
     N_LINES,
     PAIR_I,
@@ -129,31 +131,43 @@ def _pair_contact(k: Consts, s: State, a, b):
 
 
 class _Wall:
-    """What ball ``a``'s wall event is: its code split into line / drop line / jaw."""
+    """What ball ``a``'s wall event is: its code split into line / drop line / jaw / facing,
+    and the one contact normal (and reach) the cushion response is called with."""
 
     def __init__(self, k: Consts, s: State, a):
         code = s.wall_kind[a]
+        first_jaw = N_LINES + N_DROPS
         self.is_line = code < N_LINES
-        self.is_drop = (code >= N_LINES) & (code < N_LINES + N_DROPS)
-        self.is_jaw = code >= N_LINES + N_DROPS
+        self.is_drop = (code >= N_LINES) & (code < first_jaw)
+        self.is_jaw = (code >= first_jaw) & (code < first_jaw + N_JAWS)
+        self.is_facing = code >= first_jaw + N_JAWS
         self.line = jnp.clip(code, 0, N_LINES - 1)
         self.drop = jnp.clip(code - N_LINES, 0, N_DROPS - 1)
-        self.jaw = jnp.clip(code - N_LINES - N_DROPS, 0, N_JAWS - 1)
+        self.jaw = jnp.clip(code - first_jaw, 0, N_JAWS - 1)
+        facing = jnp.clip(code - first_jaw - N_JAWS, 0, N_FACINGS - 1)
         s_rail = jnp.where(self.line % 2 == 0, s.r[a, 0], s.r[a, 1])
         self.mouth = self.is_line & rail_in_mouth(k, self.line, s_rail)
         self.normal = jnp.where(
             self.is_line, k.line_n[self.line],
-            jnp.where(self.is_drop, k.drop_n[self.drop], unit(s.r[a] - k.jaws[self.jaw])),
+            jnp.where(self.is_drop, k.drop_n[self.drop],
+                      jnp.where(self.is_jaw, unit(s.r[a] - k.jaws[self.jaw]),
+                                k.facing_n[facing])),
         )  # fmt: skip
+        # From the touching edge to the centre: R, or R + r for a rounded nose of radius r.
+        self.reach = k.R + jnp.where(self.is_jaw, k.jaw_r[self.jaw], 0.0)
         self.sinks = self.is_drop & (norm(s.v[a]) <= k.v_sink)
-        self.bounces = (self.is_line & ~self.mouth) | self.is_jaw | (self.is_drop & ~self.sinks)
+        self.bounces = (
+            (self.is_line & ~self.mouth) | self.is_jaw | self.is_facing
+            | (self.is_drop & ~self.sinks)
+        )  # fmt: skip
 
 
 def _wall_contact(k: Consts, s: State, a, wall: _Wall):
     """Ball ``a`` at a cushion line (a bounce, or nothing in a mouth), a drop line (it sinks, or
-    rattles back off the pocket's back) or a jaw (a bounce): new ``(v, u, w_z)``."""
+    rattles back off the pocket's back), a jaw's nose or a facing (a bounce: one cushion
+    response for all, with the event's normal): new ``(v, u, w_z)``."""
     w = spin(s.v[a], s.u[a], s.w_z[a], k.R)
-    vb, wb = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal)
+    vb, wb = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal, wall.reach)
     ub = slip_after(s.u[a], s.v[a], w, vb, wb, k.R)
     vb = jnp.where(wall.bounces, vb, jnp.where(wall.sinks, 0.0, s.v[a]))
     ub = jnp.where(wall.bounces, ub, jnp.where(wall.sinks, 0.0, s.u[a]))

@@ -4,11 +4,13 @@ One function per model, one signature, so that a realistic model (ball–ball fr
 cushion whose nose is above the ball's centre) plugs in beside the seed's:
 
     ball_ball(k, v1, w1, v2, w2, n) -> (v1, w1, v2, w2)
-    ball_cushion(k, v, w, n) -> (v, w)        # cushions and jaws
+    ball_cushion(k, v, w, n, reach) -> (v, w)   # cushions, jaws and facings
 
 ``v`` is a ball's ``(2,)`` velocity in the table plane (m/s), ``w`` its ``(3,)`` angular
 velocity (rad/s; x, y, z with z up), ``n`` the ``(2,)`` unit normal: ball 1 → ball 2 for a
-pair, the cushion's inward normal (into the table) for a cushion or jaw; ``k`` the ``Consts``
+pair, the cushion's inward normal (into the table) for a cushion, jaw or facing; ``reach`` the
+horizontal distance from the touching edge to the ball's centre (``R``; ``R + r`` at a jaw's
+nose of radius ``r``: the realistic model tilts its contact normal by it); ``k`` the ``Consts``
 (``k.e_ball`` is the restitution to use: the event stage sets it to 1 for a repeat contact).
 The simulator's slip velocity ``u`` and ``w`` convert with ``physics.sim.motion.slip`` /
 ``spin``.
@@ -23,8 +25,8 @@ cushion or jaw, the normal component × ``−C_Rw``, the parallel one unchanged 
 
 ``realistic`` (``physics.sim.realistic``, pooltool 0.6.0's default models): ball–ball friction
 of Alciatore's measured μ(v) (throw, spin passed between balls) and Stronge's compliant cushion
-with its nose ``nose_height`` above the cloth (friction ``nose_friction``); jaws are the same
-cushion at a point.
+with its nose ``nose_height`` above the cloth (friction ``nose_friction``); facings are the
+same cushion, a jaw the same cushion round its nose of radius ``jaw_radius``.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ class Model(NamedTuple):
     """The responses of one collision model."""
 
     ball_ball: object  # (k, v1, w1, v2, w2, n) -> (v1, w1, v2, w2)
-    ball_cushion: object  # (k, v, w, n) -> (v, w)
+    ball_cushion: object  # (k, v, w, n, reach) -> (v, w)
 
 
 def seed_ball_ball(k, v1, w1, v2, w2, n):
@@ -51,8 +53,9 @@ def seed_ball_ball(k, v1, w1, v2, w2, n):
     return v1 - impulse, w1, v2 + impulse, w2
 
 
-def seed_ball_cushion(k, v, w, n):
-    """Normal component × ``−C_Rw``; parallel one kept, or reduced by friction ``μ_c``."""
+def seed_ball_cushion(k, v, w, n, reach=None):
+    """Normal component × ``−C_Rw``; parallel one kept, or reduced by friction ``μ_c`` (the
+    contact's ``reach`` plays no part)."""
     vn = jnp.dot(v, n)
     vt = v - vn * n
     dv_n = -(1.0 + k.e_cushion) * jnp.minimum(vn, 0.0) * n

@@ -1,6 +1,6 @@
-"""Event times: when each ball next changes mode, meets a cushion line, a drop line or a jaw,
-and when each pair of balls next touches, and the re-solving of the cached times an event
-changed (``refresh``).
+"""Event times: when each ball next changes mode, meets a cushion line, a drop line, a jaw's
+rounded nose or a pocket facing, and when each pair of balls next touches, and the re-solving
+of the cached times an event changed (``refresh``).
 
 Between events each centre follows its parabola exactly, so every event time is solved in closed
 form or bracketed to float64 precision (``physics.roots``). After an event only what changed is
@@ -22,6 +22,7 @@ from physics.sim.state import (
     GONE,
     N_BALLS,
     N_DROPS,
+    N_JAWS,
     N_LINES,
     PAIR_I,
     PAIR_INDEX,
@@ -42,13 +43,13 @@ EXACT_CONTACTS = 2  # contacts solved exactly per event; the rest of those possi
 def rail_in_mouth(k: Consts, line, s):
     """Whether rail coordinate ``s`` along cushion line ``line`` lies in a pocket mouth."""
     length = jnp.where(line % 2 == 0, k.L, k.W)
-    corner = (s < k.corner_cut) | (s > length - k.corner_cut)
-    side = (line % 2 == 0) & (jnp.abs(s - 0.5 * k.L) < k.side_half)
+    corner = (s < k.corner_gap) | (s > length - k.corner_gap)
+    side = (line % 2 == 0) & (jnp.abs(s - 0.5 * k.L) < k.side_gap)
     return corner | side
 
 
 def in_mouth_region(k: Consts, r):
-    """Whether a centre is on or past a cushion line: only then can it reach a jaw."""
+    """Whether a centre is on or past a cushion line: only then can it reach a jaw or facing."""
     d0 = k.line_n @ r - k.line_o
     return jnp.any(d0 < LINE_TOL)
 
@@ -58,11 +59,28 @@ def nearest_jaws(k: Consts, r):
     return 2 * jnp.argmin(norm(k.pockets - r)) + jnp.arange(2)
 
 
+def facing_delays(k: Consts, r, v, a, facings, horizon):
+    """Delays (2,) until one ball's centre meets the contact lines of ``facings`` (2,), ``R``
+    inside each facing, where the contact point lies on it: the one falling crossing of each
+    line (a parabola crosses a line falling at most once), kept if it lands on the facing."""
+    n, o = k.facing_n[facings], k.facing_o[facings]
+    d0 = n @ r - o
+    dv = n @ v
+    t = quadratic_first_crossing(d0, dv, n @ a, horizon, T_MIN)
+    t = jnp.where((jnp.abs(d0) <= LINE_TOL) & (dv < 0), 0.0, t)  # on it and heading in
+    tt = jnp.where(jnp.isfinite(t), t, 0.0)
+    f = k.facing_dir[facings]
+    along = f @ r + (f @ v) * tt + 0.5 * (f @ a) * tt * tt
+    on_face = (along >= k.facing_lo[facings]) & (along <= k.facing_hi[facings])
+    return jnp.where(on_face & in_mouth_region(k, r), t, INF)
+
+
 def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
-    """Next cushion-line, drop-line or jaw event of one ball: ``(delay, code, bound)``.
+    """Next cushion-line, drop-line, jaw or facing event of one ball: ``(delay, code, bound)``.
 
     ``t_jaw`` (2,): contact delays with the jaws of the nearest pocket, solved with the pairs
-    (``contact_delays``); ``jaw_bound`` (2,) marks a delay that is only a lower bound.
+    (``contact_delays``); ``jaw_bound`` (2,) marks a delay that is only a lower bound. The
+    facings of the same pocket are solved here, in closed form.
     """
     moving = (mode == ROLLING) | (mode == SLIDING)
     # Lines: cushions (0-3) and pocket drop lines (4-9).
@@ -79,10 +97,16 @@ def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
     t_line = t_line.at[:4].set(jnp.where(bounce_now, 0.0, t_line[:4]))
     on_drop = (jnp.abs(d0[4:]) <= LINE_TOL) & (dv[4:] < 0)
     t_line = t_line.at[4:].set(jnp.where(on_drop, 0.0, t_line[4:]))
-    t_line = t_line.at[4:].set(jnp.where(k.drop_on, t_line[4:], INF))
-    times = jnp.concatenate([t_line, t_jaw])
-    codes = jnp.concatenate([jnp.arange(N_LINES + N_DROPS), N_LINES + N_DROPS + nearest_jaws(k, r)])
-    bound = jnp.concatenate([jnp.zeros(N_LINES + N_DROPS, bool), jaw_bound])
+    # Only the nearest pocket's drop line: a deep throat's line, drawn on, could cross the
+    # throat of the pocket beside it.
+    jaws = nearest_jaws(k, r)
+    nearest = jnp.arange(N_DROPS) == jaws[0] // 2
+    t_line = t_line.at[4:].set(jnp.where(k.drop_on & nearest, t_line[4:], INF))
+    t_face = facing_delays(k, r, v, a, jaws, horizon)
+    times = jnp.concatenate([t_line, t_jaw, t_face])
+    first_jaw = N_LINES + N_DROPS
+    codes = jnp.concatenate([jnp.arange(first_jaw), first_jaw + jaws, first_jaw + N_JAWS + jaws])
+    bound = jnp.concatenate([jnp.zeros(first_jaw, bool), jaw_bound, jnp.zeros(2, bool)])
     best = jnp.argmin(times)
     delay = jnp.where(moving, times[best], INF)
     return delay, codes[best], bound[best]
@@ -155,7 +179,7 @@ def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, 
     p0 = jnp.concatenate([s.r[j] - s.r[i], s.r[owner] - jaw_pts])
     p1 = jnp.concatenate([s.v[j] - s.v[i], s.v[owner]])
     p2 = jnp.concatenate([0.5 * (a_v[j] - a_v[i]), 0.5 * a_v[owner]])
-    dist = jnp.concatenate([jnp.full(i.shape, 2.0 * k.R), jnp.full(owner.shape, k.R)])
+    dist = jnp.concatenate([jnp.full(i.shape, 2.0 * k.R), k.R + k.jaw_r[jaw_ids.reshape(-1)]])
     horizon = jnp.concatenate(
         [jnp.minimum(s.t_trans[i], s.t_trans[j]), s.t_trans[owner]]
     ) - s.t

@@ -6,7 +6,8 @@ value never recompiles) and one static field, ``model``, the name of the collisi
 a compile-time choice (``physics.sim.collisions``).
 
 Event codes of a ball's "wall" cache: 0–3 cushion lines (y=R, x=L−R, y=W−R, x=R), 4–9 drop line
-of pocket 0–5, 10–21 jaw ``2 p + j`` of pocket ``p`` (``physics.geometry``).
+of pocket 0–5, 10–21 the rounded nose of jaw ``2 p + j`` of pocket ``p``, 22–33 the facing of
+jaw ``2 p + j`` (``physics.geometry``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from physics.geometry import table_geometry
 
 N_BALLS = 16
 GONE, STILL, ROLLING, SLIDING = 0, 1, 2, 3
-N_LINES, N_DROPS, N_JAWS = 4, 6, 12
+N_LINES, N_DROPS, N_JAWS, N_FACINGS = 4, 6, 12, 12
 KIND_TRANSITION, KIND_WALL, KIND_PAIR = 0, 1, 2
 
 PAIR_I, PAIR_J = np.triu_indices(N_BALLS, 1)  # 120 unordered pairs
@@ -51,8 +52,8 @@ class Consts:
     mu_sp: jax.Array  # spinning friction (spin about the vertical)
     g: jax.Array
     v_sink: jax.Array
-    corner_cut: jax.Array  # rail length removed at a corner pocket, m (0: none)
-    side_half: jax.Array  # half-width of a side mouth, m (0: none)
+    corner_gap: jax.Array  # rail length removed at a corner pocket, rounded nose included, m
+    side_gap: jax.Array  # half the rail gap of a side pocket, rounded noses included, m
     dt: jax.Array  # path sampling step, s
     max_time: jax.Array  # s: a shot still moving then is stopped (a guard, not physics)
     line_n: jax.Array  # (4, 2) inward normals of the cushion lines
@@ -61,7 +62,13 @@ class Consts:
     drop_o: jax.Array  # (6,)
     drop_on: jax.Array  # (6,) bool
     pockets: jax.Array  # (6, 2) pocket centres
-    jaws: jax.Array  # (12, 2)
+    jaws: jax.Array  # (12, 2) centres of the rounded noses of the jaws
+    jaw_r: jax.Array  # (12,) their radii: a centre meets one at R + jaw_r
+    facing_n: jax.Array  # (12, 2) facing normals into the throat
+    facing_o: jax.Array  # (12,) a centre touches facing q where facing_n·r - facing_o = 0
+    facing_dir: jax.Array  # (12, 2) facing directions, from the jaw point inwards
+    facing_lo: jax.Array  # (12,) the contact's extent: facing_dir·r in [facing_lo, facing_hi]
+    facing_hi: jax.Array  # (12,)
     # The realistic model's constants (physics.sim.realistic; unused by "seed").
     bb_a: jax.Array  # Alciatore ball-ball friction a + b exp(-c |slip|)
     bb_b: jax.Array
@@ -93,16 +100,20 @@ def make_consts(params) -> Consts:
             hint=f"known models: {', '.join(sorted(MODELS))}",
         )
     g = table_geometry(params)
+    along_jaw = np.sum(g.facing_dir * g.jaws, 1)  # facing_dir·(jaw point)
     f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     return Consts(
         R=f(b.radius), L=f(g.length), W=f(g.width),
         e_ball=f(ph.restitution_ball), e_cushion=f(ph.restitution_cushion),
         mu_cushion=f(ph.cushion_friction), mu_s=f(ph.sliding_friction),
         mu_r=f(ph.rolling_friction), mu_sp=f(ph.spinning_friction), g=f(ph.gravity),
-        v_sink=f(ph.sink_speed), corner_cut=f(g.corner_cut), side_half=f(g.side_half),
+        v_sink=f(ph.sink_speed), corner_gap=f(g.corner_gap), side_gap=f(g.side_gap),
         dt=f(ph.time_step), max_time=f(MAX_TIME),
         line_n=f(g.line_n), line_o=f(g.line_o), drop_n=f(g.drop_n), drop_o=f(g.drop_o),
-        drop_on=jnp.asarray(g.pocket_present), pockets=f(g.pockets), jaws=f(g.jaws),
+        drop_on=jnp.asarray(g.pocket_present), pockets=f(g.pockets), jaws=f(g.jaw_centres),
+        jaw_r=f(g.jaw_radii), facing_n=f(g.facing_n), facing_o=f(g.facing_o),
+        facing_dir=f(g.facing_dir), facing_lo=f(g.facing_span[:, 0] + along_jaw),
+        facing_hi=f(g.facing_span[:, 1] + along_jaw),
         bb_a=f(ph.ball_friction_a), bb_b=f(ph.ball_friction_b), bb_c=f(ph.ball_friction_c),
         mu_nose=f(ph.nose_friction), h_nose=f(ph.nose_height),
         omega_ratio=f(ph.cushion_omega_ratio), model=ph.model,

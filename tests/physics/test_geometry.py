@@ -65,8 +65,9 @@ def test_position_table_state_and_reach_use_the_nine_foot_table():
     table_state.validate(table(far), NINE_FOOT)
     with pytest.raises(BadInput, match="off the table"):
         table_state.validate(table(far), Params())
-    assert table_state.in_pocket(L9 - 0.01, W9 - 0.01, NINE_FOOT) == 3
-    assert table_state.in_pocket(L9 - 0.01, W9 - 0.01, Params()) == -1
+    # 4 mm from the corner point along the diagonal: behind the drop line (w_c/2 + depth back).
+    assert table_state.in_pocket(L9 - 0.004, W9 - 0.004, NINE_FOOT) == 3
+    assert table_state.in_pocket(L9 - 0.004, W9 - 0.004, Params()) == -1
     tip = np.array([[2.5, 1.2]])
     assert robot.reachable(tip, NINE_FOOT).all() and not robot.reachable(tip, Params()).any()
     config = config_from_params(NINE_FOOT)
@@ -79,13 +80,16 @@ def test_the_dashboard_is_served_the_derived_geometry():
     assert d["striker_length"] == NINE_FOOT.machine.striker_length
 
 
-def test_mouth_tests_agree_with_the_jaws():
+def test_mouth_tests_agree_with_the_jaws_and_the_drop_line():
     g = table_geometry(Params())
     jaw_a, jaw_b = g.jaws[0], g.jaws[1]  # pocket 0
-    middle = (jaw_a + jaw_b) / 2  # on the drop line, between the jaws
-    inward = middle + 0.002 * np.array([1, 1]) / math.sqrt(2)
-    assert g.in_mouth(*inward) and g.in_pocket(*inward) == -1
-    beyond = middle - 0.002 * np.array([1, 1]) / math.sqrt(2)
+    middle = (jaw_a + jaw_b) / 2  # on the mouth line, between the jaws
+    out = g.aim_normals[0]  # into the pocket
+    depth = Params().table.corner_depth
+    for behind in (-0.002, 0.002, depth - 0.002):  # in front of the drop line: in the mouth
+        r = middle + behind * out
+        assert g.in_mouth(*r) and g.in_pocket(*r) == -1
+    beyond = middle + (depth + 0.002) * out
     assert g.in_pocket(*beyond) == 0 and not g.in_mouth(*beyond)
 
 

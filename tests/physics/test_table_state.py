@@ -39,7 +39,8 @@ def test_refusals_name_the_problem():
     assert "off the table" in refusal(text((0.5, 0.5), (2.5, 0.3))).detail
     assert "overlap" in refusal(text((0.5, 0.5), (0.5 + R, 0.5))).detail
     assert "no balls" in refusal(text()).detail
-    assert "mouth of pocket 1" in refusal(text((0.5, 0.5), (L / 2, -0.01))).detail
+    # Behind the side pocket's drop line (side_depth behind the rail line): fallen in.
+    assert "drop line of pocket 1" in refusal(text((0.5, 0.5), (L / 2, -0.02))).detail
 
 
 def test_a_ball_hanging_in_a_mouth_is_on_the_table():
