@@ -14,14 +14,17 @@ and on the balls pocketed (same balls in the same pockets), and how far apart th
 come to rest (median, shots with at most three collisions), per layout and over all of them.
 ``--pooltool-models default`` (the default) uses pooltool's default models (ball–ball friction,
 Stronge's cushion) against poolbot's ``physics.model``; ``simple`` uses the seed's collisions on
-both sides. ``--pooltool-pockets default`` gives pooltool its own pocket table instead of
-poolbot's pocket mouths (poolbot does not model that table's angled facings and round jaws). For
+both sides. ``--pooltool-pockets default`` gives pooltool its own pocket table ("7 Ft Showood"
+pockets on the L x W bed) and poolbot the same pockets (``POOLTOOL_POCKETS``: its mouths,
+facing angles and jaw radii, and the drop lines that best match its pocket circles);
+``poolbot`` (the default) builds pooltool's pockets from poolbot's table parameters. For
 the comparison poolbot's sink speed is lifted out of the way: pooltool has no rattling out of
 fast balls.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import statistics
@@ -45,6 +48,16 @@ TARGET_COMPILE_S = 20.0
 SINGLE_SHOTS = 15  # shots timed one at a time for the per-shot median
 REF_DRIVER = Path(__file__).with_name("pooltool_ref.py")
 FEW_COLLISIONS = 3  # cue-ball resting places are compared on shots with at most this many
+# pooltool 0.6.0's default pocket table (objects/table/collection.py, "7 Ft Showood") in
+# poolbot's table keys. Depths: the drop line halfway between where its pocket circle begins
+# on the axis and at the edge of the throat a ball centre can pass (corner: circle r 62 mm,
+# 41.7 mm behind the rails' corner point, so 38.7 and 44.7 mm behind the mouth line; side:
+# r 64.5 mm, 68.5 mm behind the rail line, so 4 and 16.7 mm).
+POOLTOOL_POCKETS = {
+    "corner_mouth": 0.118, "side_mouth": 0.137, "corner_facing_angle": 5.3,
+    "side_facing_angle": 7.14, "corner_jaw_radius": 0.02095, "side_jaw_radius": 0.00795,
+    "corner_depth": 0.0417, "side_depth": 0.0104,
+}  # fmt: skip
 
 
 def register(p) -> None:
@@ -64,7 +77,8 @@ def register(p) -> None:
     )  # fmt: skip
     p.add_argument(
         "--pooltool-pockets", choices=("poolbot", "default"), default="poolbot",
-        help="pooltool's pockets: poolbot's geometry (default) or pooltool's own pocket table",
+        help="pockets: poolbot's geometry on both sides (default), or pooltool's own pocket "
+        "table on both sides",
     )  # fmt: skip
 
 
@@ -91,8 +105,7 @@ def run_pooltool(python: str, balls, angles, speeds, params: Params, models: str
         "balls": [None if np.isnan(x) else [float(x), float(y)] for x, y in balls],
         "angles": [float(a) for a in angles],
         "speeds": [float(v) for v in speeds],
-        "table": {f: getattr(params.table, f) for f in ("length", "width", "corner_mouth",
-                                                         "side_mouth")},
+        "table": dataclasses.asdict(params.table),
         "ball": {"radius": params.ball.radius, "mass": params.ball.mass},
         "physics": {f: getattr(params.physics, f) for f in (
             "sliding_friction", "rolling_friction", "restitution_ball", "restitution_cushion",
@@ -185,6 +198,8 @@ def main(args) -> int:
         params = params.with_values({"physics": {"sink_speed": 1e3}})
         if args.pooltool_models == "simple":  # the seed's collisions on both sides
             params = params.with_values({"physics": {"model": "seed"}})
+        if args.pooltool_pockets == "default":  # pooltool's own pockets on both sides
+            params = params.with_values({"table": POOLTOOL_POCKETS})
     rng = np.random.default_rng(args.seed)
     angles, speeds = candidates()
     say = (lambda *a: None) if args.json else print

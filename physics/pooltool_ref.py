@@ -46,20 +46,20 @@ Physics (pooltool's resolver, built here, not its default):
   (irrelevant here: no shot makes spin about the vertical); u_b is unused.
 - trajectories (sliding, rolling) are pooltool's fixed ones; a shot ends when every ball rests.
 
-Table (a ``PocketTableSpecs``): playing surface l = L, w = W between the cushion noses.
-poolbot's pocket model is a straight 45° cut at a corner (mouth ``w_c`` across it, ``w_c/√2`` of
-each rail removed) and a gap ``w_s`` in a long rail, point jaws at the mouth ends, and a ball is
-gone once its centre crosses the mouth's drop line (the cut line; the rail line of a side
-pocket). The specs chosen to come closest:
-- ``corner_pocket_width = w_c``, ``side_pocket_width = w_s``, both pocket angles 0 (pooltool then
-  cuts the same ``w_c/√2`` of rail and its jaw walls run straight back from the mouth ends);
-- jaw radii 0.1 mm (point jaws; pooltool rounds the mouth ends with circles of this radius);
-- pooltool sinks a ball when its centre enters the pocket's circle. The circle has the mouth's
-  half-width r (so it fills the channel between the jaw walls) and sits behind the drop line so
-  that its error against the line is ± the same: the centre is ``d = (r + sqrt(r² - h²)) / 2``
-  behind the line, with ``h = r - R`` the half-width of the mouth a ball centre can pass. It
-  reaches ``r - d`` in front of the line at the middle and lies ``r - d`` behind it at the jaws
-  (2.4 mm for the corners, 3.8 mm for the sides of the default table).
+Table (a ``PocketTableSpecs``): playing surface l = L, w = W between the cushion noses, and
+poolbot's pockets (``physics.geometry``), which are pooltool's own kind: a mouth ``w`` between
+the jaw points (``w_c/√2`` of each rail removed at a corner), facings turned ``facing_angle``
+from the pocket's axis, rail and facing joined round a nose of radius ``jaw_radius``:
+- ``*_pocket_width = *_mouth``, ``*_pocket_angle = *_facing_angle``, ``*_jaw_radius`` the
+  same (at least 0.1 mm: pooltool needs a circle there);
+- the facings reach ``cushion_width`` back from the rail, past poolbot's drop line;
+- poolbot's ball is gone once its centre crosses the drop line, ``depth`` behind the mouth line;
+  pooltool's once it enters the pocket's circle. The circle has the mouth's width as radius and
+  sits behind the drop line so that its error against the line over the throat is ± the same:
+  its centre is ``d = (r + sqrt(r² - h²)) / 2`` behind the line, ``h`` the half-width of the
+  throat a ball centre can pass there (about 1 mm either way on the default table).
+Without the table's facing keys (an older request) the pockets are the seed's: angles 0,
+jaw radii 0.1 mm, depth 0.
 poolbot's rattle-out of balls faster than ``sink_speed`` has no pooltool counterpart.
 """
 
@@ -74,8 +74,8 @@ from typing import Any
 import numpy as np
 
 N_BALLS = 16
-JAW_RADIUS = 1e-4  # m: pooltool's rounded mouth ends, as close to poolbot's point jaws as is safe
-CUSHION_WIDTH = 0.05  # m: how far pooltool's jaw walls reach back (beyond the drop line: unused)
+JAW_RADIUS = 1e-4  # m: the least nose radius given to pooltool (a point jaw: 0 in poolbot)
+CUSHION_WIDTH = 0.0508  # m: how far pooltool's facings reach back (pooltool's 2 in), at least
 MAX_EVENTS = 20_000  # a shot with more events is stopped (pooltool then sets the balls at rest)
 ERROR_CONTACT = -2  # first_contact of a shot pooltool raised on
 BALL_IDS = ["cue"] + [str(i) for i in range(1, N_BALLS)]
@@ -94,10 +94,17 @@ def fail(message: str) -> None:
     raise SystemExit(2)
 
 
-def pocket_offset(half_mouth: float, radius: float) -> float:
+def pocket_offset(half_throat: float, radius: float) -> float:
     """Distance of a pocket circle's centre behind its drop line (see the module docstring)."""
-    h = max(half_mouth - radius, 0.0)
-    return 0.5 * (half_mouth + math.sqrt(half_mouth**2 - h**2))
+    h = min(max(half_throat, 0.0), radius)
+    return 0.5 * (radius + math.sqrt(radius**2 - h**2))
+
+
+def throat_half_width(mouth: float, angle_deg: float, depth: float, R: float) -> float:
+    """Half-width of the throat a ball centre can pass at the drop line, ``depth`` behind the
+    mouth: the facings close in by ``tan(angle)`` per metre, a centre keeps ``R`` from them."""
+    a = math.radians(angle_deg)
+    return mouth / 2 - depth * math.tan(a) - R / math.cos(a)
 
 
 def build_table(req: dict[str, Any]) -> Any:
@@ -111,25 +118,24 @@ def build_table(req: dict[str, Any]) -> Any:
     if req.get("pockets", "poolbot") == "default":
         # pooltool's own pocket geometry (its default "7 Ft Showood" table) on an L x W bed.
         return pt.Table.from_table_specs(PocketTableSpecs(l=L, w=W, **height))
-    wc, ws = float(t["corner_mouth"]), float(t["side_mouth"])
-    rc, rs = wc / 2, ws / 2
-    # Corner: the drop line lies w_c/2 in front of the rails' corner point, pooltool's depth is
-    # measured from that point along the diagonal.
+    pocket = {}
+    for kind in ("corner", "side"):
+        mouth = float(t[f"{kind}_mouth"])
+        angle = float(t.get(f"{kind}_facing_angle", 0.0))
+        depth = float(t.get(f"{kind}_depth", 0.0))
+        radius = mouth  # the circle: wide, so that its arc is near straight across the throat
+        behind = depth + pocket_offset(throat_half_width(mouth, angle, depth, R), radius)
+        # A corner's mouth line lies w_c/2 in front of the rails' corner point, pooltool's depth
+        # is measured from that point along the diagonal; a side's is the rail line.
+        pocket.update({
+            f"{kind}_pocket_width": mouth, f"{kind}_pocket_angle": angle,
+            f"{kind}_pocket_depth": behind - (mouth / 2 if kind == "corner" else 0.0),
+            f"{kind}_pocket_radius": radius,
+            f"{kind}_jaw_radius": max(float(t.get(f"{kind}_jaw_radius", 0.0)), JAW_RADIUS),
+        })  # fmt: skip
+    reach = max(float(t.get("corner_depth", 0.0)), float(t.get("side_depth", 0.0))) + 2 * R
     specs = PocketTableSpecs(
-        l=L,
-        w=W,
-        cushion_width=CUSHION_WIDTH,
-        corner_pocket_width=wc,
-        corner_pocket_angle=0.0,
-        corner_pocket_depth=pocket_offset(rc, R) - wc / 2,
-        corner_pocket_radius=rc,
-        corner_jaw_radius=JAW_RADIUS,
-        side_pocket_width=ws,
-        side_pocket_angle=0.0,
-        side_pocket_depth=pocket_offset(rs, R),
-        side_pocket_radius=rs,
-        side_jaw_radius=JAW_RADIUS,
-        **height,
+        l=L, w=W, cushion_width=max(CUSHION_WIDTH, reach), **pocket, **height
     )
     return pt.Table.from_table_specs(specs)
 
@@ -411,8 +417,9 @@ def main() -> None:
                 "ball_circular_cushion": "UnrealisticCircular(restitution=True): v_n *= -e_c",
                 "ball_pocket": "CanonicalBallPocket (centre enters the pocket circle)",
                 "transition": "CanonicalTransition",
-                "table": "PocketTableSpecs: l=L, w=W, pocket widths = mouths, angles 0, "
-                f"jaw radius {JAW_RADIUS} m, pocket circle r = mouth/2 behind drop line",
+                "table": "PocketTableSpecs: l=L, w=W, pocket widths = mouths, angles = facing "
+                f"angles, jaw radii (at least {JAW_RADIUS} m), pocket circle r = mouth behind "
+                "the drop line",
                 "frame": "X = W - y, Y = x, phi_pt = phi + pi/2",
                 "max_events": MAX_EVENTS,
             },

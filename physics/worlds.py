@@ -20,6 +20,7 @@ world (poolbot's when none is set).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import math
 import subprocess
@@ -155,7 +156,7 @@ def _config(params: Params, models: str, pockets: str) -> dict:
         "models": models, "pockets": pockets, "nose_height": ph.nose_height,
         "default_models": {"a": ph.ball_friction_a, "b": ph.ball_friction_b,
                            "c": ph.ball_friction_c, "omega_ratio": ph.cushion_omega_ratio},
-        "table": {f: getattr(t, f) for f in ("length", "width", "corner_mouth", "side_mouth")},
+        "table": dataclasses.asdict(t),  # the pockets' facings, noses and depths too
         "ball": {"radius": b.radius, "mass": b.mass},
         "physics": {f: getattr(ph, f) for f in keys},
         "geometry": {"pockets": table_geometry(params).pockets.tolist()},

@@ -218,6 +218,15 @@ class PoolTable extends HTMLElement {
       el("circle", { cx: this.px(x), cy: this.py(y), r: side ? ws * 0.45 : wc * 0.5,
                      class: "pocket" }, svg);
     });
+    // The facings (physics.geometry): from each jaw point to the facing's end, into the pocket.
+    const { jaws, facings } = this.geometry;
+    if (!jaws || !facings) return;
+    facings.forEach(([, end], q) => {
+      if (!present[Math.floor(q / 2)]) return;
+      el("line", { x1: this.px(jaws[q][0]), y1: this.py(jaws[q][1]), x2: this.px(end[0]),
+                   y2: this.py(end[1]), class: "facing", stroke: "#3a2a1a",
+                   "stroke-width": 0.006 }, svg);
+    });
   }
 
   drawBalls(svg, balls, R) {
