@@ -142,3 +142,30 @@ def test_the_same_line_drops_slow_and_rattles_out_fast():
     p = Params()  # the realistic model
     assert side_entry(p, 40.0, 0.03, 1.0)[-1].pocket[0] == 1
     assert side_entry(p, 40.0, 0.03, 4.0)[-1].pocket[0] == -1
+
+
+CIRCLE_TOL = 0.002  # m: pooltool's pocket circle against poolbot's drop line, over the throat
+
+
+@pytest.mark.parametrize("kind", ["corner", "side"])
+def test_the_pooltool_pocket_circle_straddles_the_drop_line(kind):
+    from physics import pooltool_ref
+
+    t = Params().table
+    mouth, depth = getattr(t, f"{kind}_mouth"), getattr(t, f"{kind}_depth")
+    half = pooltool_ref.throat_half_width(mouth, getattr(t, f"{kind}_facing_angle"), depth,
+                                          Params().ball.radius)  # fmt: skip
+    radius = mouth
+    behind = pooltool_ref.pocket_offset(half, radius)
+    in_front_on_axis = radius - behind
+    behind_at_edge = behind - math.sqrt(radius**2 - half**2)
+    assert in_front_on_axis == pytest.approx(behind_at_edge, abs=EXACT)
+    assert 0 < in_front_on_axis < CIRCLE_TOL
+
+
+def test_pooltools_own_pockets_are_a_poolbot_table():
+    from physics.bench import POOLTOOL_POCKETS
+
+    g = table_geometry(Params().with_values({"table": POOLTOOL_POCKETS}))
+    assert g.mouths[0] == 0.118 and g.mouths[1] == 0.137
+    assert g.jaw_radii[0] == 0.02095 and g.jaw_radii[2] == 0.00795
