@@ -87,7 +87,7 @@ def test_a_model_plugs_in_by_name(monkeypatch):
     """A model registered beside the seed's is used for that name (a dead cushion stops the
     ball), chosen when the simulator is traced."""
 
-    def dead_cushion(k, v, w, n):
+    def dead_cushion(k, v, w, n, reach):
         return jnp.zeros_like(v), w
 
     monkeypatch.setitem(

@@ -59,17 +59,23 @@ def test_observed_table_is_valid_and_close_to_the_truth():
 def test_a_view_with_a_ball_in_a_pocket_mouth_falls_back_to_the_truth():
     from physics import position
 
-    balls = layouts.rack(P, np.random.default_rng(1))
-    aims, normals = position.pocket_aims(P)[:2]
+    # The seed's pockets, gone on the mouth line: the cloth's corner is then in the pocket, so
+    # a noisy view (kept on the cloth) can put a ball there. Behind real facings' drop line it
+    # never can.
+    seed_pockets = {f"{kind}_{key}": 0.0 for kind in ("corner", "side")
+                    for key in ("facing_angle", "jaw_radius", "depth")}  # fmt: skip
+    p = P.with_values({"table": seed_pockets})
+    balls = layouts.rack(p, np.random.default_rng(1))
+    aims, normals = position.pocket_aims(p)[:2]
     for back in np.arange(0.0, 4 * R, 0.0005):  # the first place before pocket 2 off its mouth
         balls[5] = aims[2] - back * normals[2]
-        if table_state.in_pocket(*balls[5], P) < 0:
+        if table_state.in_pocket(*balls[5], p) < 0:
             break
-    shaky = P.with_values({"noise": {"position": 0.02}})
+    shaky = p.with_values({"noise": {"position": 0.02}})
     views = [selfplay.observe(balls, shaky, np.random.default_rng(k)) for k in range(20)]
     assert any(v is balls for v in views)  # some noisy views put ball 5 in the pocket
     for v in views:
-        table_state.validate(v, P)
+        table_state.validate(v, p)
 
 
 def test_a_break_leaves_a_valid_table_with_the_cue_ball_and_the_eight_up():
