@@ -5,7 +5,8 @@
 troubleshooting hints (§8.2.1). A doubtful ball is never a failure: it is numbered as well as it
 can be, with its confidence and a warning (the ``detect --json`` contract of DESIGN.md).
 :func:`decode_image` turns uploaded bytes into an image safely; :func:`draw` annotates a photo
-with what was found.
+with what was found; :func:`overlay` gives the dashboard's correction view what it draws over
+the photo (each ball's pixel, radius and confidence, and the pixel → table mapping for a drag).
 """
 
 from __future__ import annotations
@@ -183,6 +184,27 @@ def _header_size(data: bytes) -> tuple[int, int] | None:
             return w, h
         i += 2 + length
     return None
+
+
+def overlay(detection: Detection, params: Params) -> dict:
+    """What the dashboard's correction view draws over the photo, in the photo's own pixels:
+    ``image`` [width, height]; ``pixels`` and ``radii`` per ball id (16, null for absent);
+    ``to_table`` the 3×3 homography from a pixel to the table point ``(x, y)`` of the plane of the
+    ball centres (``z = R``), so that a ball dragged on the photo lands where it was dropped."""
+    pixels: list = [None] * 16
+    radii: list = [None] * 16
+    for f, n in zip(detection.fits, detection.numbers, strict=False):
+        if 0 <= int(n) < 16:
+            pixels[int(n)] = [round(float(f.pixel[0]), 1), round(float(f.pixel[1]), 1)]
+            radii[int(n)] = round(float(f.radius_px), 1)
+    out: dict = {"pixels": pixels, "radii": radii, "image": None, "to_table": None}
+    view = detection.view
+    if view is not None:
+        cam = view.camera
+        out["image"] = [int(cam.width), int(cam.height)]
+        H = np.linalg.inv(cam.plane_homography(params.ball.radius))
+        out["to_table"] = (H / H[2, 2]).tolist()
+    return out
 
 
 def draw(image_bgr: np.ndarray, detection: Detection) -> np.ndarray:

@@ -12,6 +12,7 @@ import "./chart.js";
 import "./timeline.js";
 import { connectEvents, post, setToken, token } from "./api.js";
 import { POWER_NAMES } from "./balls.js";
+import { onConfirm, onCorrection, showCorrection } from "./correct.js";
 
 const ERRORS_SHOWN = 8;
 const HISTORY_SHOWN = 20;
@@ -267,6 +268,7 @@ function showPhoto(url, detection, live = true) {
       (warnings.length ? ` · ${warnings.join("; ")}` : "")
     : "the camera's photo: vision could not read a table state from it (see the errors)";
   $("table").setLowConfidence(doubtful);
+  showCorrection(detection, detection && detection.run); // the balls over the photo (correct.js)
   if (live && detection && detection.balls) {
     $("table").setBalls(detection.balls);
     $("table-caption").textContent = "the table as the camera saw it";
@@ -463,6 +465,8 @@ const HANDLERS = {
   },
   robot: (e) => showMachineEvent(e),
   table: (e) => onTable(e),
+  confirm: (e) => onConfirm(e),
+  correction: (e) => onCorrection(e),
 };
 
 // Hints for the µC's own errors (firmware.controller codes).

@@ -25,7 +25,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.server.admission import HeavyGateMiddleware
 from app.server.jsonable import plain_response_class
-from app.server.routes import camera, events, game, pages, plan, robot, status
+from app.server.routes import camera, events, game, pages, plan, robot, status, table
 from app.server.security import Guard, allowed_hosts, scrub
 from app.server.services import Services
 from app.server.settings import Settings
@@ -63,6 +63,7 @@ STATUS_OF_CODE = {
     "unavailable": 503,
     "not_robot_turn": 409,
     "game_over": 409,
+    "nothing_to_confirm": 409,
 }
 
 
@@ -89,7 +90,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         redoc_url=None,
         default_response_class=plain_response_class(),  # NaN → null, numpy → numbers
     )
-    for module in (pages, camera, plan, status, events, robot, game):
+    for module in (pages, camera, plan, status, events, robot, game, table):
         app.include_router(module.router)
     pages.mount_static(app)
 

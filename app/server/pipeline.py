@@ -59,6 +59,8 @@ NO_SHOT_HINT = (
 PLACE_HINT = ("put the cue ball on the spot drawn on the dashboard, then press take shot: the "
               "photo confirms the placement (or the plan is remade from where the ball lies)")
 INTERNAL_HINT = "this is a bug in poolbot; the traceback is in the server log"
+CONFIRM_HINT = ("check the balls drawn over the photo, correct a misread one, then confirm the "
+                "shot within the wait; press take-shot again to photograph the table afresh")
 REQUEST_LIMIT = 300.0  # s a request may stay in hand before the watchdog ends it
 NOT_STORED = "not stored: {detail}"
 
@@ -97,6 +99,7 @@ class Pipeline:
         self.game = game  # → (group, game record) for the next plan
         self.request_limit = request_limit
         self.game_keeper = None  # app.server.game.GameKeeper: the robot's turns of a game
+        self.confirmation = None  # app.server.confirmation.Confirmation: confirm-before-shot
         self._jobs: queue.Queue = queue.Queue()
         self._hand_lock = threading.Lock()
         self._hand: Request | None = None  # from a request's arrival to its end
@@ -292,7 +295,7 @@ class Pipeline:
             self._publish_timeline()
             if self._cancelled(tl, req, "vision"):
                 return
-            shot = self._vision_and_plan(tl, item, data)
+            shot = self._vision_and_plan(tl, item, data, req)
             if shot is None:
                 return
             if self._cancelled(tl, req, "sent"):  # right before sending (seed §2.5)
@@ -348,7 +351,8 @@ class Pipeline:
             tl.skip(*tl.stages)
             self._publish_timeline()
 
-    def _vision_and_plan(self, tl: Timeline, item: str, data: bytes) -> dict | None:
+    def _vision_and_plan(self, tl: Timeline, item: str, data: bytes,
+                         req: Request | None = None) -> dict | None:
         """Vision then plan; the shot to send, or None (the user has been told why)."""
         tl.begin("vision")
         self._publish_timeline()
@@ -382,6 +386,16 @@ class Pipeline:
             return None
         tl.finish("plan")
         self._publish_timeline()
+        if tl.source == "mcu" and self.confirmation is not None:  # confirm-before-shot
+            plan = self.confirmation.before_shot(
+                item, balls, plan, lambda: bool(req and req.cancelled),
+                lambda b: self.plan_turn(b, item) if self.game_keeper is not None
+                else self.plan_state(b, item))
+            shot = None if plan is None else plan.get("shot")
+            if shot is None:
+                self._fail(tl, "sent", {"error": "not_confirmed", "detail": "the shot was not "
+                                        "confirmed on the dashboard, so it was not sent",
+                                        "hint": CONFIRM_HINT}, outcome="not_confirmed")
         return shot
 
     # -- reporting ------------------------------------------------------------------------------
@@ -420,6 +434,8 @@ class Pipeline:
         self.hub.publish("error", **err)
 
     def _show_photo(self, item: str, preview: bytes | None, found: dict | None) -> None:
+        if found is not None:
+            found["run"] = item  # the correction view corrects this run's state
         if preview:
             saved = self.store.save_jpeg(item, "detections", preview)
             self.last_detection = found

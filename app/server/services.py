@@ -18,6 +18,7 @@ import threading
 from app.robot.bridge import MicroBridge
 from app.robot.camera import CameraHub
 from app.server.admission import Admission
+from app.server.confirmation import Confirmation
 from app.server.events import EventHub
 from app.server.game import GameKeeper
 from app.server.pipeline import Pipeline
@@ -56,6 +57,9 @@ class Services:
         self.game = GameKeeper(self.store, self.hub, self.params)  # the game against a person
         self.pipeline.game_keeper = self.game
         self.pipeline.game = self.game.planning  # a real board too: the match's group
+        # confirm-before-shot: on with a real board, off with the virtual robot (confirmation.py)
+        self.confirmation = Confirmation(self.hub, self.store, self.params, not settings.virtual)
+        self.pipeline.confirmation = self.confirmation
         self._warm_thread: threading.Thread | None = None
         self.watchdog = Watchdog(self.pipeline, self.store)
 

@@ -60,6 +60,7 @@ class VisionStage:
         found = plain(detection.to_json())
         found["corners"] = plain(detection.corners)
         found["low_confidence"] = vision.pipeline.LOW_CONFIDENCE  # the dashboard marks these
+        found.update(vision.pipeline.overlay(detection, self.params))  # the correction view
         return np.asarray(detection.balls, float), found, _preview(vision.draw(image, detection))
 
 
