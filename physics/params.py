@@ -30,6 +30,29 @@ class Table:
     width: float = 0.921  # W, m, along y
     corner_mouth: float = 0.1  # w_c, m; 0 = no corner pockets
     side_mouth: float = 0.114  # w_s, m; 0 = no side pockets
+    # "7ft", "8ft" or "9ft" (TABLE_PRESETS): sets length, width and ball.radius, except those
+    # given beside it; "" = none
+    preset: str = ""
+
+
+INCH = 0.0254
+# The playing areas (between the cushion noses) of the WPA's 7, 8 and 9 ft tables
+# (39 × 78, 44 × 88, 50 × 100 in), with 2¼-inch balls: name → (length, width, ball radius), m.
+TABLE_PRESETS: dict[str, tuple[float, float, float]] = {
+    "7ft": (78 * INCH, 39 * INCH, 0.0286),  # 1.981 × 0.991
+    "8ft": (88 * INCH, 44 * INCH, 0.0286),  # 2.235 × 1.118 (a "pro 8" is 92 × 46 in)
+    "9ft": (100 * INCH, 50 * INCH, 0.0286),  # 2.540 × 1.270, the tournament table
+}
+
+
+def preset_key(name) -> str:
+    """The preset's key (``"7 FT"`` → ``"7ft"``); BadInput naming the presets if unknown."""
+    key = str(name).strip().lower().replace(" ", "")
+    if key not in TABLE_PRESETS:
+        raise BadInput(f"unknown table size preset {name!r}",
+                       hint=f"use one of {', '.join(TABLE_PRESETS)}, or set table.length and "
+                       "table.width (m) to your table's playing area")
+    return key
 
 
 @dataclass(frozen=True)
@@ -231,7 +254,10 @@ class Params:
         return cls.load(getattr(args, "params", None))
 
     def with_values(self, data: dict[str, dict[str, Any]]) -> Params:
-        """A copy with ``{section: {key: value}}`` applied, each value checked against its type."""
+        """A copy with ``{section: {key: value}}`` applied, each value checked against its type.
+        A ``table.preset`` sets ``table.length``, ``table.width`` and ``ball.radius`` where they
+        are not given beside it."""
+        data = _with_preset(data)
         sections = {}
         for f in fields(self):
             current = getattr(self, f.name)
@@ -304,6 +330,17 @@ def _parse_env(text: str) -> Any:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+
+
+def _with_preset(data: dict) -> dict:
+    table = data.get("table")
+    if not isinstance(table, dict) or not table.get("preset"):
+        return data
+    key = preset_key(table["preset"])
+    length, width, radius = TABLE_PRESETS[key]
+    ball = data.get("ball") if isinstance(data.get("ball"), dict) else {}
+    return {**data, "table": {"length": length, "width": width, **table, "preset": key},
+            "ball": {"radius": radius, **ball}}
 
 
 def _coerce(name: str, default: Any, value: Any) -> Any:

@@ -178,6 +178,21 @@ def test_table_presets_and_the_aspect_warning():
     assert any("configured" in w for w in find_table(image, squat).warnings)
 
 
+def test_the_table_preset_parameter():
+    nine = Params().with_values({"table": {"preset": "9 FT"}})
+    assert (nine.table.length, nine.table.width, nine.ball.radius) == pytest.approx(PRESETS["9ft"])
+    assert nine.table.preset == "9ft"
+    # keys given beside the preset win; the environment works as for any key
+    own = Params().with_values({"table": {"preset": "7ft", "length": 2.0}})
+    assert own.table.length == 2.0 and own.table.width == pytest.approx(PRESETS["7ft"][1])
+    env = Params.load(env={"POOLBOT_TABLE_PRESET": "8ft"})
+    assert env.table.length == pytest.approx(PRESETS["8ft"][0])
+    with pytest.raises(BadInput, match="preset") as exc:
+        Params().with_values({"table": {"preset": "10ft"}})
+    assert "7ft, 8ft, 9ft" in exc.value.hint
+    assert Params().table.length != PRESETS["9ft"][0]  # no preset: the defaults
+
+
 def test_totals_of_the_real_bench_rows():
     rows = [{"labelled": 4, "found": 4, "matched": 4, "matched_required": 4, "table_found": True,
              "cue": [1, 1], "eight": [0, 1], "kind": [2, 2], "number": [1, 2],
