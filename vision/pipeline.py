@@ -11,7 +11,7 @@ the photo (each ball's pixel, radius and confidence, and the pixel → table map
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -27,6 +27,7 @@ from vision.identify import (
     identify,
     sample_balls,
 )
+from vision.lens import Lens
 from vision.table import HINT_VISION, TableView, find_table
 
 LOW_CONFIDENCE = 0.3  # a ball identified with less confidence gets a warning
@@ -45,6 +46,7 @@ class Detection:
     fits: list[BallFit] = field(default_factory=list)
     numbers: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     view: TableView | None = None
+    lens: Lens | None = None  # the distortion removed before reading (vision.lens), if any
 
     def pixels(self) -> np.ndarray:
         """(n, 2) px: the projected centre of each detected ball (order of ``fits``)."""
@@ -77,7 +79,20 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
     """
     image_bgr = _check_image(image_bgr)
     view = find_table(image_bgr, params, calibration)
+    lens = view.lens
+    if lens is not None:  # the rails bow: a wide-angle lens; read the photo undistorted
+        straight = lens.undistort(image_bgr)
+        try:
+            view = find_table(straight, params, None)
+        except BadInput:
+            lens = None
+        else:
+            image_bgr = straight
     warnings = list(view.warnings)
+    if lens is not None:
+        warnings = [w for w in view.warnings if "rail looks curved" not in w]
+        warnings.append(f"the lens bends the rails (radial distortion k = {lens.k:.3f}, "
+                        "division model): the photo was read undistorted")
     fits = find_balls(image_bgr, view, params)
     if not fits:
         raise BadInput("no balls found on the table", hint=HINT_VISION, code="no_balls")
@@ -90,8 +105,13 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
     offsets: list = []
     looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
     numbers, conf, cost = identify(looks, archetypes)
-    located = Detection(np.full((16, 2), np.nan), np.zeros(16), warnings, view.corners, fits,
-                        np.full(len(fits), -1), view)
+    corners = view.corners
+    if lens is not None:  # what is reported in pixels is in the photo as it came
+        corners = lens.distort(corners)
+        fits = [replace(f, pixel=lens.distort(f.pixel), outline=lens.distort(f.outline))
+                for f in fits]
+    located = Detection(np.full((16, 2), np.nan), np.zeros(16), warnings, corners, fits,
+                        np.full(len(fits), -1), view, lens)
     english = english_set(looks)
     if english is not None:
         reds, yellows = english
@@ -116,7 +136,7 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
         table_state.validate(balls, params)
     except BadInput as exc:
         warnings.append(f"the table state is not sound: {exc.detail}")
-    return Detection(balls, confidence, warnings, view.corners, fits, numbers, view)
+    return Detection(balls, confidence, warnings, corners, fits, numbers, view, lens)
 
 
 def _check_image(image) -> np.ndarray:
@@ -190,14 +210,19 @@ def overlay(detection: Detection, params: Params) -> dict:
     """What the dashboard's correction view draws over the photo, in the photo's own pixels:
     ``image`` [width, height]; ``pixels`` and ``radii`` per ball id (16, null for absent);
     ``to_table`` the 3×3 homography from a pixel to the table point ``(x, y)`` of the plane of the
-    ball centres (``z = R``), so that a ball dragged on the photo lands where it was dropped."""
+    ball centres (``z = R``), so that a ball dragged on the photo lands where it was dropped;
+    ``lens`` ``[k, cx, cy, scale]`` where a distortion was removed: a photo pixel is first
+    undistorted (``vision.lens``'s division model), then mapped by ``to_table``."""
     pixels: list = [None] * 16
     radii: list = [None] * 16
     for f, n in zip(detection.fits, detection.numbers, strict=False):
         if 0 <= int(n) < 16:
             pixels[int(n)] = [round(float(f.pixel[0]), 1), round(float(f.pixel[1]), 1)]
             radii[int(n)] = round(float(f.radius_px), 1)
-    out: dict = {"pixels": pixels, "radii": radii, "image": None, "to_table": None}
+    out: dict = {"pixels": pixels, "radii": radii, "image": None, "to_table": None, "lens": None}
+    if detection.lens is not None:
+        lens = detection.lens
+        out["lens"] = [lens.k, *map(float, lens.centre), lens.scale]
     view = detection.view
     if view is not None:
         cam = view.camera

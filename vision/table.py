@@ -2,10 +2,10 @@
 
 The cloth is the largest region of one hue (any colour). Its outline — where the cloth-covered
 cushions meet the wooden rails — is a rectangle ``cushion_width`` outside the cushion noses, at
-the nose height (``params.camera``). Four lines are fitted to that outline (robustly, so that
-pockets, balls on the cushions and a cue across the rail do not pull them), refined at full
-resolution, and intersected. The four corners give the homography of that plane and the camera
-pose (:func:`vision.camera.pose_from_homography`).
+the nose height (``params.camera``). The four lines are the longest edges of that outline's convex
+hull (so that pockets, balls on the cushions and a cue across the rail, which notch the outline,
+do not pull them), refined at full resolution, and intersected. The four corners give the
+homography of that plane and the camera pose (:func:`vision.camera.pose_from_homography`).
 
 Which corner is the origin: a table is symmetric, so the photo alone cannot tell the ends apart.
 The convention (DESIGN.md's frame seen from the default camera on the ``y < 0`` side): the
@@ -27,6 +27,7 @@ import numpy as np
 from physics.errors import BadInput
 from physics.params import Params
 from vision.camera import Pinhole, pose_from_homography
+from vision.lens import Lens, estimate
 
 HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
     "check the lighting (no glare or deep shadows), remove obstructions (cue, hands) from the "
@@ -40,6 +41,7 @@ MIN_CHROMA = 8  # ... and not a near-black with a tint: HSV chroma S·V/255 at l
 MIN_TABLE_SHARE = 0.08  # the cloth must cover this share of the picture
 REFINE_SAMPLES = 48  # profiles per side for the full-resolution edge refinement
 REFINE_REACH = 2.5  # search-image pixels either side of the coarse line
+LENS_REACH = 8.0  # ... and for the edge points the lens's distortion is estimated from
 CENTRE_SHARE = 0.3  # share of the picture's central tenth in a hue for that hue to be "central"
 CURVED_RAIL = 0.004  # rail edge points this far (share of its length) off a line: lens distortion
 REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
@@ -71,6 +73,7 @@ class TableView:
     cloth_hue: float
     calibrated: bool
     warnings: tuple[str, ...] = ()
+    lens: Lens | None = None  # the radial distortion the rails show (vision.lens), if any
 
 
 def outline_points(params: Params) -> np.ndarray:
@@ -87,6 +90,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     small = cv2.resize(image_bgr, (round(width * scale), round(height * scale)),
                        interpolation=cv2.INTER_AREA)
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
+    lens = None
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
@@ -100,9 +104,17 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         quad = _quad(mask)
         if hue >= 0:
             mask, quad = _hue_region(hsv, hue, mask, quad)
-        lines = [_fit_side(mask, quad[i], quad[(i + 1) % 4]) for i in range(4)]
+        # the rails are the hull's edges: a ball on a cushion, a pocket's bevel or a hand on the
+        # rail makes a notch in the cloth's outline, which a line fitted to the outline follows
+        lines = [(quad[i], (quad[(i + 1) % 4] - quad[i]) / np.linalg.norm(
+            quad[(i + 1) % 4] - quad[i])) for i in range(4)]
         coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
         _check_outline(coarse, small.shape[1], small.shape[0])
+        # the lens: edge points on wider profiles (a bowed rail strays from its chord)
+        rails = [np.array(_edge_points(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
+                                       coarse.mean(axis=0), scale, cloth, hue, LENS_REACH)[0])
+                 for i in range(4)]
+        lens, _ = estimate(rails, width, height)
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                               coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
@@ -126,7 +138,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         )
     warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
-                     tuple(warnings))
+                     tuple(warnings), lens)
 
 
 def _calibration_corners(calibration, width, height) -> np.ndarray:
@@ -471,34 +483,34 @@ def _quad(mask: np.ndarray) -> np.ndarray:
     return np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
 
 
-def _fit_side(mask: np.ndarray, a: np.ndarray, b: np.ndarray):
-    """Robust line (point, unit direction) through the outline points between corners a, b."""
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    pts = max(contours, key=cv2.contourArea).reshape(-1, 2).astype(float)
-    direction = (b - a) / np.linalg.norm(b - a)
-    normal = np.array([-direction[1], direction[0]])
-    length = np.linalg.norm(b - a)
-    along = (pts - a) @ direction
-    point, band = a, max(3.0, 0.03 * length)
-    for _ in range(3):
-        off = (pts - point) @ normal
-        keep = (along > 0.1 * length) & (along < 0.9 * length) & (np.abs(off) < band)
-        if keep.sum() < 10:
-            break
-        vx, vy, x0, y0 = cv2.fitLine(pts[keep].astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01)
-        direction = np.array([vx[0], vy[0]], float)
-        normal = np.array([-direction[1], direction[0]])
-        point = np.array([x0[0], y0[0]], float)
-        along = (pts - a) @ direction * np.sign(direction @ (b - a))
-        band = max(1.5, band / 2)
-    return point, direction
-
-
 def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
                  warnings: list | None = None, hue: float = -1.0):
     """The same rail line, located at full resolution from cloth/rail edge profiles taken
     between the coarse corners ``ends`` (search-image px); outlying profiles (pockets, balls on
     the cushion, a cue) are dropped before the final fit."""
+    found, length = _edge_points(image_bgr, line, ends, centre, scale, cloth, hue, REFINE_REACH)
+    if len(found) < 8:
+        return line
+    pts = np.array(found, np.float32)
+    for _ in range(3):
+        vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)
+        n = np.array([-vy[0], vx[0]])
+        resid = np.abs((pts - [x0[0], y0[0]]) @ n)
+        keep = resid < max(0.6, 2.5 * np.median(resid))
+        if keep.all() or keep.sum() < 8:
+            break
+        pts = pts[keep]
+    bow = float(np.percentile(resid, 90)) / length
+    if warnings is not None and bow > CURVED_RAIL and len(pts) >= 12:
+        warnings.append(f"a rail looks curved ({bow:.1%} of its length off a straight line): "
+                        "a wide-angle lens? Use the phone's main camera, or calibrate the lens")
+    return _to_small(np.array([x0[0], y0[0]]), scale), np.array([vx[0], vy[0]])
+
+
+def _edge_points(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray, hue: float,
+                 reach: float) -> tuple[list, float]:
+    """(full-image points where the cloth meets the rail, found on profiles across the line
+    ``reach`` search-image px either side, between ``ends``; the rail's length, full px)."""
     _, direction = line
     normal = np.array([-direction[1], direction[0]])
     a, b = _to_full(ends[0], scale), _to_full(ends[1], scale)
@@ -507,7 +519,7 @@ def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
         normal = -normal  # point from the cloth outwards
     length = np.linalg.norm(b - a)
     samples = np.linspace(0.06 * length, 0.94 * length, REFINE_SAMPLES)
-    reach = REFINE_REACH / scale
+    reach = reach / scale
     steps = np.linspace(-reach, reach, max(9, int(2 * reach) + 1))
     grid = (a + samples[:, None] * d0)[:, None, :] + steps[None, :, None] * normal
     maps = grid.astype(np.float32)
@@ -537,22 +549,7 @@ def _refine_side(image_bgr, line, ends, centre, scale: float, cloth: np.ndarray,
         frac = (c[k] - 0.5) / (c[k] - c[k + 1] + 1e-9)
         off = steps[k] + frac * (steps[k + 1] - steps[k])
         found.append(a + samples[i] * d0 + off * normal)
-    if len(found) < 8:
-        return line
-    pts = np.array(found, np.float32)
-    for _ in range(3):
-        vx, vy, x0, y0 = cv2.fitLine(pts, cv2.DIST_HUBER, 0, 0.01, 0.01)
-        n = np.array([-vy[0], vx[0]])
-        resid = np.abs((pts - [x0[0], y0[0]]) @ n)
-        keep = resid < max(0.6, 2.5 * np.median(resid))
-        if keep.all() or keep.sum() < 8:
-            break
-        pts = pts[keep]
-    bow = float(np.percentile(resid, 90)) / length
-    if warnings is not None and bow > CURVED_RAIL and len(pts) >= 12:
-        warnings.append(f"a rail looks curved ({bow:.1%} of its length off a straight line): "
-                        "a wide-angle lens? Use the phone's main camera, or calibrate the lens")
-    return _to_small(np.array([x0[0], y0[0]]), scale), np.array([vx[0], vy[0]])
+    return found, length
 
 
 def _to_full(p, scale: float):

@@ -20,6 +20,35 @@ const view = {
   dirty: false, waiting: null,
 };
 
+function lensOut(p) { // photo pixel → undistorted pixel (vision.lens, division model)
+  const L = view.detection && view.detection.lens;
+  if (!L) return p;
+  const [k, cx, cy, s] = L;
+  const dx = (p[0] - cx) / s, dy = (p[1] - cy) / s;
+  const f = 1 / (1 + k * (dx * dx + dy * dy));
+  return [cx + dx * f * s, cy + dy * f * s];
+}
+
+function lensIn(p) { // undistorted pixel → photo pixel (the root of k ru rd² - rd + ru = 0)
+  const L = view.detection && view.detection.lens;
+  if (!L) return p;
+  const [k, cx, cy, s] = L;
+  const dx = (p[0] - cx) / s, dy = (p[1] - cy) / s;
+  const ru = Math.hypot(dx, dy);
+  if (ru < 1e-12 || Math.abs(k) < 1e-12) return p;
+  const rd = (1 - Math.sqrt(Math.max(1 - 4 * k * ru * ru, 0))) / (2 * k * ru);
+  return [cx + dx * (rd / ru) * s, cy + dy * (rd / ru) * s];
+}
+
+function photoToTable(p) {
+  const q = lensOut(p);
+  return toTable(view.detection.to_table, q[0], q[1]);
+}
+
+function tableToPhoto(b) {
+  return lensIn(fromTable(view.detection.to_table, b[0], b[1]));
+}
+
 function toTable(H, u, v) {
   const w = H[2][0] * u + H[2][1] * v + H[2][2];
   return [(H[0][0] * u + H[0][1] * v + H[0][2]) / w, (H[1][0] * u + H[1][1] * v + H[1][2]) / w];
@@ -97,10 +126,9 @@ function load(detection, run) {
 
 function corrected(balls) { // a correction saved already: its balls, their pixels from the plane
   view.balls = balls.map((b) => (b ? [...b] : null));
-  const H = view.detection.to_table;
-  if (!H) return;
+  if (!view.detection.to_table) return;
   view.balls.forEach((b, id) => {
-    view.pixels[id] = b ? fromTable(H, b[0], b[1]) : null;
+    view.pixels[id] = b ? tableToPhoto(b) : null;
     if (b && !view.radii[id]) view.radii[id] = typicalRadius();
   });
 }
@@ -180,7 +208,7 @@ function startDrag(ev, id) {
     if (!moved && Math.hypot(p[0] - start[0], p[1] - start[1]) < typicalRadius() * 0.3) return;
     moved = true;
     view.pixels[id] = p;
-    view.balls[id] = toTable(view.detection.to_table, p[0], p[1]);
+    view.balls[id] = photoToTable(p);
     const g = svg.querySelector(`g[data-ball='${id}']`);
     if (g) { // cheap live feedback; the full redraw follows on release
       g.querySelector("circle").setAttribute("cx", p[0]);
@@ -222,7 +250,7 @@ function addAt(ev) {
   if (id < 0) return;
   const p = photoPoint(ev);
   view.pixels[id] = p;
-  view.balls[id] = toTable(view.detection.to_table, p[0], p[1]);
+  view.balls[id] = photoToTable(p);
   view.radii[id] = view.radii[id] || typicalRadius();
   view.selected = id;
   changed();
