@@ -34,7 +34,7 @@ class Timeline:
     source: str  # "mcu", "frame" or "api"
     t0: float = field(default_factory=time.perf_counter)
     stages: dict[str, Stage] = field(default_factory=lambda: {n: Stage(n) for n in STAGES})
-    outcome: str = "running"  # running, sent, no_shot, error, planned
+    outcome: str = "running"  # running, sent, no_shot, error, planned, not_confirmed
 
     def now(self) -> float:
         return time.perf_counter() - self.t0

@@ -130,3 +130,64 @@ def test_corrections_are_checked(services_factory):
         assert client.get("/api/table/confirmation").json()["confirm_before_shot"] is False
         on = client.post("/api/table/confirmation", json={"confirm_before_shot": True})
         assert on.json()["confirm_before_shot"] is True and services.confirmation.enabled
+
+
+class _Hub:
+    def __init__(self):
+        self.events = []
+
+    def publish(self, kind, **data):
+        self.events.append((kind, data))
+
+
+class _Store:
+    def __init__(self):
+        self.saved = {}
+
+    def save_json(self, item, name, obj):
+        self.saved[(item, name)] = obj
+        return item
+
+    def save_state(self, item, balls):
+        self.saved[(item, "state")] = balls
+        return item
+
+
+def test_the_gate_sends_only_what_was_confirmed():
+    import threading
+
+    from app.server.confirmation import Confirmation
+    from physics.params import Params
+
+    hub, store = _Hub(), _Store()
+    gate = Confirmation(hub, store, Params(), enabled=True, wait=0.5)
+    balls = np.full((16, 2), np.nan)
+    balls[0], balls[5] = (0.5, 0.46), (1.2, 0.5)
+    plan = {"shot": {"angle": 0.1}}
+    never = lambda: False  # noqa: E731
+    # not confirmed in time: nothing to send
+    assert gate.before_shot("0001-mcu", balls, plan, never, lambda b: plan) is None
+    assert hub.events[-1][1]["state"] == "expired"
+    # confirmed: the plan as it was
+    gate.wait = 30.0
+    threading.Timer(0.3, lambda: gate.confirm("0002-mcu")).start()
+    assert gate.before_shot("0002-mcu", balls, plan, never, lambda b: plan) is plan
+    # corrected while waiting: planned again from the corrected state, which waits again
+    replanned = []
+    fixed = [None if np.isnan(b[0]) else list(b) for b in balls]
+    fixed[5] = None
+
+    def replan(b):
+        replanned.append(b)
+        threading.Timer(0.3, lambda: gate.confirm(None)).start()
+        return {"shot": {"angle": 0.2}}
+
+    threading.Timer(0.3, lambda: gate.correct("0003-mcu", fixed, balls, replan)).start()
+    out = gate.before_shot("0003-mcu", balls, plan, never, replan)
+    assert out == {"shot": {"angle": 0.2}} and np.isnan(replanned[0][5, 0])
+    assert store.saved[("0003-mcu", "correction")]["changes"] == ["ball 5 removed"]
+    # cancelled while waiting
+    assert gate.before_shot("0004-mcu", balls, plan, lambda: True, replan) is None
+    # off: the plan at once
+    gate.enabled = False
+    assert gate.before_shot("0005-mcu", balls, plan, never, replan) is plan
