@@ -82,7 +82,7 @@ def test_a_misread_corrected_on_the_photo_is_what_is_planned(live_server, browse
 
 
 def test_confirm_before_shot_holds_the_shot_until_confirmed(live_server, browser_factory,
-                                                            diagnosis):
+                                                            diagnosis, screenshot):
     base, services = live_server()
     table_of_four(services.robot)
     page, errors = open_dashboard(browser_factory(), base, {"width": 1400, "height": 900})
@@ -98,6 +98,9 @@ def test_confirm_before_shot_holds_the_shot_until_confirmed(live_server, browser
             if e.get("type") == "robot" and e.get("event") == "shot_executed"]
     assert sent == [], "a shot was struck before it was confirmed"
     assert services.confirmation.pending is not None, diagnosis(services)
+    assert "waits for your confirmation" in page.locator("#corr-status").inner_text()
+    page.locator("#corr-confirm").scroll_into_view_if_needed()
+    screenshot(page, "confirm-before-shot")
     page.click("#corr-confirm")
     try:
         head = page.wait_for_selector(".timeline-head:not(.outcome-running)",

@@ -36,6 +36,11 @@ class ConfirmRequest(Model):
     run: str | None = Field(None, description="the run whose shot is confirmed (any if absent)")
 
 
+class Confirmed(Model):
+    confirmed: bool
+    run: str = Field(description="the run whose shot is sent")
+
+
 class ConfirmationSetting(Model):
     confirm_before_shot: bool = Field(description="a shot request's plan waits for the person's "
                                       "confirmation on the dashboard before it is sent")
@@ -49,7 +54,7 @@ class ConfirmationStatus(Model):
 
 @router.post("/correct", dependencies=[Authorized], response_model=Corrected,
              summary="a corrected table state: saved with its run and planned again",
-             responses=responses(None, "", 401, 422))
+             responses=responses(None, "", 401, 404, 422))
 async def correct(body: Correction, services: ServicesDep) -> dict:
     """The whole table state as the person says it is (balls moved, renumbered, removed); the
     camera's state of that run is saved beside it."""
@@ -67,8 +72,8 @@ async def correct(body: Correction, services: ServicesDep) -> dict:
     return out
 
 
-@router.post("/confirm", dependencies=[Authorized], summary="send the shot that waits",
-             responses=responses(None, "", 401, 409))
+@router.post("/confirm", dependencies=[Authorized], response_model=Confirmed,
+             summary="send the shot that waits", responses=responses(None, "", 401, 409, 422))
 async def confirm(services: ServicesDep, body: ConfirmRequest | None = None) -> dict:
     return services.confirmation.confirm(body.run if body else None)
 
@@ -80,7 +85,8 @@ async def confirmation(services: ServicesDep) -> dict:
 
 
 @router.post("/confirmation", dependencies=[Authorized], response_model=ConfirmationStatus,
-            summary="switch confirm-before-shot (for this server run)")
+             summary="switch confirm-before-shot (for this server run)",
+             responses=responses(None, "", 401, 422))
 async def set_confirmation(body: ConfirmationSetting, services: ServicesDep) -> dict:
     return services.confirmation.set_enabled(body.confirm_before_shot)
 
