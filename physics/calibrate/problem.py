@@ -1,0 +1,157 @@
+"""The fit's unknowns and objective: errors-in-variables least squares with a robust loss.
+
+Unknowns ``z = [u (constants, in prior σ from the start), log v_p (3 power speeds), δ_i (N aim
+errors), log v_i (N launch speeds)]``. Each record's shot was executed with its own unknown aim
+error ``δ_i`` and launch speed ``v_i``, with the noise model as their prior (``δ_i ~ N(0, σ_θ)``,
+``log v_i ~ N(log v_p, σ_v)`` for power ``p``, or ``N(log speed, KNOWN_SPEED_REL)`` round a
+record's known ``"speed"``); the constants have Gaussian priors (``Constant.prior_sigma``).
+Each feature residual (physics.calibrate.features) is divided by the position scale ``σ_pos``
+and a record's squared residual goes through a Cauchy loss (``c = CAUCHY``), so a record the
+model cannot explain (a shot that kissed a third ball) weighs little. Between rounds ``σ_θ``,
+``σ_v`` (EM: the fitted offsets' spread plus their own variance) and ``σ_pos`` (the residuals'
+robust spread) are estimated again.
+
+:meth:`Problem.run` simulates any shots of every record under any number of parameter sets in
+one batch (physics.calibrate.batch).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from physics.calibrate.batch import TABLE_BUCKETS, simulate_many
+from physics.calibrate.constants import POWERS, Constant, value, with_constants
+from physics.calibrate.features import Observed, features, table_pockets
+from physics.params import Params
+
+KNOWN_SPEED_REL = 0.01  # σ of a record's known launch speed ("speed"), relative
+CAUCHY = 3.0  # Cauchy loss scale, in σ_pos (a record's residual norm)
+START_SIGMA_POS = 0.02  # m: position scale of the first round (wide: far records still pull)
+MIN_SIGMA = (math.radians(0.005), 0.001, 0.0005)  # floors of σ_θ (rad), σ_v, σ_pos (m)
+
+
+class Problem:
+    """The records, the constants fitted, the priors and σ's, and the objective's parts."""
+
+    def __init__(self, obs: list[Observed], start: Params, consts: list[Constant], say):
+        self.obs, self.start, self.say = obs, start, say
+        self.consts = consts
+        self.active = np.ones(len(consts), bool)
+        self.pockets = table_pockets(start)
+        self.n = len(obs)
+        self.k = len(consts)
+        self.c0 = np.array([value(start, c.path) for c in consts])
+        self.ps = np.array([c.prior_sigma for c in consts])
+        self.lo = (np.array([c.lo for c in consts]) - self.c0) / self.ps
+        self.hi = (np.array([c.hi for c in consts]) - self.c0) / self.ps
+        self.sig_a = max(math.radians(start.noise.angle_deg), MIN_SIGMA[0])
+        self.sig_v = max(start.noise.speed_rel, MIN_SIGMA[1])
+        self.sig_pos = START_SIGMA_POS
+        self.power_of = np.array([o.power or 0 for o in obs])
+        self.anchor = np.array([np.nan if o.log_anchor is None else o.log_anchor for o in obs])
+        self.tables = np.stack([o.rec.before for o in obs])
+        self.shots = 0
+        self.calls = 0
+        self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
+        self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
+
+    def split(self, z):
+        k, n = self.k, self.n
+        return z[:k], z[k : k + 3], z[k + 3 : k + 3 + n], z[k + 3 + n :]
+
+    def values(self, u) -> np.ndarray:
+        """The constants' values at ``u`` (in prior σ from the start, clipped to the bounds)."""
+        return self.c0 + self.ps * np.clip(u, self.lo, self.hi)
+
+    @property
+    def sig_l(self) -> np.ndarray:
+        """(N,) σ of each record's log-speed prior: the robot's speed σ around its power's
+        speed, or ``KNOWN_SPEED_REL`` around a known one."""
+        return np.where(np.isnan(self.anchor), self.sig_v, KNOWN_SPEED_REL)
+
+    def params_at(self, u) -> Params:
+        return with_constants(self.start, {c.path: v for c, v in zip(self.consts,
+                                                                     self.values(u), strict=True)})
+
+    def run(self, params, angles_of, speeds_of, sets_of=None, records=None) -> list:
+        """Per record (every one, or those of ``records``), the residuals (S, 4) and outcome
+        keys of its shots ``angles_of(i)``, ``speeds_of(i)``, under ``params`` (one ``Params``,
+        or a list with ``sets_of(i)`` the set of each shot): all in one batch."""
+        plist = params if isinstance(params, list) else [params]
+        records = range(self.n) if records is None else list(records)
+        out = []
+        chunk = TABLE_BUCKETS[-1]
+        for start in range(0, len(records), chunk):
+            part = list(records)[start : start + chunk]
+            a = [np.atleast_1d(np.asarray(angles_of(i), float)) for i in part]
+            v = [np.atleast_1d(np.asarray(speeds_of(i), float)) for i in part]
+            s = [np.zeros(len(x), int) if sets_of is None else np.asarray(sets_of(i), int)
+                 for i, x in zip(part, a, strict=True)]  # fmt: skip
+            table_of = np.concatenate([np.full(len(x), j) for j, x in enumerate(a)])
+            sims = simulate_many(self.tables[part], plist, table_of, np.concatenate(s),
+                                 np.concatenate(a), np.concatenate(v))  # fmt: skip
+            self.shots += len(table_of)
+            self.calls += 1
+            at = 0
+            for j, i in enumerate(part):
+                m = len(a[j])
+                sl = slice(at, at + m)
+                out.append(features(sims.final[sl], sims.pocket[sl], sims.first_contact[sl],
+                                    self.obs[i], self.pockets))  # fmt: skip
+                at += m
+        return out
+
+    def centres(self, lam) -> np.ndarray:
+        """(N,) the log speed each record's prior is centred on (its power's, or its known)."""
+        return np.where(np.isnan(self.anchor), lam[np.maximum(self.power_of, 1) - 1], self.anchor)
+
+    def power_logs(self, logv) -> np.ndarray:
+        """The three log power speeds: the median of their records' log speeds (the starting
+        speed for a power with no records)."""
+        lam = np.log(np.array(self.start.powers.speeds, float))
+        for p in POWERS:
+            sel = self.power_of == p
+            if sel.sum() >= 1:
+                lam[p - 1] = float(np.median(logv[sel]))
+        return lam
+
+    def loss(self, data):
+        """The Cauchy loss of each record's residuals and its weight (IRLS)."""
+        s = (data**2).sum(1) / self.sig_pos**2
+        return CAUCHY**2 * np.log1p(s / CAUCHY**2), 1.0 / (1.0 + s / CAUCHY**2)
+
+    def residuals(self, z, data):
+        """The weights, the prior residual parts and the objective."""
+        u, lam, delta, logv = self.split(z)
+        rho, w = self.loss(data)
+        r_a = delta / self.sig_a
+        r_v = (logv - self.centres(lam)) / self.sig_l
+        r_u = u * self.active
+        cost = rho.sum() + (r_a**2).sum() + (r_v**2).sum() + (r_u**2).sum()
+        return w, r_a, r_v, r_u, cost
+
+    def record_costs(self, z, data) -> np.ndarray:
+        """(N,) each record's share of the objective: its robust data term and its priors."""
+        _, lam, delta, logv = self.split(z)
+        return (self.loss(data)[0] + (delta / self.sig_a) ** 2
+                + ((logv - self.centres(lam)) / self.sig_l) ** 2)  # fmt: skip
+
+    def cost(self, z, data) -> float:
+        return self.residuals(z, data)[-1]
+
+    def update_sigmas(self, z, data) -> None:
+        _, lam, delta, logv = self.split(z)
+        centre = self.centres(lam)
+        # EM: the spread of the fitted offsets plus their own uncertainty (else the prior
+        # shrinks them, the next round's prior is narrower, and the σ's collapse).
+        self.sig_a = max(math.sqrt(np.mean(delta**2 + self.post_var[:, 0])), MIN_SIGMA[0])
+        by_power = np.isnan(self.anchor)  # a known speed says nothing of the robot's spread
+        if by_power.any():
+            self.sig_v = max(math.sqrt(np.mean(((logv - centre) ** 2 + self.post_var[:, 1])[
+                by_power])), MIN_SIGMA[1])  # fmt: skip
+        # Robust: a record's residual norm is σ_pos · χ with 2 degrees of freedom (4 residuals,
+        # 2 taken by its nuisances), whose median is σ_pos √(2 ln 2).
+        scale = np.median(np.sqrt((data**2).sum(1))) / math.sqrt(2 * math.log(2))
+        self.sig_pos = max(float(scale), MIN_SIGMA[2])

@@ -1,0 +1,214 @@
+"""The fit's outcome: values with their uncertainties, the noise and the model error left.
+
+Uncertainties come from the curvature: the inverse of the reduced Gauss–Newton matrix ``A`` at
+the fit (the nuisances projected out, so it is the uncertainty marginal over them), or the robust
+sandwich ``A⁻¹ B A⁻¹`` (``B`` the scatter of the records' gradients) where that is larger; the
+noise σ's as ``σ / √(2N)``. A constant whose uncertainty stays above ``OBSERVED`` × its prior
+width is reported unobserved, with how many more shots of the kind that observes it would bring
+it to ``TARGET_REL``.
+
+The model error, ``noise.model_rel``: the relative change of the constants that explains the
+residual spread left after the fit beyond the spread the table-state noise alone gives
+(``noise.position``, simulated on each record's shot), through the fitted sensitivities.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from physics.calibrate.batch import simulate_many
+from physics.calibrate.constants import POWERS, with_constants, with_speeds
+from physics.calibrate.features import features, nominal_speed
+from physics.calibrate.problem import CAUCHY, Problem
+from physics.calibrate.report import residual_table
+from physics.params import Params
+
+MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
+TARGET_REL = 0.03  # the precision the "record more" message aims for, relative
+VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
+
+
+@dataclass
+class FitResult:
+    """Fitted values with their uncertainties, starting values, residuals and messages."""
+
+    constants: dict  # path -> {"value", "sigma", "start", "observed", "prior_sigma"}
+    powers: list  # per power: {"value", "sigma", "start", "records", "observed"}
+    noise: dict  # angle_deg, speed_rel, model_rel: {"value", "sigma", "start"}
+    sigma_pos: float  # m, the residual position scale at the fit
+    residuals_before: dict
+    residuals_after: dict
+    residuals_fitted_shots: dict
+    messages: list  # what would help: unobserved constants, contradictions
+    records: int
+    seconds: float
+    simulated_shots: int
+    simulation_calls: int = 0  # batches simulated (each one compiled call)
+    offsets: np.ndarray = field(repr=False, default=None)  # (N, 2) per-shot aim, log-speed
+
+    def fitted_values(self) -> dict[str, dict]:
+        """``{section: {key: value}}`` of the observed constants only (the fitted file)."""
+        out: dict[str, dict] = {}
+        for path, c in self.constants.items():
+            if c["observed"]:
+                section, key = path.split(".")
+                out.setdefault(section, {})[key] = c["value"]
+        out["powers"] = {"speeds": [p["value"] for p in self.powers]}
+        out["noise"] = {k: v["value"] for k, v in self.noise.items()}
+        return out
+
+    def to_toml(self) -> str:
+        lines = [f"# poolbot calibrate: fitted from {self.records} shot records "
+                 "(only the fitted keys; the rest keep their defaults)"]  # fmt: skip
+        for section, kv in self.fitted_values().items():
+            lines.append(f"\n[{section}]")
+            for key, v in kv.items():
+                text = "[" + ", ".join(f"{x:.5g}" for x in v) + "]" if isinstance(v, list) else (
+                    f"{v:.5g}")  # fmt: skip
+                lines.append(f"{key} = {text}")
+        return "\n".join(lines) + "\n"
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("offsets")
+        return d
+
+
+def sigmas(A) -> np.ndarray:
+    try:
+        cov = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(A)
+    return np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+
+def sandwich_sigmas(A, grads) -> np.ndarray:
+    """The robust (sandwich) uncertainty ``A⁻¹ B A⁻¹``, ``B`` the records' gradient scatter: it
+    holds where the residuals are not the Gaussian noise the curvature assumes."""
+    try:
+        inv = np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(A)
+    cov = inv @ (grads.T @ grads) @ inv
+    return np.sqrt(np.maximum(np.diag(cov), 0.0))
+
+
+def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -> FitResult:
+    u, lam, delta, logv = prob.split(z)
+    k = prob.k
+    vals = prob.values(u)
+    messages = []
+    constants = {}
+    # How many shots observe each constant so far: those whose residuals it moves.
+    moves = (np.abs(jac) * prob.ps[None, None, :]).max(axis=1) > 0.2 * prob.sig_pos
+    for j, c in enumerate(prob.consts):
+        rel = sd[j] * c.prior_sigma / max(abs(vals[j]), c.prior_sigma)
+        observed = bool(prob.active[j])
+        constants[c.path] = {"value": float(vals[j]), "sigma": float(sd[j] * c.prior_sigma),
+                             "start": float(prob.c0[j]), "observed": observed,
+                             "prior_sigma": c.prior_sigma}  # fmt: skip
+        n_obs = int(moves[:, j].sum())
+        if not observed:
+            messages.append(f"{c.path} is unobserved (kept at {prob.c0[j]:.4g}): record ≥ "
+                            f"{_more(n_obs, None)} {c.observed_by}")  # fmt: skip
+        elif rel > TARGET_REL:
+            messages.append(f"{c.path} is known to ±{100 * rel:.1f} %: about "
+                            f"{_more(n_obs, rel)} more {c.observed_by} would bring it to "
+                            f"±{100 * TARGET_REL:.0f} %")  # fmt: skip
+    powers = []
+    for p in POWERS:
+        n_p = int(((prob.power_of == p) & np.isnan(prob.anchor)).sum())
+        v = float(math.exp(lam[p - 1]))
+        observed = n_p >= MIN_PER_POWER
+        start_v = float(params.powers.speeds[p - 1])
+        powers.append({"value": v if observed else start_v, "sigma": float(v * sd[k + p - 1]),
+                       "start": start_v, "records": n_p, "observed": observed})  # fmt: skip
+        if not observed:
+            messages.append(f"power {p} speed is unobserved ({n_p} records): record ≥ "
+                            f"{MIN_PER_POWER - n_p} more shots of power {p}")  # fmt: skip
+    n = prob.n
+    fitted = with_constants(params, {c: constants[c]["value"] for c in constants})
+    fitted = with_speeds(fitted, [p["value"] for p in powers])
+    offsets = np.stack([delta, logv - np.log([nominal_speed(o, fitted) for o in prob.obs])], 1)
+    model_rel = _model_error(prob, fitted, z, data, jac)
+    noise = {
+        "angle_deg": {"value": math.degrees(prob.sig_a),
+                      "sigma": math.degrees(prob.sig_a) / math.sqrt(2 * n),
+                      "start": params.noise.angle_deg},
+        "speed_rel": {"value": prob.sig_v, "sigma": prob.sig_v / math.sqrt(2 * n),
+                      "start": params.noise.speed_rel},
+        "model_rel": {"value": model_rel, "sigma": math.nan, "start": params.noise.model_rel},
+    }  # fmt: skip
+    s = (data**2).sum(1) / prob.sig_pos**2
+    outliers = np.flatnonzero(s > (2 * CAUCHY) ** 2)
+    if len(outliers) > 0.25 * n:
+        worst = [prob.obs[i].rec.source for i in outliers[np.argsort(-s[outliers])][:5]]
+        messages.append(f"{len(outliers)} of {n} records contradict the fit (residual over "
+                        f"{2 * CAUCHY:.0f} σ; worst {', '.join(worst)}): recorded on another "
+                        "table, balls moved by hand, or a model this table does not follow")
+    before = residual_table(records, params)
+    after = residual_table(records, fitted)
+    at_shots = residual_table(records, fitted, offsets)
+    return FitResult(
+        constants=constants, powers=powers, noise=noise, sigma_pos=prob.sig_pos,
+        residuals_before=before, residuals_after=after, residuals_fitted_shots=at_shots,
+        messages=messages, records=n, seconds=time.perf_counter() - t0,
+        simulation_calls=prob.calls,
+        simulated_shots=prob.shots, offsets=offsets,
+    )  # fmt: skip
+
+
+def _more(n_obs: int, rel: float | None) -> int:
+    """Shots of the observing kind to reach ``TARGET_REL`` (uncertainty ∝ 1/√shots)."""
+    if rel is None or n_obs == 0:
+        return 10
+    return max(1, math.ceil(n_obs * ((rel / TARGET_REL) ** 2 - 1)))
+
+
+def _noisy(balls, sigma: float, rng, params: Params):
+    """``balls`` each moved by σ ``sigma`` per axis, or None where two would overlap."""
+    out = balls + sigma * rng.standard_normal(balls.shape)
+    p = out[~np.isnan(out[:, 0])]
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.eye(len(p))
+    return out if d.min() > 2 * params.ball.radius else None
+
+
+def _model_error(prob: Problem, fitted: Params, z, data, jac) -> float:
+    """Relative σ of the constants that explains the residual spread beyond the table-state
+    noise's (``noise.position``: each record's shot simulated from a few noisy table states, one
+    batch)."""
+    _, _, delta, logv = prob.split(z)
+    rng = np.random.default_rng(0)
+    sigma = fitted.noise.position
+    tables, owner = [], []
+    for i, o in enumerate(prob.obs):
+        for _ in range(VISION_SAMPLES if sigma > 0 else 0):
+            table = _noisy(o.rec.before, sigma, rng, fitted)
+            if table is not None:
+                tables.append(table)
+                owner.append(i)
+    floor = np.full(prob.n, 4 * sigma**2)
+    if tables:
+        owner = np.array(owner)
+        sims = simulate_many(np.stack(tables), [fitted], np.arange(len(tables)),
+                             np.zeros(len(tables), int), [prob.obs[i].angle + delta[i] for i
+                             in owner], np.exp(logv[owner]))  # fmt: skip
+        prob.shots += len(tables)
+        for i in range(prob.n):
+            sel = np.flatnonzero(owner == i)
+            if not len(sel):
+                continue
+            res, _ = features(sims.final[sel], sims.pocket[sel], sims.first_contact[sel],
+                              prob.obs[i], prob.pockets)  # fmt: skip
+            floor[i] += np.mean(((res - data[i]) ** 2).sum(1))
+    # Sensitivity of each record's residuals to all constants scaled by 1 + ε (d/dε).
+    vals = prob.values(prob.split(z)[0])
+    sens = ((jac * (vals / prob.ps)[None, None, :]).sum(axis=2) ** 2).sum(axis=1)
+    ok = (data**2).sum(1) < (2 * CAUCHY * prob.sig_pos) ** 2  # outliers say nothing here
+    excess = ((data**2).sum(1) - floor)[ok].sum()
+    return float(math.sqrt(max(excess, 0.0) / max(sens[ok].sum(), 1e-12)))

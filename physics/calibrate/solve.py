@@ -1,0 +1,196 @@
+"""The fit: a global search, then Levenberg–Marquardt rounds with the nuisances projected out.
+
+:func:`fit` runs the global search (physics.calibrate.search), a start scan of every record's
+aim and speed, and ``ROUNDS`` of Levenberg–Marquardt on all records. Each round starts with every
+record's aim and speed refined by the zoom grids and polished by Gauss–Newton steps of the
+nuisances alone; between rounds the σ's are estimated again and, after the first, a constant the
+records do not observe is put back to its starting value and left out (:func:`drop_unobserved`:
+of a degenerate pair, one is kept). A step that makes a record's cost jump (it crossed an
+outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from physics.calibrate.constants import available
+from physics.calibrate.features import prepare
+from physics.calibrate.jacobian import constant_jacobian, evaluate, record_system, reduced_system
+from physics.calibrate.problem import START_SIGMA_POS, Problem
+from physics.calibrate.result import FitResult, build_result, sandwich_sigmas, sigmas
+from physics.calibrate.search import (
+    SCAN_ANGLES,
+    SCAN_IMPLIED,
+    SCAN_SPEEDS,
+    SEARCH_SIGMA_POS,
+    SEARCH_STEPS,
+    ZOOM,
+    global_search,
+    refine,
+    scan,
+)
+from physics.errors import BadInput
+from physics.params import Params
+from physics.records import ShotRecord
+
+MIN_RECORDS = 10  # fewer usable records give no fit
+ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
+POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after each outer step
+JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
+LM_TRIES = 6  # damping increases (× 5) tried before a round stops
+OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
+
+
+def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS):
+    """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three shots
+    a record a step, one batch), a record keeping a step only where it lowers its cost."""
+    z = z.copy()
+    k, n = prob.k, prob.n
+    data, da, dl, keys = evaluate(prob, z)
+    for _ in range(iterations):
+        w = prob.residuals(z, data)[0]
+        trial = z.copy()
+        for i in range(n):
+            r, jn, _ = record_system(prob, i, z, data, da, dl, np.zeros((n, 4, k)), w)
+            step = -np.linalg.solve(jn.T @ jn + 1e-12 * np.eye(2), jn.T @ r)
+            trial[k + 3 + i] += step[0]
+            trial[k + 3 + n + i] += step[1]
+        new = evaluate(prob, trial)
+        better = prob.record_costs(trial, new[0]) < prob.record_costs(z, data)
+        if not better.any():
+            break
+        for part, fresh in zip((data, da, dl), new[:3], strict=True):
+            part[better] = fresh[better]
+        keys = [b if ok else a for a, b, ok in zip(keys, new[3], better, strict=True)]
+        idx = np.flatnonzero(better)
+        z[k + 3 + idx] = trial[k + 3 + idx]
+        z[k + 3 + n + idx] = trial[k + 3 + n + idx]
+    return z, (data, da, dl, keys)
+
+
+def bounded_step(prob: Problem, z, H, g, mu) -> np.ndarray:
+    """The damped Gauss–Newton step of the outer unknowns; a constant the step would push past
+    its bound is held there and the step solved again without it (an active set)."""
+    k = prob.k
+    free = np.ones(k + 3, bool)
+    free[:k] = prob.active
+    step = np.zeros(k + 3)
+    for _ in range(k + 1):
+        Hf = H[np.ix_(free, free)]
+        step[:] = 0.0
+        step[free] = np.linalg.solve(Hf + mu * np.diag(np.diag(Hf)) + 1e-9 * np.eye(len(Hf)),
+                                     -g[free])  # fmt: skip
+        out = free[:k] & ((z[:k] + step[:k] < prob.lo) | (z[:k] + step[:k] > prob.hi))
+        if not out.any():
+            break
+        free[:k] &= ~out
+    step[:k] = np.clip(z[:k] + step[:k], prob.lo, prob.hi) - z[:k]
+    return step
+
+
+def solve(prob: Problem, z, iterations: int):
+    """``iterations`` Levenberg–Marquardt steps of the outer unknowns from ``z``."""
+    k, n = prob.k, prob.n
+    data, da, dl, keys = evaluate(prob, z)
+    cost = prob.cost(z, data)
+    mu = 1e-2
+    jac = constant_jacobian(prob, z, data, keys)
+    H, g, nuisance_step = reduced_system(prob, z, data, da, dl, jac)
+    for it in range(iterations):
+        accepted = False
+        for _ in range(LM_TRIES):
+            step = bounded_step(prob, z, H, g, mu)
+            dn = nuisance_step(step, mu)
+            z_new = z.copy()
+            z_new[: k + 3] += step
+            z_new[k + 3 : k + 3 + n] += dn[:, 0]
+            z_new[k + 3 + n :] += dn[:, 1]
+            z_new, new = polish(prob, refine(prob, z_new, ZOOM[-1:]))
+            jumped = np.flatnonzero(prob.record_costs(z_new, new[0]) - prob.record_costs(
+                z, data) > JUMP_COST)  # fmt: skip
+            if len(jumped):
+                z_new, new = polish(prob, refine(prob, z_new, ZOOM, only=jumped))
+            new_cost = prob.cost(z_new, new[0])
+            if new_cost < cost:
+                z, (data, da, dl, keys), cost = z_new, new, new_cost
+                mu = max(mu / 3, 1e-6)
+                accepted = True
+                break
+            mu *= 5
+        if not accepted:
+            break
+        norm = np.sqrt((data**2).sum(1))
+        prob.say(f"    iteration {it + 1} (damping {mu:.2g}): objective {cost:.1f}, record "
+                 f"residual median {1e3 * np.median(norm):.1f} mm, constants "
+                 + " ".join(f"{v:.4g}" for v in prob.values(z[:k])))  # fmt: skip
+        jac = constant_jacobian(prob, z, data, keys)
+        H, g, nuisance_step = reduced_system(prob, z, data, da, dl, jac)
+    return z, data, jac, H
+
+
+def fit(records: list[ShotRecord], params: Params | None = None, say=None,
+        rounds=ROUNDS, seed: int = 0, search: bool = True) -> FitResult:  # fmt: skip
+    """Fit the constants of ``params``' collision model (physics.calibrate.constants), the
+    power speeds and the noise to ``records`` from ``params`` (``search=False``: no global
+    search, for a start known to be close)."""
+    t0 = time.perf_counter()
+    params = params or Params()
+    say = say or (lambda *a: None)
+    check_enough(records)
+    obs = prepare(records)
+    prob = Problem(obs, params, available(params), say)
+    u0 = np.zeros(prob.k)
+    if search:
+        say(f"  global search: {len(SEARCH_STEPS)} sweeps over {prob.k} constants")
+        prob.sig_pos = SEARCH_SIGMA_POS
+        u0 = global_search(prob, np.random.default_rng(seed))
+        prob.sig_pos = START_SIGMA_POS
+    say(f"  start: a grid of up to {(len(SCAN_ANGLES) + len(SCAN_IMPLIED)) * len(SCAN_SPEEDS)} "
+        f"shots for each of {len(obs)} records")  # fmt: skip
+    delta, logv = scan(prob, u0)
+    z = np.concatenate([u0, prob.power_logs(logv), delta, logv])
+    for r, iterations in enumerate(rounds):
+        z = polish(prob, refine(prob, z, ZOOM if r == 0 else ZOOM[1:]))[0]
+        if r == 0:  # the power speeds from the refined shots, not the coarse grid's
+            z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
+        say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
+            f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
+            f"{int(prob.active.sum())} constants")  # fmt: skip
+        z, data, jac, A = solve(prob, z, iterations)
+        prob.update_sigmas(z, data)
+        if r == 0:
+            drop_unobserved(prob, A)
+            z[: prob.k] *= prob.active
+    # The final curvature with the final σ's.
+    data, da, dl, keys = evaluate(prob, z)
+    jac = constant_jacobian(prob, z, data, keys)
+    A, _, _ = reduced_system(prob, z, data, da, dl, jac)
+    sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
+    return build_result(prob, z, data, jac, sd, records, params, t0)
+
+
+def drop_unobserved(prob: Problem, A) -> None:
+    """Leave out, one at a time, the constant known worst while its uncertainty (given the ones
+    already left out) is above ``OBSERVED`` prior σ: of a degenerate pair, one is kept."""
+    while prob.active.any():
+        keep = np.concatenate([prob.active, np.ones(len(A) - prob.k, bool)])
+        sd = np.full(prob.k, -1.0)
+        sd[prob.active] = sigmas(A[np.ix_(keep, keep)])[: int(prob.active.sum())]
+        j = int(np.argmax(sd))
+        if sd[j] <= OBSERVED:
+            return
+        prob.say(f"    {prob.consts[j].path}: ±{sd[j]:.2f} prior σ, unobserved: kept")
+        prob.active[j] = False
+
+
+def check_enough(records) -> None:
+    n = len(records)
+    if n < MIN_RECORDS:
+        raise BadInput(
+            f"only {n} usable shot record(s); a fit needs at least {MIN_RECORDS}",
+            hint=f"record ≥ {MIN_RECORDS - n} more shots (the robot's own shots of every power, "
+            "some that hit a ball and some that rebound off a cushion), then calibrate again",
+        )
