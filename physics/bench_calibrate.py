@@ -34,7 +34,8 @@ TRUE_RANGES = {
     "physics.rolling_friction": (0.007, 0.015),
     "physics.restitution_ball": (0.9, 0.97),
     "physics.restitution_cushion": (0.75, 0.95),
-    "physics.cushion_friction": (0.1, 0.3),
+    "physics.cushion_friction": (0.1, 0.3),  # the seed model's cushion friction ...
+    "physics.nose_friction": (0.1, 0.3),  # ... and the realistic model's (pooltool's f_c)
 }
 SPEED_RANGE = (0.85, 1.15)  # × the default speed of each power
 CUSHION_SHARE = 0.25  # shots sent anywhere (mostly into cushions), not at a ball
@@ -52,10 +53,12 @@ def register(p) -> None:
 
 
 def draw_truth(params: Params, rng: np.random.Generator) -> Params:
-    """A table with every fitted constant drawn in :data:`TRUE_RANGES`."""
-    from physics.calibrate import with_constants
+    """A table with every fitted constant drawn in :data:`TRUE_RANGES` (those of its collision
+    model; the others of the model keep their defaults)."""
+    from physics.calibrate import available, with_constants
 
-    values = {k: rng.uniform(*r) for k, r in TRUE_RANGES.items()}
+    fitted = {c.path for c in available(params)}
+    values = {k: rng.uniform(*r) for k, r in TRUE_RANGES.items() if k in fitted}
     true = with_constants(params, values)
     speeds = tuple(v * rng.uniform(*SPEED_RANGE) for v in params.powers.speeds)
     return true.with_values({"powers": {"speeds": list(speeds)}})

@@ -25,7 +25,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.server.admission import HeavyGateMiddleware
 from app.server.jsonable import plain_response_class
-from app.server.routes import camera, events, game, pages, plan, robot, status
+from app.server.routes import calibration, camera, events, game, pages, plan, robot, status
 from app.server.security import Guard, allowed_hosts, scrub
 from app.server.services import Services
 from app.server.settings import Settings
@@ -89,7 +89,7 @@ def create_app(settings: Settings | None = None, services: Services | None = Non
         redoc_url=None,
         default_response_class=plain_response_class(),  # NaN → null, numpy → numbers
     )
-    for module in (pages, camera, plan, status, events, robot, game):
+    for module in (pages, camera, plan, status, events, robot, game, calibration):
         app.include_router(module.router)
     pages.mount_static(app)
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from app.robot.camera import CameraHub
 from app.robot.retry import LinkTimeout
+from app.server.calibration import Calibration
 from app.server.events import EventHub
 from app.server.security import scrub
 from app.server.stages import PlannerStage, VisionStage
@@ -110,6 +111,8 @@ class Pipeline:
         self.timeline: Timeline | None = None
         self.errors: deque[dict] = deque(maxlen=ERRORS_KEPT)
         self._current: str | None = None  # kind of the job running now
+        # Shot records (issue 12): the table state of every photo, the shot of every receipt.
+        self.calibration = Calibration(hub, store, planner)
         hub.listen(self._on_event)
 
     # -- control ----------------------------------------------------------------------------
@@ -165,6 +168,7 @@ class Pipeline:
         self._jobs.put(None)
         if self._thread is not None:
             self._thread.join(timeout=timeout)
+        self.calibration.close()
 
     @property
     def busy(self) -> bool:
@@ -315,6 +319,7 @@ class Pipeline:
             tl.stages["sent"].end = tl.stages["receipt"].start
             tl.finish("receipt", attempts=attempts)
             tl.outcome = "sent"
+            self.calibration.sent(shot, item)
         except LinkTimeout as exc:
             stage = "photo" if exc.link == "camera" else "receipt"
             self._fail(tl, stage, exc.to_json())
@@ -357,6 +362,7 @@ class Pipeline:
         except BadInput as exc:
             self._fail(tl, "vision", exc.to_json())
             return None
+        self.calibration.seen(balls, item)
         tl.finish("vision")
         tl.begin("plan")
         self._publish_timeline()
