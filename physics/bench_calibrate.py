@@ -48,6 +48,9 @@ def register(p) -> None:
     p.add_argument("--known-speed", type=int, default=10, metavar="K",
                    help="records that carry their launch speed (default 10)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="table and shots seed (default 0)")
+    p.add_argument("--search", action="store_true",
+                   help="start the fit with the global search of the constants (default: from "
+                   "the defaults, which lie inside the drawn ranges)")  # fmt: skip
     p.add_argument("--world", choices=("poolbot", "pooltool"), default="poolbot",
                    help="who simulates the recorded shots (pooltool: not yet)")  # fmt: skip
 
@@ -168,7 +171,7 @@ def main(args) -> int:
         f"{args.seed}, {args.known_speed} with a known speed) in {time.perf_counter() - t:.1f} s; "
         "fitting from the defaults")  # fmt: skip
     load = os.getloadavg()
-    result = fit(records, start, say=say)
+    result = fit(records, start, say=say, search=args.search)
     load_after = os.getloadavg()
     rows = compare(result, truth)
     say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}")

@@ -53,7 +53,11 @@ function rowOf(cell, texts) {
   return tr;
 }
 
+let shown = -1; // the version of the status on the card: an older answer never overwrites it
+
 function show(s) {
+  if (s.version < shown) return;
+  shown = s.version;
   document.getElementById("cal-records").textContent =
     `${s.records} shot${s.records === 1 ? "" : "s"} recorded this run (${s.records_file}), ` +
     `${s.left_out} left out`;

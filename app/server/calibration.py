@@ -55,6 +55,7 @@ class Calibration:
         self.fit: dict | None = None  # the last fit's figures (FitResult.to_json)
         self.fit_seconds: float | None = None
         self.applied: str | None = None  # the fitted file now in use (relative to the data dir)
+        self.version = 0  # counts changes: a client keeps the newest status it got
         self._thread = threading.Thread(target=self._work, name="calibration", daemon=True)
         self._thread.start()
 
@@ -90,7 +91,7 @@ class Calibration:
         if why is not None:
             self.left_out_count += 1
             self.left_out.append(f"{job['item']}: {why}")
-            self.hub.publish("calibration", **self.status(), left=f"{job['item']}: {why}")
+            self._changed(left=f"{job['item']}: {why}")
             return
         text = json.dumps(line, separators=(",", ":"), allow_nan=False) + "\n"
         try:
@@ -100,7 +101,7 @@ class Calibration:
             self.left_out.append(f"{job['item']}: not stored ({exc.strerror or exc})")
             return
         self.records += 1
-        self.hub.publish("calibration", **self.status())
+        self._changed()
 
     def record_files(self) -> list[Path]:
         """Every run's ``shots.jsonl`` of this data folder (this run's included)."""
@@ -116,7 +117,7 @@ class Calibration:
                                hint="wait for it: the panel shows when it is done", code="busy")
             self.fit_state, self.fit_error = "running", None
         self._jobs.put(("fit", None))
-        self.hub.publish("calibration", **self.status())
+        self._changed()
         return self.status()
 
     def _fit(self) -> None:
@@ -138,14 +139,14 @@ class Calibration:
         except Exception as exc:  # the robot keeps playing; the panel says what failed
             self.fit_state, self.fit_error = "failed", f"{type(exc).__name__}: {exc}"
         self.fit_seconds = time.perf_counter() - t0
-        self.hub.publish("calibration", **self.status())
+        self._changed()
 
     # -- applying a fitted file ---------------------------------------------------------------
     def reload(self, name: str | None = None) -> dict:
         """Apply a fitted file: ``name`` ``RUN/FILE.toml`` in the data folder's runs, or None for
         this run's ``fitted.toml``."""
         self._apply(self._resolve(name))
-        self.hub.publish("calibration", **self.status())
+        self._changed()
         return self.status()
 
     def _resolve(self, name: str | None) -> Path:
@@ -182,6 +183,11 @@ class Calibration:
         self.applied = f"{path.parent.name}/{path.name}"
 
     # -- the panel ----------------------------------------------------------------------------
+    def _changed(self, **extra) -> None:
+        with self._lock:
+            self.version += 1
+        self.hub.publish("calibration", **self.status(), **extra)
+
     def status(self) -> dict:
         p = self.planner.params
         current = {"physics": {k: getattr(p.physics, k) for k in _fitted_keys(p)},
@@ -193,7 +199,7 @@ class Calibration:
             "left_out": self.left_out_count, "left_out_recent": list(self.left_out),
             "fit_state": self.fit_state, "fit_error": self.fit_error,
             "fit_seconds": self.fit_seconds, "fit": self.fit, "applied": self.applied,
-            "current": current,
+            "current": current, "version": self.version,
         }  # fmt: skip
 
     def _work(self) -> None:

@@ -1,0 +1,51 @@
+"""The dashboard's calibration card in headless Chromium against the real server and virtual
+robot: a shot record (a receipted shot's, at the next photo) shown live as it is written;
+calibrate now with too few records says how many more to record."""
+
+from __future__ import annotations
+
+from physics import simulate
+from tests.web.test_dashboard import PAGE_WAIT_MS, PIPELINE_WAIT_MS, open_dashboard, sparse_table
+
+
+def test_calibration_card_counts_records_and_explains_too_few(live_server, browser_factory):
+    base, services = live_server()
+    sparse_table(services.robot)
+    page, errors = open_dashboard(browser_factory(), base)
+    page.wait_for_selector("#calibration-card[data-ready='1']", timeout=PAGE_WAIT_MS)
+    records = page.locator("#cal-records")
+    assert records.inner_text().startswith("0 shots recorded")
+    assert "not calibrated yet" in page.locator("#cal-state").inner_text()
+    assert page.locator("#cal-values-body tr[data-key]").count() == 0
+    assert "sliding_friction" in page.locator("#cal-values-body").inner_text()
+
+    # The pipeline's hooks, as at two photos with a receipted shot between them (two plans of
+    # the virtual robot take minutes on a loaded 2-core machine; tests/app covers the route).
+    cal = services.pipeline.calibration
+    before = services.robot.balls.copy()
+    cal.seen(before, "0001-mcu")
+    cal.sent({"x": 0.45, "y": 0.46, "angle": 0.0, "power": 1}, "0001-mcu")
+    after = simulate(before, [0.0], [services.planner.params.power_speed(1)],
+                     services.planner.params).final[0]
+    cal.seen(after, "0002-mcu")
+    # The shot's record (kept, or left out with why), shown live.
+    try:
+        page.wait_for_function(
+            "() => /^1 shot recorded|, 1 left out$/.test("
+            "document.getElementById('cal-records').textContent)", timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        raise AssertionError(f"no record shown; calibration: {cal.status()}") from exc
+    assert cal.records + cal.left_out_count == 1
+    if cal.left_out_count:
+        assert "left out:" in page.locator("#cal-left-out").inner_text()
+
+    page.click("#cal-fit")
+    try:
+        page.wait_for_selector("#cal-state[data-state='failed']", timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        raise AssertionError(f"calibration: {cal.status()}; card: "
+                             f"{page.locator('#cal-state').inner_text()}") from exc
+    text = page.locator("#cal-state").inner_text()
+    assert f"only {cal.records} usable" in text and "record ≥" in text, text
+    assert not page.locator("#cal-fit").is_disabled()
+    assert errors == []
