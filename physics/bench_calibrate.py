@@ -11,8 +11,11 @@ positions cannot tell (see physics/calibrate.py); with 0 the scale-free combinat
 (``μ_s/μ_r``, ``v_p/√μ_r``) are compared instead. Prints recovered against true for every
 constant, its error, and the fit time with the machine's load.
 
-``--world pooltool`` (unknown pooltool tables) needs the world module of the realistic-models
-work: not yet.
+``--world pooltool``: the recorded shots are played by pooltool (physics.worlds.PooltoolWorld,
+``--pooltool PYTHON``, default :data:`POOLTOOL_PYTHON`) on a table with the drawn constants —
+a table whose physics poolbot's model only approximates. With ``--racks R`` the planner then
+plays R racks there (practice, from the same breaks) with the defaults and with the fitted file,
+and both are printed: pots per attempt, the predicted chance, balls per visit.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ SPEED_RANGE = (0.85, 1.15)  # × the default speed of each power
 CUSHION_SHARE = 0.25  # shots sent anywhere (mostly into cushions), not at a ball
 TARGET_REL = 0.03  # every observable constant within 3 %
 TARGET_SECONDS = 60.0  # for 100 records on the 2-core CPU
+POOLTOOL_PYTHON = "/work/.venv-pooltool/bin/python"  # shared/tools/install-pooltool's
 
 
 def register(p) -> None:
@@ -52,7 +56,12 @@ def register(p) -> None:
                    help="start the fit with the global search of the constants (default: from "
                    "the defaults, which lie inside the drawn ranges)")  # fmt: skip
     p.add_argument("--world", choices=("poolbot", "pooltool"), default="poolbot",
-                   help="who simulates the recorded shots (pooltool: not yet)")  # fmt: skip
+                   help="who plays the recorded shots (default poolbot's own simulator)")
+    p.add_argument("--pooltool", metavar="PYTHON", default=POOLTOOL_PYTHON,
+                   help=f"pooltool's interpreter for --world pooltool (default {POOLTOOL_PYTHON})")
+    p.add_argument("--racks", type=int, default=0, metavar="R",
+                   help="then play R racks with the defaults and with the fitted file (default 0)")
+    # fmt: skip
 
 
 def draw_truth(params: Params, rng: np.random.Generator) -> Params:
@@ -150,14 +159,7 @@ def compare(result, truth: Params) -> list[dict]:
 
 def main(args) -> int:
     from app.cli import load_params
-    from physics.calibrate import fit
 
-    if args.world == "pooltool":
-        raise BadInput(
-            "bench calibrate --world pooltool is not yet built: it needs the pooltool world "
-            "module (physics/worlds.py) of the realistic collision models",
-            hint="use --world poolbot (records simulated by poolbot itself) for now",
-        )
     if args.records < 1 or not 0 <= args.known_speed <= args.records:
         raise BadInput("--records must be ≥ 1 and 0 ≤ --known-speed ≤ --records",
                        hint="for example --records 100 --known-speed 10")  # fmt: skip
@@ -166,8 +168,28 @@ def main(args) -> int:
     rng = np.random.default_rng(args.seed)
     truth = draw_truth(start, rng)
     t = time.perf_counter()
-    records = simulated_records(args.records, truth, rng, args.known_speed)
-    say(f"poolbot bench calibrate: {len(records)} records simulated on a drawn table (seed "
+    world = None
+    if args.world == "pooltool":
+        from physics.worlds import PooltoolWorld
+
+        world = PooltoolWorld(args.pooltool, truth)
+    try:
+        return _run(args, say, start, truth, rng, world, t)
+    finally:
+        if world is not None:
+            world.close()
+
+
+def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
+    from physics.calibrate import fit
+
+    def play(layout, angle, speed):
+        return world.play(layout, [angle], [speed], truth).final[0]
+
+    records = simulated_records(args.records, truth, rng, args.known_speed,
+                                world=None if world is None else play)  # fmt: skip
+    say(f"poolbot bench calibrate: {len(records)} records played by {args.world} on a drawn "
+        f"table (seed "
         f"{args.seed}, {args.known_speed} with a known speed) in {time.perf_counter() - t:.1f} s; "
         "fitting from the defaults")  # fmt: skip
     load = os.getloadavg()
@@ -189,11 +211,59 @@ def main(args) -> int:
         f"{'met' if result.seconds <= TARGET_SECONDS else 'not met'} (under load)")  # fmt: skip
     for m in result.messages:
         say(f"note: {m}")
+    racks = {}
+    if args.racks > 0:
+        fitted = start.with_values(result.fitted_values())
+        for label, model in (("defaults", start), ("fitted", fitted)):
+            racks[label] = play_racks(args.racks, args.seed, model, truth, world)
+            r = racks[label]
+            say(f"planner with the {label:8s}: {100 * r['pot_success']:5.1f} % of "
+                f"{r['pot_attempts']} pot attempts potted (predicted "
+                f"{100 * (r['predicted_pot_success'] or math.nan):5.1f} %), "
+                f"{r['balls_per_visit']:.2f} balls per visit, {args.racks} racks on the "
+                f"{args.world} table")  # fmt: skip
     if args.json:
         json.dump({"records": len(records), "known_speed": args.known_speed, "seed": args.seed,
                    "figures": rows, "model_rel": result.noise["model_rel"]["value"],
                    "fit_seconds": result.seconds, "simulated_shots": result.simulated_shots,
                    "load_average": [load[0], load_after[0]], "worst_error": worst,
-                   "messages": result.messages}, sys.stdout)  # fmt: skip
+                   "messages": result.messages, "world": args.world, "racks": racks},
+                  sys.stdout)  # fmt: skip
         print()
     return 0
+
+
+def play_racks(racks: int, seed: int, model: Params, truth: Params, world) -> dict:
+    """The planner (practice) over ``racks`` racks planned with ``model`` and played on
+    ``truth`` (in ``world``, or poolbot's simulator): its ``selfplay.Stats`` figures."""
+    from physics import selfplay, worlds
+
+    stats = selfplay.Stats("planner")
+    ctx = worlds.playing(_Borrowed(world)) if world is not None else _nothing()
+    with ctx:
+        for k in range(racks):
+            start = selfplay.break_rack(truth, np.random.default_rng([seed, k]))
+            selfplay.play_rack(start, "planner", model, np.random.default_rng([seed, k, 1]),
+                               stats, table=truth)  # fmt: skip
+    return stats.to_json()
+
+
+class _Borrowed:
+    """A world lent to :func:`physics.worlds.playing`, which closes what it is given: the
+    bench closes the world itself."""
+
+    def __init__(self, world):
+        self.world = world
+        self.name = world.name
+
+    def play(self, *a, **kw):
+        return self.world.play(*a, **kw)
+
+    def close(self) -> None:
+        pass
+
+
+def _nothing():
+    import contextlib
+
+    return contextlib.nullcontext()
