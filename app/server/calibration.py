@@ -37,6 +37,7 @@ from physics.records import ShotRecord, outcome_problem, read_records, record_js
 RECORDS_FILE = "shots.jsonl"
 FITTED_FILE = "fitted.toml"
 LEFT_OUT_KEPT = 20  # recent left-out reasons shown
+CLOSE_WAIT = 120.0  # s close() waits for the batch a stopped fit is in
 FITTED_SECTIONS = ("physics", "powers", "noise")  # what a fitted file may change
 
 
@@ -47,6 +48,7 @@ class Calibration:
         self._last: tuple[np.ndarray, str] | None = None  # (table state, item) of the last photo
         self._pending: dict | None = None  # the shot sent, waiting for the next photo
         self._jobs: queue.Queue = queue.Queue()
+        self._stopping = threading.Event()
         self.records = 0  # appended in this run
         self.left_out: deque[str] = deque(maxlen=LEFT_OUT_KEPT)
         self.left_out_count = 0
@@ -128,7 +130,7 @@ class Calibration:
             params = self.planner.params
             records, _ = read_records(self.record_files(), params)
             records, _ = screen(records, params)
-            result = fit(records, params)
+            result = fit(records, params, stop=self._stopping.is_set)
             path = self.store.root / FITTED_FILE
             self.store.disk.write(path, result.to_toml().encode())
             self.fit = result.to_json()
@@ -215,7 +217,10 @@ class Calibration:
             except Exception as exc:  # a bug must not end the thread: the panel shows it
                 self.left_out.append(f"internal: {type(exc).__name__}: {exc}")
 
-    def close(self, timeout: float = 5.0) -> None:
+    def close(self, timeout: float = CLOSE_WAIT) -> None:
+        """Stop: a fit running is abandoned at its next batch (JAX must not run while the
+        interpreter exits), then the thread ends."""
+        self._stopping.set()
         self._jobs.put(("stop", None))
         self._thread.join(timeout)
 

@@ -24,6 +24,7 @@ import numpy as np
 from physics.calibrate.batch import TABLE_BUCKETS, simulate_many
 from physics.calibrate.constants import POWERS, Constant, value, with_constants
 from physics.calibrate.features import Observed, features, table_pockets
+from physics.errors import BadInput
 from physics.params import Params
 
 KNOWN_SPEED_REL = 0.01  # σ of a record's known launch speed ("speed"), relative
@@ -54,6 +55,7 @@ class Problem:
         self.tables = np.stack([o.rec.before for o in obs])
         self.shots = 0
         self.calls = 0
+        self.stop = lambda: False  # → True: the fit is abandoned at the next batch
         self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
         self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
 
@@ -79,6 +81,8 @@ class Problem:
         """Per record (every one, or those of ``records``), the residuals (S, 4) and outcome
         keys of its shots ``angles_of(i)``, ``speeds_of(i)``, under ``params`` (one ``Params``,
         or a list with ``sets_of(i)`` the set of each shot): all in one batch."""
+        if self.stop():
+            raise BadInput("the fit was stopped", hint="calibrate again", code="stopped")
         plist = params if isinstance(params, list) else [params]
         records = range(self.n) if records is None else list(records)
         out = []

@@ -132,16 +132,19 @@ def solve(prob: Problem, z, iterations: int):
 
 
 def fit(records: list[ShotRecord], params: Params | None = None, say=None,
-        rounds=ROUNDS, seed: int = 0, search: bool = True) -> FitResult:  # fmt: skip
+        rounds=ROUNDS, seed: int = 0, search: bool = True, stop=None) -> FitResult:  # fmt: skip
     """Fit the constants of ``params``' collision model (physics.calibrate.constants), the
     power speeds and the noise to ``records`` from ``params`` (``search=False``: no global
-    search, for a start known to be close)."""
+    search, for a start known to be close; ``stop() → True`` abandons the fit at its next
+    batch, a ``BadInput``)."""
     t0 = time.perf_counter()
     params = params or Params()
     say = say or (lambda *a: None)
     check_enough(records)
     obs = prepare(records)
     prob = Problem(obs, params, available(params), say)
+    if stop is not None:
+        prob.stop = stop
     u0 = np.zeros(prob.k)
     if search:
         say(f"  global search: {len(SEARCH_STEPS)} sweeps over {prob.k} constants")

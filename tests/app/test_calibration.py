@@ -12,6 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.server.app import create_app
+from app.server.routes.calibration import CalibrationOut
 from physics import simulate
 from physics.records import read_records
 
@@ -72,6 +73,7 @@ def test_calibration_routes_refuse_too_few_records_and_reload_a_fitted_file(serv
 
 def _routes(client, services):
     status = client.get("/api/calibration").json()
+    CalibrationOut.model_validate(status)
     assert status["records"] == 0 and status["fit_state"] == "idle"
     assert "sliding_friction" in status["current"]["physics"]
     assert client.post("/api/calibration/fit").json()["fit_state"] in ("running", "failed")
@@ -86,6 +88,7 @@ def _routes(client, services):
         "[physics]\nrolling_friction = 0.0123\n[powers]\nspeeds = [1.1, 2.4, 4.4]\n")
     r = client.post("/api/calibration/reload")
     assert r.status_code == 200, r.json()
+    CalibrationOut.model_validate(r.json())
     assert services.planner.params.physics.rolling_friction == pytest.approx(0.0123)
     assert services.planner.params.powers.speeds == (1.1, 2.4, 4.4)
     assert r.json()["applied"] == f"{services.store.name}/fitted.toml"
