@@ -4,7 +4,8 @@ Every derivative is a finite difference from batch simulation (new parameters ne
 recompile): :func:`evaluate` runs every record's shot with its aim and its speed nudged (the
 nuisance derivatives), :func:`constant_jacobian` every record's shot under each active constant
 nudged — each one batch of all records × all nudges. A derivative whose nudge changes the
-outcome (another first contact, a ball dropped or not) is taken as zero. The power speeds enter
+outcome (another first contact, a ball dropped or not), or moves a rest point by more than
+``CHAOTIC`` per prior σ (a chaotic path), is taken as zero. The power speeds enter
 only the priors, so their columns are exact.
 
 :func:`reduced_system` projects every record's two nuisances out (variable projection): the
@@ -25,6 +26,10 @@ from physics.calibrate.problem import Problem
 H_ANGLE = 2e-4  # rad: aim nudge of the finite differences
 H_LOG_SPEED = 1e-3  # log-speed nudge
 H_PRIOR = 0.05  # constant nudge, in prior σ
+# A record whose rest points move more than this (m) per prior σ of a constant is chaotic in it
+# (a path of many cushions and contacts: the nudge moved it by decimetres); its derivative is
+# no slope a step can follow, so it is taken as zero, like an outcome change.
+CHAOTIC = 0.5
 
 
 def evaluate(prob: Problem, z):
@@ -64,8 +69,9 @@ def constant_jacobian(prob: Problem, z, data, keys) -> np.ndarray:
                     lambda i: np.arange(m))  # fmt: skip
     for i, (res, k2) in enumerate(runs):
         for c, j in enumerate(active):
-            if k2[c] == keys[i]:
-                jac[i, :, j] = (res[c] - data[i]) / steps[c]
+            slope = (res[c] - data[i]) / steps[c]
+            if k2[c] == keys[i] and np.hypot(*slope[:2]) + np.hypot(*slope[2:]) < CHAOTIC:
+                jac[i, :, j] = slope
     return jac
 
 

@@ -145,9 +145,17 @@ class Problem:
     def cost(self, z, data) -> float:
         return self.residuals(z, data)[-1]
 
-    def update_sigmas(self, z, data) -> None:
+    def update_sigmas(self, z, data, noise: bool = True) -> None:
+        """``σ_pos`` from the residuals; with ``noise`` also ``σ_θ``, ``σ_v`` from the fitted
+        aim and speed offsets."""
         _, lam, delta, logv = self.split(z)
         centre = self.centres(lam)
+        # Robust: a record's residual norm is σ_pos · χ with 2 degrees of freedom (4 residuals,
+        # 2 taken by its nuisances), whose median is σ_pos √(2 ln 2).
+        scale = np.median(np.sqrt((data**2).sum(1))) / math.sqrt(2 * math.log(2))
+        self.sig_pos = max(float(scale), MIN_SIGMA[2])
+        if not noise:
+            return
         # EM: the spread of the fitted offsets plus their own uncertainty (else the prior
         # shrinks them, the next round's prior is narrower, and the σ's collapse).
         self.sig_a = max(math.sqrt(np.mean(delta**2 + self.post_var[:, 0])), MIN_SIGMA[0])
@@ -155,7 +163,3 @@ class Problem:
         if by_power.any():
             self.sig_v = max(math.sqrt(np.mean(((logv - centre) ** 2 + self.post_var[:, 1])[
                 by_power])), MIN_SIGMA[1])  # fmt: skip
-        # Robust: a record's residual norm is σ_pos · χ with 2 degrees of freedom (4 residuals,
-        # 2 taken by its nuisances), whose median is σ_pos √(2 ln 2).
-        scale = np.median(np.sqrt((data**2).sum(1))) / math.sqrt(2 * math.log(2))
-        self.sig_pos = max(float(scale), MIN_SIGMA[2])

@@ -5,7 +5,9 @@ aim and speed, and ``ROUNDS`` of Levenberg–Marquardt on all records. Each roun
 record's aim and speed refined by the zoom grids and polished by Gauss–Newton steps of the
 nuisances alone; between rounds the σ's are estimated again and, after the first, a constant the
 records do not observe is put back to its starting value and left out (:func:`drop_unobserved`:
-of a degenerate pair, one is kept). A step that makes a record's cost jump (it crossed an
+of a degenerate pair, one is kept). The aim and speed σ's stay the noise model's until the last
+round (estimated earlier, from offsets a wrong model inflates, they widen the priors and hide
+the constants the offsets pay for). A step that makes a record's cost jump (it crossed an
 outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again.
 """
 
@@ -163,7 +165,11 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
             f"{int(prob.active.sum())} constants")  # fmt: skip
         z, data, jac, A = solve(prob, z, iterations)
-        prob.update_sigmas(z, data)
+        # The aim and speed spreads stay the noise model's until the constants are fitted:
+        # estimated from offsets a wrong model inflates, they would widen the priors that tie
+        # each record's shot to its power's speed, and so hide the constants (a cushion's
+        # restitution is paid for by a shot's speed) and keep the model wrong.
+        prob.update_sigmas(z, data, noise=r == len(rounds) - 1)
         if r == 0:
             drop_unobserved(prob, A)
             z[: prob.k] *= prob.active
