@@ -7,7 +7,7 @@ random cut (or, one in ``1 / CUSHION_SHARE``, anywhere), feasible for the robot,
 the noise model (aim σ, speed σ) and seen through the table-state noise (``noise.position`` on
 every ball before and after) — and fits them from the defaults with :func:`physics.calibrate.fit`.
 ``--known-speed K``: K of the records carry their launch speed, which fixes the scale that rest
-positions cannot tell (see physics/calibrate.py); with 0 the scale-free combinations
+positions cannot tell (see physics/calibrate/__init__.py); with 0 the scale-free combinations
 (``μ_s/μ_r``, ``v_p/√μ_r``) are compared instead. Prints recovered against true for every
 constant, its error, and the fit time with the machine's load.
 
