@@ -4,8 +4,10 @@
 frozen dataclass, each batched through the simulator:
 
 1. :func:`candidates` → :class:`Candidates`. Every cue-ball direction at
-   ``planner.angle_step_deg`` (default 0.25°, 1440 angles) plus the exact ghost-ball direction
-   of every (legal ball, pocket), each at the three powers. Shots the robot cannot take
+   ``planner.angle_step_deg`` (default 0.25°, 1440 angles) plus the ghost-ball direction of
+   every (legal ball, pocket), plain and corrected for the model's throw at each power's speed
+   (``physics.throw``: with ball–ball friction the plain ghost misses by up to a few tenths of
+   a degree, more than the grid's step), each at the three powers. Shots the robot cannot take
    (``physics.robot``) are dropped before simulating (the simulator takes any batch size
    without recompiling, so the batch is not padded).
 2. :func:`sweep` → :class:`Sweep`. Each candidate simulated once as aimed and judged by the
@@ -60,14 +62,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from physics import noise, position, robot, rules, table_state
+from physics import noise, position, robot, rules, table_state, throw
 from physics.errors import BadInput
 from physics.params import Params
 from physics.rules import Rules, Verdict
 
 SAFETY_MAX_CHANCE = 0.2  # a shot that pots nothing as aimed is a safety if it pots less often
 SAFE_FOUL = 0.1  # a safety that fouls more often than this does not displace a long-odds pot
-ROBUST_TABLES = 4  # table states sampled around the observed one for the robustness stage
+ROBUST_TABLES = 16  # table states sampled around the observed one for the robustness stage
 SWEEP_DECIMALS = 3  # a plan's sweep chart keeps its scores to this many decimals
 
 NO_SHOT_HINT = (
@@ -183,22 +185,40 @@ def _circular_smooth(values: np.ndarray, sigma_steps: float) -> np.ndarray:
     return out
 
 
-def _ghost_angles(balls: np.ndarray, legal: frozenset[int], params: Params) -> np.ndarray:
-    """Cue-ball directions to the ghost ball of every (legal ball, existing pocket) whose cut is
-    below 90°."""
+def _ghost_pairs(balls: np.ndarray, legal: frozenset[int],
+                 params: Params) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Object-ball centres and aim points ``(G, 2)`` of every (legal ball, existing pocket)
+    whose plain ghost-ball cut is below 90°."""
     ids = sorted(legal)
     if not ids:
-        return np.zeros(0)
+        return np.zeros((0, 2)), np.zeros((0, 2))
     aims, _, _, present = position.pocket_aims(params)
     R = params.ball.radius
     obj = balls[ids][:, None, :]  # (B, 1, 2)
     u = aims[None] - obj
     u /= np.linalg.norm(u, axis=-1, keepdims=True)
-    ghost = obj - 2 * R * u
-    a = ghost - balls[0]
+    a = obj - 2 * R * u - balls[0]
     cos_cut = (a * u).sum(-1) / np.maximum(np.linalg.norm(a, axis=-1), 1e-12)
     ok = present[None] & (cos_cut > 0)
-    return np.mod(np.arctan2(a[..., 1], a[..., 0])[ok], 2 * math.pi)
+    return np.broadcast_to(obj, u.shape)[ok], np.broadcast_to(aims[None], u.shape)[ok]
+
+
+def _ghost_angles(balls: np.ndarray, legal: frozenset[int], params: Params) -> np.ndarray:
+    """Cue-ball directions to the plain ghost ball of every (legal ball, existing pocket) whose
+    cut is below 90° (frictionless geometry)."""
+    obj, aims = _ghost_pairs(balls, legal, params)
+    u = aims - obj
+    u /= np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-12)
+    a = obj - 2 * params.ball.radius * u - balls[0]
+    return np.mod(np.arctan2(a[:, 1], a[:, 0]), 2 * math.pi)
+
+
+def _thrown_ghost_angles(balls: np.ndarray, legal: frozenset[int], params: Params) -> np.ndarray:
+    """``(powers, G)`` the same directions corrected for the model's throw at each power's
+    speed (:func:`physics.throw.corrected_ghost_angles`); NaN where there is none."""
+    obj, aims = _ghost_pairs(balls, legal, params)
+    speeds = np.asarray(params.powers.speeds, float)
+    return throw.corrected_ghost_angles(balls[0], obj, aims, speeds, params)
 
 
 def _predicted(sim, i: int) -> dict:
@@ -263,26 +283,28 @@ class Candidates:
 
 
 def candidates(table: Situation, params: Params) -> Candidates:
-    """Every grid direction at ``planner.angle_step_deg`` plus the exact ghost-ball direction of
-    every (legal ball, pocket), each at every power; shots the robot cannot take dropped."""
+    """Every grid direction at ``planner.angle_step_deg`` plus the ghost-ball direction of every
+    (legal ball, pocket), plain and corrected for the model's throw at each power's speed
+    (:mod:`physics.throw`), each at every power; shots the robot cannot take dropped."""
     n_grid = max(1, int(round(360.0 / params.planner.angle_step_deg)))
     step = 2 * math.pi / n_grid
     grid = np.arange(n_grid) * step
     ghosts = _ghost_angles(table.balls, table.legal, params)
-    base = np.concatenate([grid, ghosts])
-    grid_index = np.concatenate([np.arange(n_grid), np.round(ghosts / step).astype(int) % n_grid])
-    on_grid = np.arange(len(base)) < n_grid
-    ok = robot.feasible(table.balls, base, params)
-    n_power = len(params.powers.speeds)
+    thrown = _thrown_ghost_angles(table.balls, table.legal, params)
+    angles, powers, on_grid = [], [], []
+    for p in range(len(params.powers.speeds)):
+        extra = thrown[p][np.isfinite(thrown[p])]
+        base = np.concatenate([grid, ghosts, extra])
+        angles.append(base)
+        powers.append(np.full(len(base), p + 1))
+        on_grid.append(np.arange(len(base)) < n_grid)
+    angles, powers, on_grid = (np.concatenate(x) for x in (angles, powers, on_grid))
+    ok = robot.feasible(table.balls, angles, params)
+    grid_index = np.round(angles / step).astype(int) % n_grid
     return Candidates(
-        angles=np.tile(base[ok], n_power),
-        powers=np.repeat(np.arange(1, n_power + 1), ok.sum()),
-        grid_index=np.tile(grid_index[ok], n_power),
-        on_grid=np.tile(on_grid[ok], n_power),
-        n_grid=n_grid,
-        step=step,
-        infeasible=int((~ok).sum()) * n_power,
-    )
+        angles=angles[ok], powers=powers[ok], grid_index=grid_index[ok], on_grid=on_grid[ok],
+        n_grid=n_grid, step=step, infeasible=int((~ok).sum()),
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
