@@ -107,6 +107,10 @@ class Noise:
     position: float = 0.001  # cue-ball contact point / table-state error, m
     # Model error: each table state of the robustness stage is simulated with both frictions and
     # both restitutions scaled by 1 + model_rel·N(0, 1) (a real table never matches the model).
+    # Measured (python -m physics.model_error, 2026-12-15): the realistic model against
+    # pooltool's default models, cue ball at rest after <= 3 collisions, 125 shots: 0.00 cm
+    # median, 0.01 cm 90th percentile apart, below the spread of a 0.25 % off-model table
+    # (1.00 cm): the implied model error is 0. Raise it for a real table off its measured constants.
     model_rel: float = 0.0
 
 
