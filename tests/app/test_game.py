@@ -154,6 +154,9 @@ def test_scripted_person_plays_a_whole_game_against_the_keeper(keeper, test_para
         balls = out.final[0].copy()
         if shooter == "robot" and np.isnan(balls[0, 0]):  # the person takes ball in hand
             balls = layouts.respot_cue(balls, params)
+        elif np.isnan(balls[0, 0]):  # the person scratched: they say so, the robot has it in hand
+            k.control("ball_in_hand", player="robot")
+            balls = layouts.respot_cue(balls, params)
 
     for _ in range(GAME_TURNS):
         if referee.over:
