@@ -69,7 +69,9 @@ from physics.rules import Rules, Verdict
 
 SAFETY_MAX_CHANCE = 0.2  # a shot that pots nothing as aimed is a safety if it pots less often
 SAFE_FOUL = 0.1  # a safety that fouls more often than this does not displace a long-odds pot
-ROBUST_TABLES = 16  # table states sampled around the observed one for the robustness stage
+ROBUST_TABLES = 8  # table states sampled around the observed one for the robustness stage
+# (4 missed shots that hang on where one ball sits; 16 cost 0.4 s more per plan, past the
+# 1 s budget of `bench plan`)
 SWEEP_DECIMALS = 3  # a plan's sweep chart keeps its scores to this many decimals
 
 NO_SHOT_HINT = (
