@@ -93,6 +93,7 @@ class Services:
         self.bridge.start()
         self.watchdog.start()
         if self.settings.warm_planner:
+            _preload()
             self._warm_thread = threading.Thread(target=self._warm, name="warm", daemon=True)
             self._warm_thread.start()
 
@@ -191,3 +192,17 @@ def _no_paths(link: dict) -> dict:
     if isinstance(link.get("error"), str):
         link["error"] = scrub(link["error"])
     return link
+
+
+def _preload() -> None:
+    """Import the planner's and the vision's modules now, before the server answers anything.
+
+    Imported by the warm-up thread instead, their extension modules (jaxlib, scipy, OpenCV) hold
+    the interpreter lock for long stretches and the machine's controls wait (``bench load``'s
+    "cancel while the planner warms up"); the tracing and compiling that follow release it."""
+    import cv2  # noqa: F401
+
+    import physics.planner  # noqa: F401
+    import physics.simulator  # noqa: F401
+    import vision  # noqa: F401
+
