@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import subprocess
 from pathlib import Path
 from typing import Protocol
@@ -164,22 +163,19 @@ def _config(params: Params, models: str, pockets: str) -> dict:
 
 
 def on_table_side(xy: np.ndarray, params: Params) -> np.ndarray:
-    """A resting centre past poolbot's drop line of a pocket, set back just in front of it."""
-    t = params.table
-    L, W = t.length, t.width
-    x, y = float(xy[0]), float(xy[1])
-    c = t.corner_mouth / math.sqrt(2)
-    if t.corner_mouth > 0:
-        for px, py in ((0.0, 0.0), (L, 0.0), (L, W), (0.0, W)):
-            depth = c - (abs(x - px) + abs(y - py))  # > 0: past the drop line
-            if depth > -DROP_MARGIN and abs(x - px) <= c and abs(y - py) <= c:
-                # Move along the line's normal (towards the table) by depth/2 in each axis.
-                shift = 0.5 * (depth + DROP_MARGIN)
-                x += shift if px == 0 else -shift
-                y += shift if py == 0 else -shift
-    if t.side_mouth > 0 and abs(x - L / 2) < t.side_mouth / 2:
-        y = min(max(y, DROP_MARGIN), W - DROP_MARGIN)
-    return np.array([x, y])
+    """A resting centre behind poolbot's drop line of a pocket (pooltool kept it on its slate),
+    set back along the pocket's axis to just in front of that line. A ball resting in the jaws,
+    in front of the line, is a valid table state and stays where pooltool left it (moving it
+    could put it on a ball beside it)."""
+    from physics.geometry import table_geometry
+
+    g = table_geometry(params)
+    r = np.array([float(xy[0]), float(xy[1])])
+    p = g.in_pocket(r[0], r[1])
+    if p < 0:
+        return r
+    depth, _ = g._frame(r[0], r[1])
+    return r - (depth[p] - g.depths[p] + DROP_MARGIN) * g.aim_normals[p]
 
 
 _current: list = []

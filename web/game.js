@@ -57,6 +57,8 @@ function buildCard() {
 
 function show(state) {
   if (!state) return;
+  // An answer can leave the server before a change its event already brought: keep the newest.
+  if (game.state && state.version !== undefined && state.version < game.state.version) return;
   game.state = state;
   const turn = state.over ? "game over" : state.turn === "robot" ? "robot's turn" : "your turn";
   document.getElementById("game-turn").textContent = `game ${state.game}: ${turn}`;
@@ -137,7 +139,10 @@ async function start() {
   drawSpot = keepPlaceSpot(table, () => game.state && game.state.place);
   connectEvents("dashboard", (event) => {
     if (event.type === "game") show(event.game);
-    else if (event.type === "hello" && event.status && event.status.match) show(event.status.match);
+    else if (event.type === "hello" && event.status && event.status.match) {
+      game.state = null; // a (re)connected stream: the server may have restarted its count
+      show(event.status.match);
+    }
     else if (event.type === "plan" && event.plan && event.plan.called_pocket !== undefined) {
       getJSON("/api/game").then(show).catch(() => {});
     }

@@ -47,6 +47,9 @@ class GameKeeper:
         self.lock = threading.RLock()
         self.pending_place: dict | None = None  # {"spot", "plan", "item"} awaiting the person
         self.history: list[dict] = []  # the robot's turns of this game
+        # Counts every change published: a client keeps the state with the highest, so an answer
+        # that left before a change (take shot, while the shot was played) cannot undo it.
+        self.version = 0
 
     # -- the pipeline's side ------------------------------------------------------------------
     def planning(self) -> tuple[str, None]:
@@ -161,6 +164,7 @@ class GameKeeper:
             out["called_pocket"] = last["plan"].get("called_pocket") if last else None
             out["robot_turns"] = len(self.history)
             out["history_file"] = self._history_name()
+            out["version"] = self.version
             return out
 
     def history_json(self) -> dict:
@@ -174,6 +178,7 @@ class GameKeeper:
     def _record(self, entry: dict, turn: bool = True) -> None:
         if turn:
             self.history.append(entry)
+        self.version += 1
         self.store.save_json(f"game-{self.match.game:03d}", "history", self.history_json())
         self.hub.publish("game", game=self.to_json())
 

@@ -170,6 +170,7 @@ class Game(Model):
     result: str | None = Field(None, description="won or lost (the robot's), once over")
     place: list[float] | None = Field(None, description="[x, y] m: where to put the cue ball")
     called_pocket: int | None = Field(None, description="pocket 0-5 called for the eight")
+    version: int | None = Field(None, description="counts the game's changes: keep the highest")
 
 
 class GameHistory(Model):

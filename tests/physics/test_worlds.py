@@ -24,19 +24,26 @@ def straight_pot(params):
     return balls, -math.pi / 4
 
 
-def test_a_ball_just_past_poolbots_drop_line_is_set_back_on_the_table_side():
+def test_a_ball_past_poolbots_drop_line_is_set_back_in_front_of_it_and_the_jaws_are_kept():
+    from physics.geometry import table_geometry
+
     p = Params()
-    c = p.table.corner_mouth / math.sqrt(2)
-    back = worlds.on_table_side(np.array([0.4 * c, 0.4 * c]), p)  # 0.2 c past pocket 0's line
-    assert back.sum() == pytest.approx(c + worlds.DROP_MARGIN)
+    g = table_geometry(p)
     L, W = p.table.length, p.table.width
-    side = worlds.on_table_side(np.array([L / 2, -0.001]), p)
-    assert side[1] == pytest.approx(worlds.DROP_MARGIN)
+    for q in range(6):  # a centre 5 mm behind each drop line, on the pocket's axis
+        behind = g.aims[q] + (g.depths[q] + 0.005) * g.aim_normals[q]
+        assert g.in_pocket(*behind) == q
+        back = worlds.on_table_side(behind, p)
+        assert g.in_pocket(*back) == -1
+        depth, _ = g._frame(*back)
+        assert depth[q] == pytest.approx(g.depths[q] - worlds.DROP_MARGIN, abs=1e-12)
+    # In the jaws (behind the mouth line, in front of the drop line): a valid state, kept.
+    jaws = g.aims[0] + 0.5 * g.depths[0] * g.aim_normals[0]
+    assert g.in_mouth(*jaws)
+    np.testing.assert_array_equal(worlds.on_table_side(jaws, p), jaws)
     inside = np.array([0.5, 0.4])
     np.testing.assert_array_equal(worlds.on_table_side(inside, p), inside)
-    assert worlds.on_table_side(np.array([L - 0.2 * c, W - 0.2 * c]), p).sum() == pytest.approx(
-        L + W - c - worlds.DROP_MARGIN
-    )
+    assert g.in_pocket(L / 2, W / 2) == -1
 
 
 def test_world_by_name_and_bad_names():
