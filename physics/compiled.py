@@ -48,6 +48,7 @@ FORMAT = 2  # of the file: pickled (payload, in_tree, out_tree, device ids); bum
 
 log = logging.getLogger(__name__)
 _switching = threading.Lock()  # one compile at a time turns JAX's persistent cache off
+_loading = threading.Lock()  # one program deserialized at a time
 _prefetched: dict[Path, Future] = {}  # file -> its loading, started by prefetch()
 _compiling_fresh = False  # within _fresh_compile
 
@@ -219,9 +220,10 @@ def _read(path: Path):
         payload, in_tree, out_tree, device_ids = pickle.loads(path.read_bytes())
         by_id = {d.id: d for d in jax.devices()}
         devices = [by_id[i] for i in device_ids]
-        program = _Placed(
-            deserialize_and_load(payload, in_tree, out_tree, execution_devices=devices)
-        )
+        with _loading:  # XLA's loader is not safe to run in two threads at once (SIGSEGV)
+            program = _Placed(
+                deserialize_and_load(payload, in_tree, out_tree, execution_devices=devices)
+            )
         os.utime(path)  # recently used: kept by the pruning
     except Exception as exc:  # a stale or torn file: trace afresh, it is rewritten
         log.debug("compiled program %s not loaded: %s", path, exc)
@@ -244,7 +246,7 @@ def prefetch() -> None:
     import jax
 
     jax.devices()  # the backend, once, before the threads need it
-    pool = ThreadPoolExecutor(len(paths), thread_name_prefix="poolbot-prefetch")
+    pool = ThreadPoolExecutor(1, thread_name_prefix="poolbot-prefetch")  # see _loading
     for path in paths:
         _prefetched[path] = pool.submit(_read, path)
     pool.shutdown(wait=False)

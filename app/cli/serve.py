@@ -75,9 +75,9 @@ def main(args) -> int:
     _announce(settings, certificate)
     if settings.warm_planner:
         from app.cli.progress import announce_compiles
-        from physics import compiled
 
-        compiled.prefetch()  # the warm-up's programs load while the server starts
+        # No prefetch here: the warm-up thread loads its programs itself, after the imports
+        # (a program deserialized while the server's threads start crashed the process).
         announce_compiles()  # the warm-up's first compile says so on stderr
     app = create_app(settings)
     ssl = {}
