@@ -46,24 +46,17 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from physics import selfplay
+    from physics import selfplay, worlds
 
     if args.racks < 1:
         raise BadInput(f"--racks must be at least 1, not {args.racks}", hint="e.g. --racks 4")
 
+    _check_model_error(args)
     params = load_params(args)
     if args.games:
         return _run_games(args, params)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None
-    if not 0 <= args.model_error < 0.5:
-        raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
-                       hint="a relative sigma, e.g. 0.1")  # fmt: skip
-    from physics import worlds
-
-    if args.world == "pooltool" and args.model_error:
-        raise BadInput("--model-error plays on poolbot's physics, not in --world pooltool",
-                       hint="leave out --model-error: pooltool is off the model")  # fmt: skip
     with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
         stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error,
                              practice=not args.game)  # fmt: skip
@@ -147,20 +140,23 @@ def _log(player, out, verdict, game, intent) -> None:
 TARGET_WON_VS_BASELINE = 0.9
 
 
-def _run_games(args, params) -> int:
-    """``--games N --opponent baseline|self``: whole games through ``physics.match``."""
-    from physics import selfplay
-
-    if args.games < 1:
-        raise BadInput(f"--games must be at least 1, not {args.games}", hint="e.g. --games 10")
+def _check_model_error(args) -> None:
+    """``--model-error`` in range, and only where poolbot's own physics plays (racks and games)."""
     if not 0 <= args.model_error < 0.5:
         raise BadInput(f"--model-error must be in [0, 0.5), not {args.model_error}",
                        hint="a relative sigma, e.g. 0.1")  # fmt: skip
-    from physics import worlds
-
     if args.world == "pooltool" and args.model_error:
         raise BadInput("--model-error plays on poolbot's physics, not in --world pooltool",
                        hint="leave out --model-error: pooltool is off the model")  # fmt: skip
+
+
+
+def _run_games(args, params) -> int:
+    """``--games N --opponent baseline|self``: whole games through ``physics.match``."""
+    from physics import selfplay, worlds
+
+    if args.games < 1:
+        raise BadInput(f"--games must be at least 1, not {args.games}", hint="e.g. --games 10")
     log = _log_game if args.verbose else None
     with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
         figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,

@@ -205,9 +205,4 @@ def _preload() -> None:
     import physics.planner  # noqa: F401
     import physics.simulator  # noqa: F401
     import vision  # noqa: F401
-    from physics import compiled
-
-    # Parsed here, on the main thread's large stack: ``ast.parse`` of the physics sources in the
-    # warm-up thread overflowed that thread's stack and crashed the server (SIGSEGV).
-    compiled.source_fingerprint()
 
