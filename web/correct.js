@@ -285,7 +285,9 @@ async function confirmShot() {
 }
 
 function showSetting(s) {
+  // data-saved is the server's answer; `checked` alone flips on the click, before the answer
   $("corr-setting").checked = !!s.confirm_before_shot;
+  $("corr-setting").dataset.saved = String(!!s.confirm_before_shot);
   if (s.pending) onConfirm({ state: "waiting", run: s.pending.run, wait_s: s.pending.left_s });
 }
 
@@ -314,6 +316,7 @@ export function onConfirm(e) {
   const button = $("corr-confirm");
   if (e.state === "setting") {
     $("corr-setting").checked = !!e.confirm_before_shot;
+    $("corr-setting").dataset.saved = String(!!e.confirm_before_shot);
     return;
   }
   if (e.state === "waiting") {

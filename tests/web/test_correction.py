@@ -88,7 +88,9 @@ def test_confirm_before_shot_holds_the_shot_until_confirmed(live_server, browser
     page, errors = open_dashboard(browser_factory(), base, {"width": 1400, "height": 900})
     assert not page.locator("#corr-setting").is_checked(), "the virtual robot's default is off"
     page.click("#corr-setting")
-    page.wait_for_function("document.getElementById('corr-setting').checked")
+    # the click flips the box at once; the server's answer marks it saved
+    page.wait_for_selector("#corr-setting[data-saved='true']", state="attached",
+                           timeout=PIPELINE_WAIT_MS)
     assert services.confirmation.enabled
     page.click("#btn-shot")
     page.wait_for_selector("#corr-confirm:not([hidden])", timeout=PIPELINE_WAIT_MS)
