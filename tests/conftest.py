@@ -7,6 +7,12 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# Property tests assert behaviour, never speed: no per-example deadline (a loaded CI machine
+# took one example of the protocol's resync past hypothesis's default 200 ms).
+settings.register_profile("poolbot", deadline=None)
+settings.load_profile("poolbot")
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("POOLBOT_JAX_CACHE", str(Path(__file__).resolve().parents[1] / ".jax-cache"))
