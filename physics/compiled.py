@@ -14,9 +14,13 @@ simulator and the ``physics`` modules it imports: an edit there retraces once). 
 load or save falls back to tracing: the store can only save time. Off when the compilation
 cache is off (``POOLBOT_JAX_CACHE=``).
 
-:func:`prefetch` starts loading, in background threads, the programs the last runs used (their
-names are in ``<cache>/executables/recent.txt``), so that a command's imports and input reading
-overlap the loading; a program it did not foresee is loaded or compiled when called.
+:func:`prefetch` (``purpose``: the command, e.g. ``"plan"``) starts loading, in a background
+thread, the programs the last run of the same command used, in the order it first called them
+(``<cache>/executables/recent-<purpose>.txt``), so that a command's imports and input reading
+overlap the loading, and the first program needed is the first loaded; a program it did not
+foresee is loaded or compiled when called. Each load costs CPU (about 0.4 s for a simulator
+program on a 2-core machine): programs of other commands, or of this one with other shapes, are
+not loaded ahead.
 
 The files are executables: like JAX's own cache, they are trusted as the user's own files.
 """
@@ -40,7 +44,7 @@ from physics import jaxconfig
 STORE = "executables"  # sub-folder of the compilation cache
 TRACED_FROM = "simulator.py"  # the module whose imports make the source fingerprint
 KEEP = 48  # files kept in the store; the least recently used go first
-RECENT = "recent.txt"  # the files the last runs used, most recent first: what prefetch loads
+RECENT = "recent-{}.txt"  # per purpose: the files its last run used, in first-use order
 RECENT_KEPT = 6
 SUFFIX = ".jaxexe"
 COMPILING = "compiling program"  # the debug line logged before a program is traced
@@ -51,6 +55,8 @@ _switching = threading.Lock()  # one compile at a time turns JAX's persistent ca
 _loading = threading.Lock()  # one program deserialized at a time
 _prefetched: dict[Path, Future] = {}  # file -> its loading, started by prefetch()
 _compiling_fresh = False  # within _fresh_compile
+_purpose: str | None = None  # what prefetch() was told this process is
+_session: list[str] = []  # the files this process used, in first-use order
 
 
 def store_dir() -> Path | None:
@@ -231,13 +237,16 @@ def _read(path: Path):
     return program
 
 
-def prefetch() -> None:
-    """Start loading the programs the last runs used, in the background (idempotent)."""
+def prefetch(purpose: str) -> None:
+    """Start loading the programs the last run of ``purpose`` used, in the background, in the
+    order it first used them (idempotent); this run's use is noted for the next one."""
+    global _purpose
+    _purpose = purpose
     folder = store_dir()
     if folder is None or _prefetched:
         return
     try:
-        names = (folder / RECENT).read_text().split()
+        names = (folder / RECENT.format(purpose)).read_text().split()
     except OSError:
         return
     paths = [folder / n for n in names[:RECENT_KEPT] if n.endswith(SUFFIX)]
@@ -245,7 +254,12 @@ def prefetch() -> None:
         return
     import jax
 
-    jax.devices()  # the backend, once, before the threads need it
+    import physics.simulator  # noqa: F401  (see below)
+
+    # The kept trees name the simulator's classes: unpickled in the loading thread while the
+    # main thread imports the same modules, the circular physics.sim imports met half-made
+    # modules (ImportError). The main thread imports them first, and the backend once.
+    jax.devices()
     pool = ThreadPoolExecutor(1, thread_name_prefix="poolbot-prefetch")  # see _loading
     for path in paths:
         _prefetched[path] = pool.submit(_read, path)
@@ -253,13 +267,16 @@ def prefetch() -> None:
 
 
 def _used(path: Path) -> None:
-    """Note ``path`` first in the recent list that :func:`prefetch` reads."""
-    recent = path.parent / RECENT
+    """Note that this process used ``path``: the list :func:`prefetch` reads next time."""
+    if path.name in _session:
+        return
+    _session.append(path.name)
+    if _purpose is None:
+        return
+    recent = path.parent / RECENT.format(_purpose)
     try:
-        names = recent.read_text().split() if recent.is_file() else []
-        names = [path.name] + [n for n in names if n != path.name]
         tmp = recent.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text("\n".join(names[:RECENT_KEPT]) + "\n")
+        tmp.write_text("\n".join(_session[:RECENT_KEPT]) + "\n")
         os.replace(tmp, recent)
     except OSError as exc:  # a read-only cache: no prefetch next time, nothing else
         log.debug("recent programs not noted: %s", exc)

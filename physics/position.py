@@ -24,11 +24,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import erf
 
 from physics import robot
 from physics.geometry import table_geometry
 from physics.params import Params
+
+
+def _erf(x: np.ndarray) -> np.ndarray:
+    """The error function, element-wise, from the standard library (scipy.special would add
+    half a second to every ``poolbot plan``'s start for this one function)."""
+    return _ERF(x).astype(float)
+
+
+_ERF = np.frompyfunc(math.erf, 1, 1)
 
 
 def pocket_aims(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -94,7 +102,7 @@ def pot_chances(
         sigma_phi = lateral / (2 * R * np.maximum(cos_cut, 1e-6))
         half = 0.5 * mouths[None, None] * np.clip(cos_approach, 0, 1)
         half = half - params.planner.pocket_allowance * R
-        chance = erf(np.maximum(half, 0) / (math.sqrt(2) * np.maximum(d2, 1e-6) * sigma_phi))
+        chance = _erf(np.maximum(half, 0) / (math.sqrt(2) * np.maximum(d2, 1e-6) * sigma_phi))
     chance = np.where(ok, np.nan_to_num(chance), 0.0)
 
     # Blocked paths and the striker only where a pot is possible at all (the costly part).

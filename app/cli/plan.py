@@ -30,7 +30,9 @@ def register(sub) -> None:
         "--group", choices=GROUPS,
         help="the robot's ball group (default: the .json file's \"group\", else open table)",
     )  # fmt: skip
-    p.add_argument("--no-paths", action="store_true", help="skip the predicted ball paths")
+    p.add_argument("--no-paths", action="store_true",
+                   help="skip the predicted ball paths of --json (the text output has none, "
+                        "so it never simulates them)")
     add_common(p)
     p.set_defaults(func=run)
 
@@ -45,11 +47,11 @@ def run(args) -> int:
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     group = args.group or file_group(args.source) or "open"
-    compiled.prefetch()  # the input is good: load the simulator while the planner is imported
+    compiled.prefetch("plan")  # the input is good: load the simulator while the planner is imported
     announce_compiles()
     from physics.planner import plan
 
-    result = plan(balls, group, params, paths=not args.no_paths)
+    result = plan(balls, group, params, paths=args.json and not args.no_paths)
     if args.json:
         print(json.dumps(result.to_json()))
     else:

@@ -83,6 +83,9 @@ def run(args) -> int:
     speed = args.speed if args.speed is not None else params.power_speed(args.power)
     if not (math.isfinite(speed) and 0 < speed <= 12.0):
         raise BadInput(f"speed {speed} m/s is out of range", hint="give 0 < --speed <= 12")
+    from physics import compiled
+
+    compiled.prefetch("simulate")
     announce_compiles()
     out = physics.simulate(balls, [angle], [speed], params, paths=args.paths)
     data = outcome_json(out, 0, paths=args.paths)

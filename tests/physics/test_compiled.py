@@ -17,6 +17,8 @@ from physics import compiled
 def store(tmp_path, monkeypatch):
     monkeypatch.setenv("POOLBOT_JAX_CACHE", str(tmp_path))
     monkeypatch.setattr(compiled, "_prefetched", {})
+    monkeypatch.setattr(compiled, "_session", [])
+    monkeypatch.setattr(compiled, "_purpose", None)
     return tmp_path / compiled.STORE
 
 
@@ -94,17 +96,30 @@ def test_a_split_program_is_loaded_onto_its_devices(store):
     np.testing.assert_allclose(compiled.jit(lambda x: x * 2, "single")(x), x * 2)
 
 
-def test_prefetch_loads_the_last_runs_programs_ahead(store, monkeypatch):
+def test_prefetch_loads_the_programs_the_last_run_of_the_command_used_in_order(store,
+                                                                             monkeypatch):
+    compiled.prefetch("plan")  # a first run: nothing to load yet
+    assert compiled._prefetched == {}
     f, _ = traced_counter()
-    compiled.jit(f, "ahead")(*ARGS)
-    (path,) = store.glob("ahead-*")
-    assert (store / compiled.RECENT).read_text().split() == [path.name]
-    compiled.prefetch()  # as a new process starts
-    assert list(compiled._prefetched) == [path]
+    second = compiled.jit(lambda x: x * 3, "second")
+    compiled.jit(f, "ahead")(*ARGS)  # used first
+    second(np.arange(3.0))
+    compiled.jit(f, "ahead")(*ARGS)  # again: still first
+    names = [p.name for p in sorted(store.glob("*" + compiled.SUFFIX), key=lambda p: p.name)]
+    ahead, later_name = names  # "ahead-…" sorts before "second-…"
+    assert (store / compiled.RECENT.format("plan")).read_text().split() == [ahead, later_name]
+    assert not (store / compiled.RECENT.format("serve")).exists()
+
+    monkeypatch.setattr(compiled, "_session", [])  # as a new process starts
+    compiled.prefetch("serve")  # another command's programs are not loaded ahead
+    assert compiled._prefetched == {}
+    compiled.prefetch("plan")
+    assert list(compiled._prefetched) == [store / ahead, store / later_name]
     f2, traced = traced_counter()
     later = compiled.jit(f2, "ahead")
     np.testing.assert_allclose(later(*ARGS), EXPECTED)
-    assert later.loaded == 1 and traced == [] and compiled._prefetched == {}
+    assert later.loaded == 1 and traced == [] and list(compiled._prefetched) == [
+        store / later_name]
 
 
 def test_the_fingerprint_covers_the_simulators_source_and_not_the_planners():
