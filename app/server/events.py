@@ -38,6 +38,14 @@ QUEUE_LIMIT = 1000  # events a slow browser may lag behind before it is dropped
 SUBSCRIBER_LIMIT = 32  # open event streams at once (a reconnect flood is refused past it)
 
 
+class Event(dict):
+    """One event; ``frame`` its server-sent-event text, made once on the publishing thread (a
+    plan's event is large: formatting it per open browser on the server's loop held up the
+    controls)."""
+
+    __slots__ = ("frame",)
+
+
 @dataclass
 class Subscriber:
     """One open event stream: its loop, its queue and the role it declared."""
@@ -68,7 +76,7 @@ class EventHub:
             log.exception("event %s could not be converted", type_)
             body = {"detail": "this event could not be converted (see the server log)"}
         with self._lock:
-            event = {"type": type_, "id": next(self._ids), "time": time.time(), **body}
+            event = Event({"type": type_, "id": next(self._ids), "time": time.time(), **body})
             self._history.append(event)
             self.published += 1
             subscribers = list(self._subscribers)
@@ -78,6 +86,11 @@ class EventHub:
                 self._log(event)
             except Exception:  # a full disk must not stop the robot
                 log.exception("event %s could not be logged", type_)
+        if subscribers:
+            try:
+                event.frame = sse_format(event)
+            except Exception:  # not JSON after all: each stream reports it as it sends
+                log.exception("event %s could not be formatted", type_)
         for sub in subscribers:
             try:
                 sub.loop.call_soon_threadsafe(_offer, sub.queue, event)
@@ -144,5 +157,8 @@ def _offer(queue: asyncio.Queue, event: dict | None) -> None:
 
 
 def sse_format(event: dict) -> str:
-    """One server-sent-event frame (``id`` + ``data``)."""
+    """One server-sent-event frame (``id`` + ``data``); an :class:`Event`'s is made once."""
+    frame = getattr(event, "frame", None)
+    if frame is not None:
+        return frame
     return f"id: {event['id']}\ndata: {json.dumps(event, separators=(',', ':'))}\n\n"

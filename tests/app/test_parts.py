@@ -90,6 +90,26 @@ def test_event_hub_delivers_thread_events_to_async_subscribers():
     assert json.loads(frame.split("data: ", 1)[1])["type"] == "tick"
 
 
+def test_an_event_is_formatted_once_for_every_browser(monkeypatch):
+    import app.server.events as events
+
+    hub = EventHub()
+    calls = []
+    real = events.json.dumps
+    monkeypatch.setattr(events.json, "dumps", lambda *a, **k: calls.append(1) or real(*a, **k))
+    frames = []
+
+    async def two_browsers():
+        subs = [hub.subscribe(), hub.subscribe()]
+        hub.publish("plan", shot={"angle": 1.0}, paths=[[0.1, 0.2]] * 50)
+        for sub in subs:
+            frames.append(sse_format(await asyncio.wait_for(sub.queue.get(), 5)))
+
+    asyncio.run(two_browsers())
+    assert frames[0] == frames[1] and len(calls) == 1
+    assert json.loads(frames[0].split("data: ", 1)[1])["shot"] == {"angle": 1.0}
+
+
 def test_event_hub_survives_a_broken_listener():
     hub = EventHub()
     hub.listen(lambda e: 1 / 0)
