@@ -20,6 +20,9 @@ are those of the pipeline itself.
   outline_homography`), in mm.
 - A photo refused (``BadInput``) counts as found nothing, with its reason; one whose identification
   is refused (an English set) still counts its table and balls. A crash is caught and reported.
+- *held out*: every figure is printed over all photos, over the photos the detector is tuned on
+  and over the held-out ones (the label's ``split``, whole tables: :mod:`vision.real_labels`).
+  Targets are judged on all photos and, apart, on the held-out ones.
 """
 
 from __future__ import annotations
@@ -29,6 +32,8 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+
+from vision.real_labels import SPLITS
 
 CORNER_TOLERANCE = 0.03  # share of the labelled outline's diagonal
 MATCH_RADII = 0.6  # a detection within this share of the labelled radius is that ball
@@ -52,7 +57,7 @@ def score_photo(label, image, params) -> dict:
 
     p = label.params(params)
     out = {"file": label.file, "english": label.english, "refused": None, "crashed": None,
-           "warnings": []}
+           "warnings": [], "split": label.split}
     t0 = time.perf_counter()
     found = numbers = None
     try:
@@ -144,7 +149,8 @@ def run(params, folder: Path | None = None, labels_path=None, progress=None) -> 
             continue
         image = decode_image(path.read_bytes(), params.camera.max_image_pixels)
         if image.shape[:2] != (label.height, label.width):
-            rows.append({"file": name, "crashed": f"size {image.shape[1]}×{image.shape[0]} is not "
+            rows.append({"file": name, "split": label.split,
+                         "crashed": f"size {image.shape[1]}×{image.shape[0]} is not "
                          f"the labelled {label.width}×{label.height}"})
             continue
         row = score_photo(label, image, params)
@@ -152,7 +158,10 @@ def run(params, folder: Path | None = None, labels_path=None, progress=None) -> 
         if progress:
             progress(row)
     return {"folder": str(folder), "photos": len(rows), "missing": missing,
-            **totals(rows), "rows": rows}
+            **totals(rows), "rows": rows,
+            "splits": {split: {"photos": sum(r.get("split") == split for r in rows),
+                               **totals([r for r in rows if r.get("split") == split])}
+                       for split in SPLITS}}
 
 
 def totals(rows: list[dict]) -> dict:
@@ -183,13 +192,9 @@ def totals(rows: list[dict]) -> dict:
     }
 
 
-def print_report(out: dict) -> None:
-    print(f"vision bench — real photos: {out['photos']} labelled photos in {out['folder']} "
-          f"({out['refused']} refused, {out['crashed']} crashed)")
-    if out["missing"]:
-        print(f"  missing photos: {', '.join(out['missing'])}")
-    c = out
-    lines = [
+def _figures(c: dict) -> list[tuple[str, str, str, bool | None]]:
+    """(name, value, target, met) of one set of totals."""
+    return [
         ("table found", f"{c['table_found']:.1%}", ">= 100%", c["table_found"] >= 1.0),
         (f"ball recall ({c['labelled_balls']} labelled)", f"{c['recall']:.1%}", ">= 97%",
          c["recall"] >= TARGETS["recall"]),
@@ -208,16 +213,31 @@ def print_report(out: dict) -> None:
         ("centre error 95th percentile", f"{c['p95_mm']:.1f} mm", "", None),
         ("time per photo (median)", f"{c['seconds_per_photo']:.2f} s", "", None),
     ]
-    for name, value, target, ok in lines:
-        mark = "" if ok is None else ("  met" if ok else "  NOT met")
-        print(f"  {name:<44} {value:>10}  {target:<10}{mark}")
-    print("  per photo: table / balls found of labelled / matched / outcome")
+
+
+def print_report(out: dict) -> None:
+    print(f"vision bench — real photos: {out['photos']} labelled photos in {out['folder']} "
+          f"({out['refused']} refused, {out['crashed']} crashed)")
+    if out["missing"]:
+        print(f"  missing photos: {', '.join(out['missing'])}")
+    tune, held = out["splits"]["tune"], out["splits"]["held-out"]
+    heads = f"tune ({tune['photos']})", f"held out ({held['photos']})"
+    print(f"  {'':<44} {'all':>10}  {'target':<10}{'':<9}{heads[0]:>12} {heads[1]:>14}")
+    for (name, value, target, ok), (_, v_tune, _, _), (_, v_held, _, ok_held) in zip(
+            _figures(out), _figures(tune), _figures(held), strict=True):
+        mark = "" if ok is None else ("met" if ok else "NOT met")
+        held_mark = "" if ok_held is None else (" " if ok_held else "*")
+        print(f"  {name:<44} {value:>10}  {target:<10}{mark:<9}{v_tune:>12} "
+              f"{v_held:>13}{held_mark}")
+    print("  (ball counts are those of all photos; * marks a held-out figure short of its target)")
+    print("  per photo: table / balls found of labelled / matched / outcome (H: held out)")
     for r in out["rows"]:
+        tag = "H" if r.get("split") == "held-out" else " "
         if "labelled" not in r:
-            print(f"    {r['file']:<34} {r.get('crashed')}")
+            print(f"  {tag} {r['file']:<34} {r.get('crashed')}")
             continue
         what = (f"crashed: {r['crashed']}" if r.get("crashed")
                 else f"refused: {r['refused']}" if r.get("refused") else
                 f"{len(r['warnings'])} warnings")
-        print(f"    {r['file']:<34} {'yes' if r['table_found'] else 'NO ':<4} "
+        print(f"  {tag} {r['file']:<34} {'yes' if r['table_found'] else 'NO ':<4} "
               f"{r['found']:>3}/{r['labelled']:<3} {r['matched']:>3}  {what}")

@@ -8,6 +8,7 @@ several without a licence, and stay outside the package). One JSON object::
         "width": 2560, "height": 1440,        # px, after the EXIF orientation (as OpenCV reads)
         "cloth": "green", "view": "overhead", # as INDEX.csv says
         "set": "american" | "english",        # English pool: plain reds and yellows, no numbers
+        "split": "tune" | "held-out",         # the bench's split (below)
         "corners": [[u, v] × 4] | null,       # px, the cloth outline (below)
         "corners_from": "hand" | "finder, checked by eye" | null,
         "table": {"length": m, "width": m, "ball_radius": m} | null,   # estimated (below)
@@ -35,6 +36,11 @@ several without a licence, and stay outside the package). One JSON object::
   a hand-placed start checked by eye (a few pixels; more for balls blurred, touching, in a rack).
   ``id`` only where the number can be read or the colour and kind leave one number (the yellow
   solid is 1); else the ``kind`` where it can be told; ``"unknown"`` where not even that.
+- ``split``: ``"held-out"`` for the photos of the tables set aside on 2026-12-15 (five tables,
+  six photos: ``dapeef_red``, ``gg_green``, ``james_burgundy`` ×2, ``leojacob``, ``zhekai``): the
+  detector's changes from then on are made looking at the ``"tune"`` photos only, and the bench
+  prints the held-out photos' figures apart. Earlier changes had seen all 21 photos, so even the
+  held-out figures are only partly unseen; a table is never split between the two.
 - ``table``: the playing area and ball radius the photo's table seems to have, estimated from the
   balls' apparent size against the outline (assuming a 57.2 mm ball, 50.8 mm in English sets,
   a 2:1 table and 50 mm cushions). These are not measured: they are what a user of that table
@@ -59,6 +65,7 @@ from physics.errors import BadInput
 FORMAT = "poolbot-real-labels/1"
 KINDS = ("cue", "eight", "solid", "stripe", "red", "yellow", "unknown")
 SETS = ("american", "english")
+SPLITS = ("tune", "held-out")
 DEFAULT_PATH = Path(__file__).resolve().parent / "data" / "real_labels.json"
 
 
@@ -83,6 +90,7 @@ class PhotoLabel:
     corners_from: str | None
     table: dict | None
     balls: tuple[BallLabel, ...]
+    split: str = "tune"
 
     @property
     def english(self) -> bool:
@@ -151,8 +159,11 @@ def _photo(name: str, p: dict) -> PhotoLabel:
                                    partial))
         if p.get("set") not in SETS:
             raise bad(f"set must be one of {', '.join(SETS)}")
+        if p.get("split", "tune") not in SPLITS:
+            raise bad(f"split must be one of {', '.join(SPLITS)}")
         return PhotoLabel(name, width, height, p.get("cloth", ""), p.get("view", ""), p["set"],
-                          corners, p.get("corners_from"), p.get("table"), tuple(balls))
+                          corners, p.get("corners_from"), p.get("table"), tuple(balls),
+                          p.get("split", "tune"))
     except (KeyError, TypeError, ValueError) as exc:
         if isinstance(exc, BadInput):
             raise
