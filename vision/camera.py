@@ -12,7 +12,7 @@ Decisions the design leaves open:
   corner is the origin of a symmetric table.
 - Seen from a photo alone, the focal length is estimated from the table's rectangle
   (:func:`pose_from_homography`); where the view is too close to top-down for that to be well
-  conditioned, the typical phone focal length ``params.camera.focal_ratio × width`` is used.
+  conditioned, the typical phone focal length is used (:func:`prior_focal`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,13 @@ import numpy as np
 
 TOP_DOWN_LIMIT_DEG = 72.0  # above this elevation the focal length is not observable: use prior
 FOCAL_PLAUSIBLE = (0.55, 1.8)  # estimated focal / prior focal accepted range
+
+
+def prior_focal(focal_ratio: float, width: int, height: int) -> float:
+    """A phone's usual focal length (px): ``focal_ratio`` of the photo's longer side (a lens's
+    focal length is a share of the sensor's long side, a portrait photo is the same sensor
+    turned)."""
+    return float(focal_ratio) * max(int(width), int(height))
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
 PURE_PERCENTILE = 60  # the colour is the median of the pixels above this chroma percentile
 WHITE_LEVEL = 0.3  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
-SOLID_WHITE = 0.27  # stripe evidence (white share, or of the rim if more) of a solid, at most
+SOLID_WHITE = 0.27  # stripe evidence (rim white share, else the white share) of a solid, at most
 STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share at most
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
 CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
@@ -153,15 +153,17 @@ def describe(samples: list[np.ndarray], offsets: list | None = None) -> list[Bal
 
 def kind_cost(number: int, white: float, rim: float = float("nan")) -> float:
     """How badly a ball's white share (and rim white share) fits ``number``'s kind. Solids and
-    stripes are told apart by the larger of the two: a solid's number disc facing the camera
-    whitens its middle, never its rim; a stripe's caps always reach the rim."""
+    stripes are told apart by the rim's white share where it was measured: a solid's number disc
+    facing the camera whitens its middle, never its rim; a stripe's caps always reach the rim.
+    (The larger of the two shares called a solid with its disc or a glare in the middle a stripe
+    on real photos.) Without a rim, the white share."""
 
     def above(v, lim, width):
         return max(0.0, (v - lim) / width) ** 2
 
     if number == 0:
         return above(CUE_WHITE, white, 0.04)
-    stripe_evidence = white if np.isnan(rim) else max(white, rim)
+    stripe_evidence = white if np.isnan(rim) else rim
     if number <= 8:
         return above(stripe_evidence, SOLID_WHITE, 0.04)
     return above(STRIPE_WHITE[0], stripe_evidence, 0.04) + above(white, STRIPE_WHITE[1], 0.03)

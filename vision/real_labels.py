@@ -180,12 +180,12 @@ def outline_homography(label: PhotoLabel, params):
     :class:`vision.camera.Pinhole`), for the photo's own table (``label.params``)."""
     import cv2
 
-    from vision.camera import pose_from_homography
+    from vision.camera import pose_from_homography, prior_focal
     from vision.table import outline_points
 
     H = cv2.getPerspectiveTransform(outline_points(params).astype(np.float32),
                                     label.corners.astype(np.float32))
-    f0 = params.camera.focal_ratio * label.width
+    f0 = prior_focal(params.camera.focal_ratio, label.width, label.height)
     return pose_from_homography(H, label.width, label.height, f0,
                                 plane_z=params.camera.cushion_height)
 

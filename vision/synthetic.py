@@ -21,7 +21,7 @@ import numpy as np
 
 from physics.geometry import table_geometry
 from physics.params import Params
-from vision.camera import Pinhole, phone_pose
+from vision.camera import Pinhole, phone_pose, prior_focal
 
 # Paint of the balls (sRGB). Stripes 9-15 use the colour of number - 8 with a white band.
 BALL_PAINT = {
@@ -129,7 +129,8 @@ def render_scene(
         roll_deg = roll_deg + rng.normal(0, 1.0)
     outline = np.concatenate([_at(outer, h), _at(outer, h - APRON_DEPTH)])
     cam = phone_pose(
-        outline, target, elevation, azimuth, cam_p.focal_ratio * width, width, height,
+        outline, target, elevation, azimuth, prior_focal(cam_p.focal_ratio, width, height), width,
+        height,
         fill=0.92, roll_deg=roll_deg,
     )
 

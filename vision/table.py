@@ -26,7 +26,8 @@ import numpy as np
 
 from physics.errors import BadInput
 from physics.params import Params
-from vision.camera import Pinhole, pose_from_homography
+from vision.camera import Pinhole, pose_from_homography, prior_focal
+from vision.cut_table import complete, frame_sides
 from vision.lens import Lens, estimate
 
 HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
@@ -57,6 +58,7 @@ RING_CORE = 0.6  # ... whose outline covers this share of the region at least (r
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
+CUT_OUTLINE_REACH = 3.0  # ... where the hidden rail of a table cut by the photo's edge was placed
 ASPECT_TOLERANCE = 0.12  # measured/configured table aspect off by more: a warning
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
@@ -118,8 +120,10 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                               coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
+        lines, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
+                                              height, warnings)
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
-        _check_outline(corners, width, height)
+        _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
     cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
@@ -128,7 +132,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     H = cv2.getPerspectiveTransform(
         outline_points(params).astype(np.float32), corners.astype(np.float32)
     )
-    f0 = params.camera.focal_ratio * width
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
     cam = pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
     if cam.centre[2] <= 0:
         raise BadInput(
@@ -139,6 +143,31 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
                      tuple(warnings), lens)
+
+
+def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,
+                       warnings: list) -> tuple[list, bool]:
+    """(``lines`` (search-image px) with a side that is the photo's border, not a rail, replaced
+    by the hidden rail placed from the three in view (:mod:`vision.cut_table`), whether one was)."""
+    cut = frame_sides(coarse, shape[1], shape[0])
+    if len(cut) != 1:
+        return lines, False
+    k = cut[0]
+    full = [(_to_full(p, scale), d) for p, d in lines]
+    ends = _to_full(np.array([coarse[k], coarse[(k + 1) % 4]]), scale)
+    outline = outline_points(params)
+    sides = (float(outline[1, 0] - outline[0, 0]), float(outline[3, 1] - outline[0, 1]))
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
+    centre = np.array([(width - 1) / 2, (height - 1) / 2])
+    hidden = complete(full, k, f0, centre, sides, ends)
+    if hidden is None:
+        return lines, False
+    warnings.append("the photo's edge cuts the table: its hidden rail was placed from the three "
+                    "in view and a phone's usual focal length; photograph the whole table for "
+                    "the best accuracy")
+    out = list(lines)
+    out[k] = (_to_small(hidden[0], scale), hidden[1])
+    return out, True
 
 
 def _calibration_corners(calibration, width, height) -> np.ndarray:
@@ -380,11 +409,12 @@ def _near_colour(lab: np.ndarray, colour: np.ndarray) -> np.ndarray:
     return np.linalg.norm(d, axis=-1) < CLOTH_COLOUR
 
 
-def _check_outline(corners: np.ndarray, width: int, height: int) -> None:
+def _check_outline(corners: np.ndarray, width: int, height: int,
+                   reach: float = OUTLINE_REACH) -> None:
     """Refuse an outline that is the photo itself, or is no table at all."""
     area = abs(cv2.contourArea(np.asarray(corners, np.float32)))
-    far = (corners < -OUTLINE_REACH * np.array([width, height])).any() or (
-        corners > (1 + OUTLINE_REACH) * np.array([width, height])).any()
+    far = (corners < -reach * np.array([width, height])).any() or (
+        corners > (1 + reach) * np.array([width, height])).any()
     if area >= MAX_OUTLINE * width * height or far or not cv2.isContourConvex(
             np.round(corners).astype(np.int32).reshape(-1, 1, 2)):
         raise BadInput(
@@ -592,7 +622,7 @@ def _order(corners: np.ndarray, params: Params, width: int, height: int) -> np.n
     if area > 0:
         corners = corners[::-1]
     table = outline_points(params).astype(np.float32)
-    f0 = params.camera.focal_ratio * width
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
     costs = []
     for k in (0, 1):
         c = np.roll(corners, -k, axis=0)

@@ -247,6 +247,8 @@ def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
     assert kind_cost(6, 0.26, 0.05) < kind_cost(14, 0.26, 0.05)
     assert kind_cost(14, 0.26, 0.45) < kind_cost(6, 0.26, 0.45)
     assert kind_cost(14, 0.6) < kind_cost(6, 0.6)  # no rim measured: the white share alone
+    # a solid whose disc and glare whiten 40 % of it, its rim hardly: still a solid
+    assert kind_cost(4, 0.42, 0.18) < kind_cost(12, 0.42, 0.18)
 
 
 def _rendered_balls(numbers, seed):

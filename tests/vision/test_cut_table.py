@@ -1,0 +1,61 @@
+"""A table cut by the photo's edge (vision.cut_table): the hidden rail placed from the three in
+view, against the exact projection of a camera that sees the whole outline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from physics.params import Params
+from vision.camera import phone_pose, prior_focal
+from vision.cut_table import complete, frame_sides
+from vision.table import outline_points
+
+WIDTH, HEIGHT = 1600, 1200
+HIDDEN_TOLERANCE = 0.01  # share of the outline's diagonal a placed hidden corner may be off
+
+
+def _view(elevation: float, azimuth: float):
+    params = Params()
+    outline = outline_points(params)
+    corners3 = np.column_stack([outline, np.full(4, params.camera.cushion_height)])
+    f = prior_focal(params.camera.focal_ratio, WIDTH, HEIGHT)
+    cam = phone_pose(corners3, np.array([params.table.length / 2, params.table.width / 2, 0.0]),
+                     elevation, azimuth, f, WIDTH, HEIGHT)
+    px = cam.project(corners3)
+    lines = []
+    for i in range(4):
+        d = px[(i + 1) % 4] - px[i]
+        lines.append((px[i], d / np.linalg.norm(d)))
+    sides = (float(outline[1, 0] - outline[0, 0]), float(outline[3, 1] - outline[0, 1]))
+    return cam, px, lines, sides, f
+
+
+def _distance_to_line(p, line) -> float:
+    q, d = line
+    n = np.array([-d[1], d[0]])
+    return abs(float((np.asarray(p) - q) @ n))
+
+
+@pytest.mark.parametrize("elevation, azimuth, cut", [(40, -90, 1), (55, -70, 3), (35, -110, 2)])
+def test_the_hidden_rail_is_placed_where_the_camera_sees_it(elevation, azimuth, cut):
+    """The side ``cut`` is replaced by a frame line part-way along the two rails that run into
+    it; the completed line passes through the two true corners of that side."""
+    cam, px, lines, sides, f = _view(elevation, azimuth)
+    a0, a1 = px[(cut + 3) % 4], px[(cut + 2) % 4]  # the facing rail's corners ...
+    e0, e1 = px[cut], px[(cut + 1) % 4]  # ... and the cut side's
+    ends = np.array([a1 + 0.6 * (e0 - a1), a0 + 0.6 * (e1 - a0)])  # where the frame cuts
+    frame = ends[1] - ends[0]
+    cut_lines = list(lines)
+    cut_lines[cut] = (ends[0], frame / np.linalg.norm(frame))
+    hidden = complete(cut_lines, cut, f, cam.c, sides, ends)
+    assert hidden is not None
+    diag = float(np.linalg.norm(px[2] - px[0]))
+    for corner in (e0, e1):
+        assert _distance_to_line(corner, hidden) <= HIDDEN_TOLERANCE * diag, (corner, hidden)
+
+
+def test_frame_sides_are_those_along_the_photo_border():
+    corners = np.array([[10.0, 400.0], [639.0, 420.0], [639.0, 60.0], [80.0, 50.0]])
+    assert frame_sides(corners, 640, 480) == [1]
+    assert frame_sides(corners + [-5.0, 0.0], 640, 480) == []
