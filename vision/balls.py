@@ -67,6 +67,7 @@ RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplaine
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
+CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
 
 
 @dataclass(frozen=True)
@@ -339,12 +340,29 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
     if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
             and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
         return None
-    xy = np.clip(xy, [R, R], [L - R, W - R])
+    clamped = np.clip(xy, [R, R], [L - R, W - R])
+    if np.linalg.norm(clamped - xy) > CLAMP_CHECK and _support(
+            image_bgr, cam, clamped, R, min_edge) < MIN_SUPPORT:
+        return None  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
+    xy = clamped
     S = np.array([xy[0], xy[1], R])
     outline = silhouette(cam, S, R)
     centre_px = cam.project(S)
     return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
                    outline, support, float(cam.depth(S)))
+
+
+def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float) -> float:
+    """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
+    S = np.array([xy[0], xy[1], R])
+    centre_px = cam.project(S)
+    rel = silhouette(cam, S, R) - centre_px
+    r_pred = np.linalg.norm(rel, axis=1)
+    measured, strength = _edges(image_bgr, centre_px, rel / r_pred[:, None], r_pred)
+    span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+    ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
+    base = max(1.0, INLIER_BAND * float(r_pred.mean()))
+    return float((ok & (np.abs(measured - r_pred) < base)).mean())
 
 
 def _max_gap(angles: np.ndarray) -> float:

@@ -49,8 +49,10 @@ REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
 REGION_STEP = 3  # LAB units a neighbouring pixel may differ by and still be the same cloth
 REGION_REACH = 24.0  # LAB units (lightness counted half) a region strays from its seed's colour
 REGION_SEEDS = 5  # seeds per side of the grid over the central part of the photo
+EXPOSURE_TARGET = 0.45  # median HSV value a darker photo is brightened to for growing regions
 MIN_REGION = 0.04  # share of the photo a cloth region covers at least
 CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
+LEAK_BORDER = 0.1  # share of the photo's border more that the cushions may cover than the cloth
 CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (rail profiles)
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
@@ -259,7 +261,10 @@ def _cloth_region(small_bgr: np.ndarray):
     k = REGION_SIZE / max(h, w)
     tiny = cv2.resize(small_bgr, (max(1, round(w * k)), max(1, round(h * k))),
                       interpolation=cv2.INTER_AREA)
-    lab = cv2.cvtColor(cv2.bilateralFilter(tiny, 7, 30, 5), cv2.COLOR_BGR2LAB)
+    seen = cv2.cvtColor(cv2.bilateralFilter(tiny, 7, 30, 5), cv2.COLOR_BGR2LAB)
+    # grown in a dark photo brightened: LAB distances shrink in the dark, where a dim cloth and
+    # its black rails differ by a few units
+    lab = cv2.cvtColor(cv2.bilateralFilter(_brightened(tiny), 7, 30, 5), cv2.COLOR_BGR2LAB)
     H, W = lab.shape[:2]
     taken = np.zeros((H, W), bool)
     best = None
@@ -287,10 +292,20 @@ def _cloth_region(small_bgr: np.ndarray):
     if best is None:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
     _, filled, raw = best
-    colour = np.median(lab[raw], axis=0)
-    filled = _with_cushions(lab, filled, colour)
+    filled = _with_cushions(lab, filled, np.median(lab[raw], axis=0))
     mask = cv2.resize(filled, (w, h), interpolation=cv2.INTER_NEAREST)
-    return mask, colour
+    return mask, np.median(seen[raw], axis=0)
+
+
+def _brightened(bgr: np.ndarray) -> np.ndarray:
+    """A dark photo made brighter by a gamma that takes its median HSV value to
+    ``EXPOSURE_TARGET``; a photo as bright or brighter unchanged."""
+    value = float(np.median(bgr.max(axis=2))) / 255
+    if value >= EXPOSURE_TARGET or value <= 0:
+        return bgr
+    gamma = math.log(EXPOSURE_TARGET) / math.log(value)
+    table = np.clip(255 * (np.arange(256) / 255) ** gamma, 0, 255).astype(np.uint8)
+    return cv2.LUT(bgr, table)
 
 
 def _with_cushions(lab: np.ndarray, filled: np.ndarray, colour: np.ndarray) -> np.ndarray:
@@ -312,9 +327,14 @@ def _with_cushions(lab: np.ndarray, filled: np.ndarray, colour: np.ndarray) -> n
     cv2.drawContours(out, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
     # a leak (into a floor of the cloth's colour) is no table: keep the growth only where it
     # stays close to the cloth's own quadrilateral
-    if out.sum() > 1.6 * filled.sum():
+    if out.sum() > 1.6 * filled.sum() or _border_share(out) > _border_share(filled) + LEAK_BORDER:
         return filled
     return out
+
+
+def _border_share(mask: np.ndarray) -> float:
+    """Share of the photo's border pixels that ``mask`` covers."""
+    return float(mask[0].mean() + mask[-1].mean() + mask[:, 0].mean() + mask[:, -1].mean()) / 4
 
 
 def _table_likeness(raw: np.ndarray):
@@ -331,8 +351,7 @@ def _table_likeness(raw: np.ndarray):
     q = np.zeros_like(filled)
     cv2.fillPoly(q, [np.round(quad).astype(np.int32)], 1)
     iou = float((q & filled).sum()) / max(float((q | filled).sum()), 1.0)
-    border = (filled[0].mean() + filled[-1].mean() + filled[:, 0].mean()
-              + filled[:, -1].mean()) / 4
+    border = _border_share(filled)
     holes = (filled > 0) & ~raw
     n, _, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
     area = stats[1:, cv2.CC_STAT_AREA]
