@@ -31,6 +31,8 @@ RIM_FROM = 0.7  # the rim: sampled pixels at least this share of the sampled rad
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
 VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
 WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
+CAST_BRIGHTEST = 10  # percent: the brightest ball pixels, white parts under any light ...
+CAST_GREYISH = 0.3  # ... of which fewer greyish than this share: a coloured light (a cast)
 PURE_PERCENTILE = 60  # the colour is the median of the pixels above this chroma percentile
 WHITE_LEVEL = 0.3  # ... and brightness above this share of the white reference
 CUE_WHITE = 0.88  # white share of the cue ball, at least
@@ -108,17 +110,27 @@ def sample_balls(image_bgr: np.ndarray, fits: list[BallFit], offsets: list | Non
     return out
 
 
+def white_reference(pixels: np.ndarray) -> np.ndarray:
+    """(3,) BGR of the balls' white parts: the brighter quarter of the greyish ``pixels``; under
+    a strongly coloured light (the brightest tenth of the pixels mostly not greyish: no white
+    looks white) the brightest tenth itself, which is the white parts in that light."""
+    hsv = cv2.cvtColor(pixels.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
+    greyish = hsv[:, 1] < WHITE_SATURATION
+    total = pixels.astype(int).sum(1)
+    brightest = total >= np.percentile(total, 100 - CAST_BRIGHTEST)
+    if greyish[brightest].mean() < CAST_GREYISH:
+        return pixels[brightest].astype(float).mean(0) + 1e-6
+    bright = pixels[greyish] if greyish.sum() >= 20 else pixels
+    top = bright[bright.astype(int).sum(1) >= np.percentile(bright.astype(int).sum(1), 75)]
+    return top.astype(float).mean(0) + 1e-6
+
+
 def describe(samples: list[np.ndarray], offsets: list | None = None) -> list[BallLook]:
     """White share and colour of each ball, white-balanced across all balls; with the pixels'
     ``offsets`` (from :func:`sample_balls`), the white share of each ball's rim too."""
     allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
-    hsv = cv2.cvtColor(allpix.reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
-    greyish = hsv[:, 1] < WHITE_SATURATION
-    bright = allpix[greyish] if greyish.sum() >= 20 else allpix
-    top = bright[bright.astype(int).sum(1) >= np.percentile(bright.astype(int).sum(1), 75)]
-    mean = top.astype(float).mean(0) + 1e-6
     # white balance and exposure at once: the balls' white parts become WHITE_TARGET grey
-    gain = WHITE_TARGET / mean
+    gain = WHITE_TARGET / white_reference(allpix)
     white_ref = WHITE_TARGET
     looks = []
     for k, s in enumerate(samples):

@@ -251,6 +251,20 @@ def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
     assert kind_cost(4, 0.42, 0.18) < kind_cost(12, 0.42, 0.18)
 
 
+def test_white_balance_under_a_coloured_light():
+    """Under a violet light no ball's white looks white: the brightest ball pixels are taken as
+    the white, so the cue ball is white again and a blue ball is not."""
+    from vision.identify import describe
+
+    rng = np.random.default_rng(3)
+    violet = np.array([235.0, 90, 170])  # BGR: white under the light
+    cue = np.clip(violet * rng.uniform(0.8, 1.0, (400, 1)), 0, 255).astype(np.uint8)
+    blue = np.clip(np.array([160.0, 20, 40]) * rng.uniform(0.6, 1.0, (400, 1)), 0, 255)
+    grey = np.full((100, 3), 150, np.uint8)  # the few greyish pixels: a dull grey, not the white
+    looks = describe([cue, np.concatenate([blue.astype(np.uint8), grey])])
+    assert looks[0].white > 0.88 and looks[1].white < 0.3, (looks[0].white, looks[1].white)
+
+
 def _rendered_balls(numbers, seed):
     """A small (broadcast-sized) photo of ``numbers`` well apart; each ball's detected centre,
     radius and LAB pixels (from the image-space detector), in the order of ``numbers``."""
