@@ -49,6 +49,8 @@ REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
 REGION_STEP = 3  # LAB units a neighbouring pixel may differ by and still be the same cloth
 REGION_REACH = 24.0  # LAB units (lightness counted half) a region strays from its seed's colour
 REGION_SEEDS = 5  # seeds per side of the grid over the central part of the photo
+SPLIT_GAP = 3  # px of the region image: regions of one colour this near are one cloth ...
+SPLIT_COLOUR = 12.0  # ... where their median colours are this near (LAB, lightness half)
 EXPOSURE_TARGET = 0.45  # median HSV value a darker photo is brightened to for growing regions
 MIN_REGION = 0.04  # share of the photo a cloth region covers at least
 CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
@@ -268,6 +270,7 @@ def _cloth_region(small_bgr: np.ndarray):
     H, W = lab.shape[:2]
     taken = np.zeros((H, W), bool)
     best = None
+    regions: list[np.ndarray] = []
     for fy in np.linspace(0.2, 0.8, REGION_SEEDS):
         for fx in np.linspace(0.2, 0.8, REGION_SEEDS):
             x, y = int(fx * W), int(fy * H)
@@ -286,15 +289,50 @@ def _cloth_region(small_bgr: np.ndarray):
             taken |= raw
             if raw.mean() < MIN_REGION:
                 continue
+            regions.append(raw)
             score, filled = _table_likeness(raw)
             if best is None or score > best[0]:
                 best = (score, filled, raw)
+    for raw in _rejoined(regions, lab):  # a cloth a cue stick cut in two is one cloth
+        score, filled = _table_likeness(raw)
+        if score > best[0]:
+            best = (score, filled, raw)
     if best is None:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
     _, filled, raw = best
     filled = _with_cushions(lab, filled, np.median(lab[raw], axis=0))
     mask = cv2.resize(filled, (w, h), interpolation=cv2.INTER_NEAREST)
     return mask, np.median(seen[raw], axis=0)
+
+
+def _rejoined(regions: list[np.ndarray], lab: np.ndarray) -> list[np.ndarray]:
+    """Unions of grown regions of nearly one colour that a thin line parts (a cue stick lying
+    across the cloth, its shadow): regions within ``SPLIT_COLOUR`` of each other's median
+    colour (lightness counted half) that touch once widened by ``SPLIT_GAP`` px."""
+    n = len(regions)
+    if n < 2:
+        return []
+    colours = [np.median(lab[r], axis=0).astype(np.float32) * [0.5, 1, 1] for r in regions]
+    kernel = np.ones((2 * SPLIT_GAP + 1,) * 2, np.uint8)
+    wide = [cv2.dilate(r.astype(np.uint8), kernel) > 0 for r in regions]
+    group = list(range(n))
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (np.linalg.norm(colours[i] - colours[j]) < SPLIT_COLOUR
+                    and (wide[i] & regions[j]).any()):
+                group[root(j)] = root(i)
+    out = []
+    for g in {root(i) for i in range(n)}:
+        members = [regions[i] for i in range(n) if root(i) == g]
+        if len(members) > 1:
+            out.append(np.logical_or.reduce(members))
+    return out
 
 
 def _brightened(bgr: np.ndarray) -> np.ndarray:

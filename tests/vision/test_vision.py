@@ -382,3 +382,21 @@ def test_eight_is_the_dark_ball_tinted_only_by_the_cloth():
     clothes = [cloth] * 3
     assert categorise(labs, [0.0, -0.1, -0.1], clothes)[1:] == ["eight", "solid"]
     assert categorise(labs, [0.0, -0.1, -0.1])[1:] == ["solid", "eight"]
+
+
+def test_a_cue_stick_across_the_cloth_does_not_cut_the_table(monkeypatch):
+    """A light stick lying corner to corner parts the cloth's grown region in two; the two
+    halves, of one colour and a stick's width apart, are one cloth."""
+    import vision.table
+
+    image = np.full((480, 640, 3), 40, np.uint8)
+    cv2.rectangle(image, (70, 70), (570, 410), (40, 70, 110), -1)  # wooden rails
+    cv2.rectangle(image, (100, 100), (540, 380), (60, 140, 40), -1)  # green cloth
+    cv2.line(image, (40, 440), (600, 40), (150, 200, 230), 4)  # the stick, rail to rail
+    cloth = np.zeros(image.shape[:2], bool)
+    cloth[100:381, 100:541] = True
+    mask, _ = vision.table._cloth_region(image)
+    assert (mask[cloth] > 0).mean() > 0.9
+    monkeypatch.setattr(vision.table, "_rejoined", lambda regions, lab: [])
+    mask, _ = vision.table._cloth_region(image)
+    assert (mask[cloth] > 0).mean() < 0.7  # without: one half only
