@@ -26,7 +26,8 @@ import numpy as np
 
 from physics.errors import BadInput
 from physics.params import Params
-from vision.camera import Pinhole, pose_from_homography
+from vision.camera import Pinhole, pose_from_homography, prior_focal
+from vision.cut_table import complete, frame_sides
 from vision.lens import Lens, estimate
 
 HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
@@ -48,8 +49,12 @@ REGION_SIZE = 320  # px, longer side of the image the cloth's region is grown in
 REGION_STEP = 3  # LAB units a neighbouring pixel may differ by and still be the same cloth
 REGION_REACH = 24.0  # LAB units (lightness counted half) a region strays from its seed's colour
 REGION_SEEDS = 5  # seeds per side of the grid over the central part of the photo
+SPLIT_GAP = 3  # px of the region image: regions of one colour this near are one cloth ...
+SPLIT_COLOUR = 12.0  # ... where their median colours are this near (LAB, lightness half)
+EXPOSURE_TARGET = 0.45  # median HSV value a darker photo is brightened to for growing regions
 MIN_REGION = 0.04  # share of the photo a cloth region covers at least
 CUSHION_CHROMA = 7.0  # LAB a, b distance from the cloth's of a cushion pixel, at least
+LEAK_BORDER = 0.1  # share of the photo's border more that the cushions may cover than the cloth
 CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (rail profiles)
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
@@ -57,6 +62,7 @@ RING_CORE = 0.6  # ... whose outline covers this share of the region at least (r
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
+CUT_OUTLINE_REACH = 3.0  # ... where the hidden rail of a table cut by the photo's edge was placed
 ASPECT_TOLERANCE = 0.12  # measured/configured table aspect off by more: a warning
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
@@ -118,8 +124,10 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                               coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
+        lines, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
+                                              height, warnings)
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
-        _check_outline(corners, width, height)
+        _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
     cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
@@ -128,7 +136,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     H = cv2.getPerspectiveTransform(
         outline_points(params).astype(np.float32), corners.astype(np.float32)
     )
-    f0 = params.camera.focal_ratio * width
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
     cam = pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
     if cam.centre[2] <= 0:
         raise BadInput(
@@ -139,6 +147,31 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
                      tuple(warnings), lens)
+
+
+def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,
+                       warnings: list) -> tuple[list, bool]:
+    """(``lines`` (search-image px) with a side that is the photo's border, not a rail, replaced
+    by the hidden rail placed from the three in view (:mod:`vision.cut_table`), whether one was)."""
+    cut = frame_sides(coarse, shape[1], shape[0])
+    if len(cut) != 1:
+        return lines, False
+    k = cut[0]
+    full = [(_to_full(p, scale), d) for p, d in lines]
+    ends = _to_full(np.array([coarse[k], coarse[(k + 1) % 4]]), scale)
+    outline = outline_points(params)
+    sides = (float(outline[1, 0] - outline[0, 0]), float(outline[3, 1] - outline[0, 1]))
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
+    centre = np.array([(width - 1) / 2, (height - 1) / 2])
+    hidden = complete(full, k, f0, centre, sides, ends)
+    if hidden is None:
+        return lines, False
+    warnings.append("the photo's edge cuts the table: its hidden rail was placed from the three "
+                    "in view and a phone's usual focal length; photograph the whole table for "
+                    "the best accuracy")
+    out = list(lines)
+    out[k] = (_to_small(hidden[0], scale), hidden[1])
+    return out, True
 
 
 def _calibration_corners(calibration, width, height) -> np.ndarray:
@@ -230,10 +263,14 @@ def _cloth_region(small_bgr: np.ndarray):
     k = REGION_SIZE / max(h, w)
     tiny = cv2.resize(small_bgr, (max(1, round(w * k)), max(1, round(h * k))),
                       interpolation=cv2.INTER_AREA)
-    lab = cv2.cvtColor(cv2.bilateralFilter(tiny, 7, 30, 5), cv2.COLOR_BGR2LAB)
+    seen = cv2.cvtColor(cv2.bilateralFilter(tiny, 7, 30, 5), cv2.COLOR_BGR2LAB)
+    # grown in a dark photo brightened: LAB distances shrink in the dark, where a dim cloth and
+    # its black rails differ by a few units
+    lab = cv2.cvtColor(cv2.bilateralFilter(_brightened(tiny), 7, 30, 5), cv2.COLOR_BGR2LAB)
     H, W = lab.shape[:2]
     taken = np.zeros((H, W), bool)
     best = None
+    regions: list[np.ndarray] = []
     for fy in np.linspace(0.2, 0.8, REGION_SEEDS):
         for fx in np.linspace(0.2, 0.8, REGION_SEEDS):
             x, y = int(fx * W), int(fy * H)
@@ -252,16 +289,61 @@ def _cloth_region(small_bgr: np.ndarray):
             taken |= raw
             if raw.mean() < MIN_REGION:
                 continue
+            regions.append(raw)
             score, filled = _table_likeness(raw)
             if best is None or score > best[0]:
                 best = (score, filled, raw)
+    for raw in _rejoined(regions, lab):  # a cloth a cue stick cut in two is one cloth
+        score, filled = _table_likeness(raw)
+        if score > best[0]:
+            best = (score, filled, raw)
     if best is None:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
     _, filled, raw = best
-    colour = np.median(lab[raw], axis=0)
-    filled = _with_cushions(lab, filled, colour)
+    filled = _with_cushions(lab, filled, np.median(lab[raw], axis=0))
     mask = cv2.resize(filled, (w, h), interpolation=cv2.INTER_NEAREST)
-    return mask, colour
+    return mask, np.median(seen[raw], axis=0)
+
+
+def _rejoined(regions: list[np.ndarray], lab: np.ndarray) -> list[np.ndarray]:
+    """Unions of grown regions of nearly one colour that a thin line parts (a cue stick lying
+    across the cloth, its shadow): regions within ``SPLIT_COLOUR`` of each other's median
+    colour (lightness counted half) that touch once widened by ``SPLIT_GAP`` px."""
+    n = len(regions)
+    if n < 2:
+        return []
+    colours = [np.median(lab[r], axis=0).astype(np.float32) * [0.5, 1, 1] for r in regions]
+    kernel = np.ones((2 * SPLIT_GAP + 1,) * 2, np.uint8)
+    wide = [cv2.dilate(r.astype(np.uint8), kernel) > 0 for r in regions]
+    group = list(range(n))
+
+    def root(i):
+        while group[i] != i:
+            i = group[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (np.linalg.norm(colours[i] - colours[j]) < SPLIT_COLOUR
+                    and (wide[i] & regions[j]).any()):
+                group[root(j)] = root(i)
+    out = []
+    for g in {root(i) for i in range(n)}:
+        members = [regions[i] for i in range(n) if root(i) == g]
+        if len(members) > 1:
+            out.append(np.logical_or.reduce(members))
+    return out
+
+
+def _brightened(bgr: np.ndarray) -> np.ndarray:
+    """A dark photo made brighter by a gamma that takes its median HSV value to
+    ``EXPOSURE_TARGET``; a photo as bright or brighter unchanged."""
+    value = float(np.median(bgr.max(axis=2))) / 255
+    if value >= EXPOSURE_TARGET or value <= 0:
+        return bgr
+    gamma = math.log(EXPOSURE_TARGET) / math.log(value)
+    table = np.clip(255 * (np.arange(256) / 255) ** gamma, 0, 255).astype(np.uint8)
+    return cv2.LUT(bgr, table)
 
 
 def _with_cushions(lab: np.ndarray, filled: np.ndarray, colour: np.ndarray) -> np.ndarray:
@@ -283,9 +365,14 @@ def _with_cushions(lab: np.ndarray, filled: np.ndarray, colour: np.ndarray) -> n
     cv2.drawContours(out, [max(contours, key=cv2.contourArea)], -1, 1, thickness=cv2.FILLED)
     # a leak (into a floor of the cloth's colour) is no table: keep the growth only where it
     # stays close to the cloth's own quadrilateral
-    if out.sum() > 1.6 * filled.sum():
+    if out.sum() > 1.6 * filled.sum() or _border_share(out) > _border_share(filled) + LEAK_BORDER:
         return filled
     return out
+
+
+def _border_share(mask: np.ndarray) -> float:
+    """Share of the photo's border pixels that ``mask`` covers."""
+    return float(mask[0].mean() + mask[-1].mean() + mask[:, 0].mean() + mask[:, -1].mean()) / 4
 
 
 def _table_likeness(raw: np.ndarray):
@@ -302,8 +389,7 @@ def _table_likeness(raw: np.ndarray):
     q = np.zeros_like(filled)
     cv2.fillPoly(q, [np.round(quad).astype(np.int32)], 1)
     iou = float((q & filled).sum()) / max(float((q | filled).sum()), 1.0)
-    border = (filled[0].mean() + filled[-1].mean() + filled[:, 0].mean()
-              + filled[:, -1].mean()) / 4
+    border = _border_share(filled)
     holes = (filled > 0) & ~raw
     n, _, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
     area = stats[1:, cv2.CC_STAT_AREA]
@@ -380,11 +466,12 @@ def _near_colour(lab: np.ndarray, colour: np.ndarray) -> np.ndarray:
     return np.linalg.norm(d, axis=-1) < CLOTH_COLOUR
 
 
-def _check_outline(corners: np.ndarray, width: int, height: int) -> None:
+def _check_outline(corners: np.ndarray, width: int, height: int,
+                   reach: float = OUTLINE_REACH) -> None:
     """Refuse an outline that is the photo itself, or is no table at all."""
     area = abs(cv2.contourArea(np.asarray(corners, np.float32)))
-    far = (corners < -OUTLINE_REACH * np.array([width, height])).any() or (
-        corners > (1 + OUTLINE_REACH) * np.array([width, height])).any()
+    far = (corners < -reach * np.array([width, height])).any() or (
+        corners > (1 + reach) * np.array([width, height])).any()
     if area >= MAX_OUTLINE * width * height or far or not cv2.isContourConvex(
             np.round(corners).astype(np.int32).reshape(-1, 1, 2)):
         raise BadInput(
@@ -592,7 +679,7 @@ def _order(corners: np.ndarray, params: Params, width: int, height: int) -> np.n
     if area > 0:
         corners = corners[::-1]
     table = outline_points(params).astype(np.float32)
-    f0 = params.camera.focal_ratio * width
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
     costs = []
     for k in (0, 1):
         c = np.roll(corners, -k, axis=0)

@@ -247,6 +247,22 @@ def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
     assert kind_cost(6, 0.26, 0.05) < kind_cost(14, 0.26, 0.05)
     assert kind_cost(14, 0.26, 0.45) < kind_cost(6, 0.26, 0.45)
     assert kind_cost(14, 0.6) < kind_cost(6, 0.6)  # no rim measured: the white share alone
+    # a solid whose disc and glare whiten 40 % of it, its rim hardly: still a solid
+    assert kind_cost(4, 0.42, 0.18) < kind_cost(12, 0.42, 0.18)
+
+
+def test_white_balance_under_a_coloured_light():
+    """Under a violet light no ball's white looks white: the brightest ball pixels are taken as
+    the white, so the cue ball is white again and a blue ball is not."""
+    from vision.identify import describe
+
+    rng = np.random.default_rng(3)
+    violet = np.array([235.0, 90, 170])  # BGR: white under the light
+    cue = np.clip(violet * rng.uniform(0.8, 1.0, (400, 1)), 0, 255).astype(np.uint8)
+    blue = np.clip(np.array([160.0, 20, 40]) * rng.uniform(0.6, 1.0, (400, 1)), 0, 255)
+    grey = np.full((100, 3), 150, np.uint8)  # the few greyish pixels: a dull grey, not the white
+    looks = describe([cue, np.concatenate([blue.astype(np.uint8), grey])])
+    assert looks[0].white > 0.88 and looks[1].white < 0.3, (looks[0].white, looks[1].white)
 
 
 def _rendered_balls(numbers, seed):
@@ -366,3 +382,21 @@ def test_eight_is_the_dark_ball_tinted_only_by_the_cloth():
     clothes = [cloth] * 3
     assert categorise(labs, [0.0, -0.1, -0.1], clothes)[1:] == ["eight", "solid"]
     assert categorise(labs, [0.0, -0.1, -0.1])[1:] == ["solid", "eight"]
+
+
+def test_a_cue_stick_across_the_cloth_does_not_cut_the_table(monkeypatch):
+    """A light stick lying corner to corner parts the cloth's grown region in two; the two
+    halves, of one colour and a stick's width apart, are one cloth."""
+    import vision.table
+
+    image = np.full((480, 640, 3), 40, np.uint8)
+    cv2.rectangle(image, (70, 70), (570, 410), (40, 70, 110), -1)  # wooden rails
+    cv2.rectangle(image, (100, 100), (540, 380), (60, 140, 40), -1)  # green cloth
+    cv2.line(image, (40, 440), (600, 40), (150, 200, 230), 4)  # the stick, rail to rail
+    cloth = np.zeros(image.shape[:2], bool)
+    cloth[100:381, 100:541] = True
+    mask, _ = vision.table._cloth_region(image)
+    assert (mask[cloth] > 0).mean() > 0.9
+    monkeypatch.setattr(vision.table, "_rejoined", lambda regions, lab: [])
+    mask, _ = vision.table._cloth_region(image)
+    assert (mask[cloth] > 0).mean() < 0.7  # without: one half only
