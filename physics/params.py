@@ -208,7 +208,7 @@ class Camera:
     image_width: int = 4032
     image_height: int = 3024
     cloth_color: tuple[int, int, int] = (40, 110, 60)  # RGB
-    focal_ratio: float = 0.75  # focal length / image width: a phone's main camera (~26 mm eq.)
+    focal_ratio: float = 0.75  # focal length / the photo's longer side (a phone's ~26 mm eq.)
     # The table's rails as the camera sees them: cushions (cloth-covered) run from the nose line
     # outwards `cushion_width` at height `cushion_height`; the wooden rail is `rail_width` wide.
     # The vision stage finds the cloth's outline = the cushion/rail seam. To be measured.
