@@ -61,6 +61,12 @@ def register(p) -> None:
                    help=f"pooltool's interpreter for --world pooltool (default {POOLTOOL_PYTHON})")
     p.add_argument("--racks", type=int, default=0, metavar="R",
                    help="then play R racks with the defaults and with the fitted file (default 0)")
+    p.add_argument("--curve", metavar="N,N,…", default=None,
+                   help="the learning curve: on each of --tables drawn tables, fit from the first "
+                   "N records for each N (0: the defaults) and play --racks racks with each "
+                   "(for example 0,25,50,100)")
+    p.add_argument("--tables", type=int, default=5,
+                   help="drawn tables of the curve, seeds --seed … (default 5)")
     # fmt: skip
 
 
@@ -76,7 +82,7 @@ def draw_truth(params: Params, rng: np.random.Generator) -> Params:
     return true.with_values({"powers": {"speeds": list(speeds)}})
 
 
-def _aim(balls: np.ndarray, rng, params: Params) -> float:
+def random_aim(balls: np.ndarray, rng, params: Params) -> float:
     """A shot at a random object ball with a random cut (a quarter of them anywhere)."""
     present = np.flatnonzero(~np.isnan(balls[1:, 0])) + 1
     if rng.random() < CUSHION_SHARE or not len(present):
@@ -106,7 +112,7 @@ def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_spe
     while len(out) < n:
         layout = random_layout(truth, rng, int(rng.integers(balls[0], balls[1] + 1)))
         for _ in range(20):
-            angle = _aim(layout, rng, truth)
+            angle = random_aim(layout, rng, truth)
             if robot.feasible(layout, np.array([angle]), truth)[0]:
                 break
         else:
@@ -119,6 +125,7 @@ def simulated_records(n: int, truth: Params, rng: np.random.Generator, known_spe
         out.append(ShotRecord(
             before=seen(layout), angle=angle, power=power, after=seen(final),
             speed=speed if len(out) < known_speed else None, source=f"simulated:{len(out) + 1}",
+            extra={"executed_angle": sent, "executed_speed": speed},
         ))  # fmt: skip
     return out
 
@@ -165,6 +172,10 @@ def main(args) -> int:
                        hint="for example --records 100 --known-speed 10")  # fmt: skip
     say = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
     start = load_params(args)
+    if args.curve is not None:
+        from physics.bench_calibrate_curve import run_curve
+
+        return run_curve(args, say, start)
     rng = np.random.default_rng(args.seed)
     truth = draw_truth(start, rng)
     t = time.perf_counter()
@@ -181,7 +192,7 @@ def main(args) -> int:
 
 
 def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
-    from physics.calibrate import fit
+    from physics.calibrate import fit, value
 
     def play(layout, angle, speed):
         return world.play(layout, [angle], [speed], truth).final[0]
@@ -201,6 +212,8 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
         flag = "" if r["observed"] else "  (unobserved: start kept)"
         say(f"{r['name']:34s} {r['true']:9.4g} {r['fitted']:9.4g} {100 * r['error']:7.2f} %{flag}")
     say(f"{'noise.model_rel':34s} {0.0:9.4g} {result.noise['model_rel']['value']:9.4g}")
+    for path, h in result.held.items():
+        say(f"{path:34s} {value(truth, path):9.4g} {h['value']:9.4g}  held (not fitted)")
     worst = max((abs(r["error"]) for r in rows if r["observed"]), default=math.nan)
     say(f"fit {result.seconds:.1f} s for {len(records)} records ({result.simulated_shots} shots "
         f"simulated), load average {load[0]:.2f} before / {load_after[0]:.2f} after, "
@@ -211,6 +224,8 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
         f"{'met' if result.seconds <= TARGET_SECONDS else 'not met'} (under load)")  # fmt: skip
     for m in result.messages:
         say(f"note: {m}")
+    for why in dict.fromkeys(h["why"] for h in result.held.values()):
+        say(f"note: {why}")
     racks = {}
     if args.racks > 0:
         fitted = start.with_values(result.fitted_values())
@@ -233,17 +248,19 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
     return 0
 
 
-def play_racks(racks: int, seed: int, model: Params, truth: Params, world) -> dict:
-    """The planner (practice) over ``racks`` racks planned with ``model`` and played on
-    ``truth`` (in ``world``, or poolbot's simulator): its ``selfplay.Stats`` figures."""
+def play_racks(racks: int, seed: int, model: Params, truth: Params, world,
+               player: str = "planner") -> dict:  # fmt: skip
+    """``player`` (the planner, practice, or the straight-in ``"baseline"``) over ``racks`` racks
+    planned with ``model`` and played on ``truth`` (in ``world``, or poolbot's simulator): its
+    ``selfplay.Stats`` figures."""
     from physics import selfplay, worlds
 
-    stats = selfplay.Stats("planner")
+    stats = selfplay.Stats(player)
     ctx = worlds.playing(_Borrowed(world)) if world is not None else _nothing()
     with ctx:
         for k in range(racks):
             start = selfplay.break_rack(truth, np.random.default_rng([seed, k]))
-            selfplay.play_rack(start, "planner", model, np.random.default_rng([seed, k, 1]),
+            selfplay.play_rack(start, player, model, np.random.default_rng([seed, k, 1]),
                                stats, table=truth)  # fmt: skip
     return stats.to_json()
 

@@ -29,6 +29,7 @@ from physics.calibrate.constants import (
     POWERS,
     Constant,
     available,
+    held,
     value,
     with_constants,
     with_speeds,
@@ -41,6 +42,6 @@ from physics.calibrate.solve import MIN_RECORDS, ROUNDS, fit
 
 __all__ = [
     "CONSTANTS", "KNOWN_SPEED_REL", "MIN_RECORDS", "POWERS", "ROUNDS", "TARGET_REL", "Constant",
-    "FitResult", "available", "fit", "main", "nominal_speed", "register", "report",
+    "FitResult", "available", "fit", "held", "main", "nominal_speed", "register", "report",
     "residual_table", "screen", "value", "with_constants", "with_speeds",
 ]  # fmt: skip

@@ -2,13 +2,18 @@
 
 ``physics.simulate`` runs N shots of one table under one ``Params``; a fit needs every record's
 shots (many tables) under several candidate constants at once. :func:`simulate_many` takes a
-list of items — (table, parameter set, angle, speed) — and runs them as one work queue: a fixed
+list of items — (table, parameter set, angle, speed) — and runs them as one work queue (a block
+of at most 128 tables × 16 parameter sets a call, more in several): a fixed
 number of lanes, each lane taking the next queued item as soon as its shot is at rest, with the
 item's own table and its own simulator constants (``physics.sim.Consts``, stacked). On the CPU
 the items are dealt over the cores (one queue per core, one program), like the simulator's.
 
-Shapes are padded to buckets (:data:`ITEM_BUCKETS`, :data:`TABLE_BUCKETS`,
-:data:`PARAM_BUCKETS`) so a fit compiles a few programs, once (the persistent cache keeps them).
+Shapes are padded to one size each (:data:`ITEM_BUCKETS`, :data:`TABLE_BUCKETS`,
+:data:`PARAM_BUCKETS`; a larger batch is chunked), so a fit uses one program: compiled once and
+kept on disk (``physics.compiled``), a later fit loads it instead of tracing and compiling (the
+compile is most of a cold fit: about 40 s on the 2-core CPU). The queue steps each shot with the
+kernel's public functions (``physics.sim``: ``next_event``, ``advance``, ``apply_event``), one
+event an iteration, computing the next event once.
 """
 
 from __future__ import annotations
@@ -20,9 +25,9 @@ import numpy as np
 
 from physics.params import Params
 
-ITEM_BUCKETS = (512, 4096, 16384)  # queue capacities per core (a larger batch is chunked)
-TABLE_BUCKETS = (16, 128, 512)
-PARAM_BUCKETS = (1, 16, 64)
+ITEM_BUCKETS = (4096,)  # queue capacity per core (a larger batch is chunked)
+TABLE_BUCKETS = (128,)  # tables a batch (Problem.run chunks the records by this)
+PARAM_BUCKETS = (16,)  # parameter sets a batch
 LANES = 48  # shots simulated at a time per core
 REFILL_EVERY = 4  # events between refills of finished lanes
 MAX_EVENTS = 4000  # the simulator's guard on events per shot
@@ -42,6 +47,15 @@ def _bucket(n: int, buckets) -> int:
     return next((b for b in buckets if b >= n), buckets[-1])
 
 
+def _source_key() -> str:
+    """A hash of this module's source: the kept program is traced from it (and the kernel,
+    which ``physics.compiled`` fingerprints itself)."""
+    import hashlib
+    from pathlib import Path
+
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16]
+
+
 @cache
 def _compiled(devices: int, lanes: int, max_events: int):
     import jax
@@ -50,15 +64,26 @@ def _compiled(devices: int, lanes: int, max_events: int):
     from jax.sharding import Mesh
     from jax.sharding import PartitionSpec as P
 
-    from physics.sim import GONE, initial_state
-    from physics.sim.queue import _step, _still_running
+    from physics import compiled
+    from physics.sim import GONE, advance, apply_event, initial_state, next_event
+
+    def pending(k, s, t_next):
+        """A shot still running: an event pending, within the guards."""
+        return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
+
+    def step(k, s):
+        """One event of one shot (nothing when it is over) and whether it is still running."""
+        t_next, kind, index = next_event(s)
+        going = pending(k, s, t_next)
+        s2 = apply_event(k, advance(k, s, t_next), kind, index)._replace(rest_time=t_next)
+        return jax.tree.map(lambda new, old: jnp.where(going, new, old), s2, s), going
 
     def queue(K, tables, tidx, pidx, angles, speeds, n):
         q = angles.shape[0]
         gather = lambda i: jax.tree.map(lambda x: x[i], K)  # noqa: E731
         init = jax.vmap(initial_state)
-        step = jax.vmap(lambda k, s: _step(k, s, max_events))
-        running = jax.vmap(lambda k, s: _still_running(k, s, max_events))
+        steps = jax.vmap(step)
+        running = jax.vmap(lambda k, s: pending(k, s, next_event(s)[0]))
         fills = max(1, lanes // REFILL_EVERY)
 
         def write(out, shot, s, mask):
@@ -68,8 +93,8 @@ def _compiled(devices: int, lanes: int, max_events: int):
             return tuple(o.at[row].set(x, mode="drop") for o, x in zip(out, vals, strict=True))
 
         def refill(inner):
-            s, kl, shot, ptr, out = inner
-            done = (shot < 0) | ~running(kl, s)
+            s, kl, shot, live, ptr, out = inner
+            done = (shot < 0) | ~live
             out = write(out, shot, s, done & (shot >= 0))
             rank = jnp.cumsum(done) - 1
             take = done & (ptr + rank < n) & (rank < fills)
@@ -81,32 +106,37 @@ def _compiled(devices: int, lanes: int, max_events: int):
             put = lambda o, f: o.at[slots].set(f, mode="drop")  # noqa: E731
             s = jax.tree.map(put, s, fresh)
             kl = jax.tree.map(put, kl, kf)
+            live = put(live, running(kf, fresh))
             shot = jnp.where(done, -1, shot).at[slots].set(ids, mode="drop")
-            return s, kl, shot, ptr + jnp.sum(take), out
+            return s, kl, shot, live, ptr + jnp.sum(take), out
 
         def cond(carry):
-            _, (s, kl, shot, ptr, _) = carry
-            return (ptr < n) | jnp.any((shot >= 0) & running(kl, s))
+            _, (_, _, shot, live, ptr, _) = carry
+            return (ptr < n) | jnp.any((shot >= 0) & live)
 
         def body(carry):
             it, inner = carry
-            s, kl, shot, ptr, out = inner
-            free = jnp.any((shot < 0) | ~running(kl, s))
+            free = jnp.any((inner[2] < 0) | ~inner[3])
             inner = lax.cond((it % REFILL_EVERY == 0) & free, refill, lambda c: c, inner)
-            s, kl, shot, ptr, out = inner
-            return it + 1, (step(kl, s), kl, shot, ptr, out)
+            s, kl, shot, live, ptr, out = inner
+            s, going = steps(kl, s)
+            # A shot whose step ran is re-checked at its next step; one that did not is over.
+            return it + 1, (s, kl, shot, live & going, ptr, out)
 
         zero = jnp.zeros(lanes, int)
         k0 = gather(zero)
         s0 = init(k0, tables[zero], jnp.zeros(lanes), jnp.zeros(lanes))
         out0 = (jnp.full((q, 16, 2), jnp.nan), jnp.full((q, 16), -1), jnp.full((q,), -1))
-        carry = (jnp.zeros((), int), (s0, k0, jnp.full((lanes,), -1), jnp.zeros((), int), out0))
-        _, (s, kl, shot, _, out) = lax.while_loop(cond, body, carry)
+        live0 = jnp.zeros(lanes, bool)
+        carry = (jnp.zeros((), int), (s0, k0, jnp.full((lanes,), -1), live0,
+                                      jnp.zeros((), int), out0))  # fmt: skip
+        _, (s, kl, shot, _, _, out) = lax.while_loop(cond, body, carry)
         return write(out, shot, s, shot >= 0)
 
+    key = ("calibrate", devices, lanes, max_events, REFILL_EVERY, _source_key())
     if devices == 1:
-        return jax.jit(lambda *a: jax.tree.map(lambda x: x[None], queue(
-            a[0], a[1], a[2][0], a[3][0], a[4][0], a[5][0], a[6][0])))  # fmt: skip
+        return compiled.jit(lambda *a: jax.tree.map(lambda x: x[None], queue(
+            a[0], a[1], a[2][0], a[3][0], a[4][0], a[5][0], a[6][0])), *key)  # fmt: skip
 
     def local(K, tables, tidx, pidx, angles, speeds, n):
         out = queue(K, tables, tidx[0], pidx[0], angles[0], speeds[0], n[0])
@@ -116,7 +146,7 @@ def _compiled(devices: int, lanes: int, max_events: int):
     row = P("d")
     split = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), row, row, row, row, row),
                           out_specs=row, check_vma=False)  # fmt: skip
-    return jax.jit(split)
+    return compiled.jit(split, *key)
 
 
 def _stacked(params_list: list[Params], size: int):
@@ -152,12 +182,23 @@ def simulate_many(tables, params_list: list[Params], table_of, params_of, angles
     first = np.full(m, -1, np.int64)
     if m == 0:
         return Outcomes(final, pocket, first)
+    if len(tables) > TABLE_BUCKETS[-1] or len(params_list) > PARAM_BUCKETS[-1]:
+        # More tables or parameter sets than one program takes: a call per block of them.
+        tb, pb = TABLE_BUCKETS[-1], PARAM_BUCKETS[-1]
+        for t0 in range(0, len(tables), tb):
+            for p0 in range(0, len(params_list), pb):
+                sel = np.flatnonzero((table_of >= t0) & (table_of < t0 + tb) &
+                                     (params_of >= p0) & (params_of < p0 + pb))  # fmt: skip
+                if not len(sel):
+                    continue
+                sub = simulate_many(tables[t0 : t0 + tb], params_list[p0 : p0 + pb],
+                                    table_of[sel] - t0, params_of[sel] - p0, angles[sel],
+                                    speeds[sel])  # fmt: skip
+                final[sel], pocket[sel], first[sel] = sub.final, sub.pocket, sub.first_contact
+        return Outcomes(final, pocket, first)
     devices = split_devices()
     t_size = _bucket(len(tables), TABLE_BUCKETS)
     p_size = _bucket(len(params_list), PARAM_BUCKETS)
-    if len(tables) > t_size or len(params_list) > p_size:
-        raise ValueError(f"at most {TABLE_BUCKETS[-1]} tables and {PARAM_BUCKETS[-1]} "
-                         "parameter sets a batch")  # fmt: skip
     padded = np.concatenate([tables, np.repeat(tables[:1], t_size - len(tables), 0)])
     K = _stacked(params_list, p_size)
     fn = _compiled(devices, LANES, MAX_EVENTS)

@@ -21,6 +21,9 @@ def register(p) -> None:
     p.add_argument("-o", "--output", metavar="FILE", help="write the fitted parameters file")
     p.add_argument("--no-screen", action="store_true",
                    help="keep records whose after state cannot be the shot's outcome")
+    p.add_argument("--search", action="store_true",
+                   help="start with a global search of the constants (for a table far from the "
+                   "starting values; many times slower)")  # fmt: skip
     add_common(p)
     p.set_defaults(func=main)
 
@@ -52,7 +55,7 @@ def main(args) -> int:
             print(line, file=sys.stderr)
     say(f"poolbot calibrate: {len(records)} usable records ({len(problems)} bad lines, "
         f"{len(left)} left out) from {len(args.records)} file(s)")  # fmt: skip
-    result = fit(records, params, say=say)
+    result = fit(records, params, say=say, search=args.search)
     if args.json:
         out = result.to_json()
         out.update({"bad_lines": problems, "left_out": left})

@@ -5,7 +5,8 @@ Each line of :data:`CONSTANTS` is one ``Params`` path with its bounds, a Gaussia
 around the starting value), the kind of shot that observes it (for the "record more" message)
 and the collision models whose shots it acts on (``physics.model``): the seed model's cushion
 friction is ``cushion_friction``, the realistic model's is the cushion nose's ``nose_friction``,
-and only the realistic model has ball–ball friction (``ball_friction_a/b/c``), Stronge's
+and only the realistic model has ball–ball friction (``ball_friction_b``; ``_a`` and ``_c`` are
+held, :data:`HELD`: the features see one scale of the throw curve, not three numbers), Stronge's
 frequency ratio and a spin that matters to a centre-struck shot (``spinning_friction``, through
 the spin a cut shot gives the object ball). A constant a model does not use is not fitted.
 """
@@ -48,15 +49,27 @@ CONSTANTS: tuple[Constant, ...] = (
              "shots where the cue ball meets a cushion at 20–60° from square", ("realistic",)),
     Constant("physics.ball_friction_b", 0.0, 0.4, 0.05,
              "cut shots of 20–50° whose object ball stops on the cloth (throw)", ("realistic",)),
-    Constant("physics.ball_friction_a", 0.0, 0.1, 0.01,
-             "hard cut shots of 20–50° (throw at a high slip speed)", ("realistic",)),
-    Constant("physics.ball_friction_c", 0.1, 5.0, 0.5,
-             "cut shots of 20–50° at every power (throw against slip speed)", ("realistic",)),
     Constant("physics.cushion_omega_ratio", 1.05, 1.95, 0.2,
              "cushion rebounds at 30–70° from square", ("realistic",)),
     Constant("physics.spinning_friction", 0.0, 0.1, 0.01,
              "cut shots whose object ball then rebounds off a cushion", ("realistic",)),
 )  # fmt: skip
+
+
+# Constants a fit keeps at their starting values however many records it has, and why.
+HELD: tuple[tuple[str, tuple[str, ...], str], ...] = (
+    ("physics.ball_friction_a", ("realistic",),
+     "ball–ball friction μ(v) = a + b·e^(−c·v) is one number to these features (rest positions "
+     "of centre-struck shots): a and c held at their start, b fitted as its scale"),
+    ("physics.ball_friction_c", ("realistic",),
+     "ball–ball friction μ(v) = a + b·e^(−c·v) is one number to these features (rest positions "
+     "of centre-struck shots): a and c held at their start, b fitted as its scale"),
+)  # fmt: skip
+
+
+def held(params: Params) -> list[tuple[str, str]]:
+    """``(path, why)`` of the :data:`HELD` constants of this ``Params``' collision model."""
+    return [(path, why) for path, models, why in HELD if params.physics.model in models]
 
 
 def available(params: Params) -> list[Constant]:

@@ -31,6 +31,7 @@ KNOWN_SPEED_REL = 0.01  # σ of a record's known launch speed ("speed"), relativ
 CAUCHY = 3.0  # Cauchy loss scale, in σ_pos (a record's residual norm)
 START_SIGMA_POS = 0.02  # m: position scale of the first round (wide: far records still pull)
 MIN_SIGMA = (math.radians(0.005), 0.001, 0.0005)  # floors of σ_θ (rad), σ_v, σ_pos (m)
+TABLE_NOISE_STEP = 1.0  # secant of the data by a ball's seen centre, over this × noise.position
 
 
 class Problem:
@@ -56,6 +57,7 @@ class Problem:
         self.shots = 0
         self.calls = 0
         self.stop = lambda: False  # → True: the fit is abandoned at the next batch
+        self.whiten = np.broadcast_to(np.eye(4), (self.n, 4, 4)).copy()  # see table_noise
         self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
         self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
 
@@ -102,10 +104,55 @@ class Problem:
             for j, i in enumerate(part):
                 m = len(a[j])
                 sl = slice(at, at + m)
-                out.append(features(sims.final[sl], sims.pocket[sl], sims.first_contact[sl],
-                                    self.obs[i], self.pockets))  # fmt: skip
+                res, keys = features(sims.final[sl], sims.pocket[sl], sims.first_contact[sl],
+                                     self.obs[i], self.pockets)  # fmt: skip
+                out.append((res @ self.whiten[i].T, keys))
                 at += m
         return out
+
+    def table_noise(self, params, delta, logv) -> None:
+        """Weigh each record by how much the table-state noise alone moves its data.
+
+        The photo before the shot places every ball with σ ``noise.position``; the simulation
+        starts from those seen centres, so a record whose outcome is sensitive to them (a thin
+        cut, a path of many cushions, a ball near a pocket's edge) scatters though the constants
+        are right, and a fit that does not know it bends the constants to shrink that scatter
+        (a bias: a deader cushion shortens every path). Each record's data covariance is taken
+        as ``σ² (I + J Jᵀ)``, ``J`` the secant of its four data by every object ball's seen
+        centre over one σ (``TABLE_NOISE_STEP``; the cue ball's own error is its shot's aim and
+        speed, fitted already), and the data are whitened by ``(I + J Jᵀ)^(−1/2)``: in m still,
+        a record the noise cannot move keeps its weight. Two shots a ball a record, one batch."""
+        h = self.start.noise.position * TABLE_NOISE_STEP
+        self.whiten[:] = np.eye(4)
+        if h <= 0:
+            return
+        tables, owner = [], []
+        for i, o in enumerate(self.obs):
+            before = o.rec.before
+            for b in np.flatnonzero(~np.isnan(before[1:, 0])) + 1:
+                for axis in (0, 1):
+                    t = before.copy()
+                    t[b, axis] += h
+                    tables.append(t)
+                    owner.append(i)
+            tables.append(before.copy())
+            owner.append(i)
+        owner = np.array(owner)
+        angles = np.array([self.obs[i].angle for i in owner]) + delta[owner]
+        speeds = np.exp(logv[owner])
+        sims = simulate_many(np.stack(tables), [params], np.arange(len(tables)),
+                             np.zeros(len(tables), int), angles, speeds)  # fmt: skip
+        self.shots += len(tables)
+        self.calls += 1
+        for i in range(self.n):
+            sel = np.flatnonzero(owner == i)
+            res, _ = features(sims.final[sel], sims.pocket[sel], sims.first_contact[sel],
+                              self.obs[i], self.pockets)  # fmt: skip
+            # (4, 2 × object balls); an outcome the noise changes (another contact, a ball
+            # dropped) is a secant of metres over millimetres: the record keeps little weight.
+            J = (res[:-1] - res[-1]).T / h
+            w, v = np.linalg.eigh(np.eye(4) + J @ J.T)
+            self.whiten[i] = (v / np.sqrt(w)) @ v.T
 
     def centres(self, lam) -> np.ndarray:
         """(N,) the log speed each record's prior is centred on (its power's, or its known)."""

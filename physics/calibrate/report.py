@@ -62,8 +62,10 @@ def report(result: FitResult) -> str:
     """The fitted values, their uncertainties and starting values, and the residual tables."""
     lines = [f"{'constant':34s} {'start':>9s} {'fitted':>9s} {'± 1σ':>9s}"]
     for path, c in result.constants.items():
-        note = "" if c["observed"] else "  unobserved: kept"
+        note = "" if c["observed"] else "  not observed by these shots: start kept"
         lines.append(f"{path:34s} {c['start']:9.4g} {c['value']:9.4g} {c['sigma']:9.2g}{note}")
+    for path, h in result.held.items():
+        lines.append(f"{path:34s} {h['value']:9.4g} {h['value']:9.4g} {'held':>9s}  (see note)")
     for p, c in zip(POWERS, result.powers, strict=True):
         note = f"  ({c['records']} records)" + ("" if c["observed"] else " unobserved: kept")
         lines.append(f"{f'powers.speeds[{p - 1}] (m/s)':34s} {c['start']:9.4g} "
@@ -87,4 +89,5 @@ def report(result: FitResult) -> str:
     lines.append(f"{result.records} records, {result.simulated_shots} shots simulated, "
                  f"{result.seconds:.1f} s ({result.simulation_calls} batches)")  # fmt: skip
     lines += [f"note: {m}" for m in result.messages]
+    lines += [f"note: {why}" for why in dict.fromkeys(h["why"] for h in result.held.values())]
     return "\n".join(lines)

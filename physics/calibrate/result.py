@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from physics.calibrate.batch import simulate_many
-from physics.calibrate.constants import POWERS, with_constants, with_speeds
+from physics.calibrate.constants import POWERS, held, value, with_constants, with_speeds
 from physics.calibrate.features import features, nominal_speed
 from physics.calibrate.problem import CAUCHY, Problem
 from physics.calibrate.report import residual_table
@@ -50,6 +50,7 @@ class FitResult:
     simulated_shots: int
     simulation_calls: int = 0  # batches simulated (each one compiled call)
     offsets: np.ndarray = field(repr=False, default=None)  # (N, 2) per-shot aim, log-speed
+    held: dict = field(default_factory=dict)  # path -> {"value", "why"}: kept at the start
 
     def fitted_values(self) -> dict[str, dict]:
         """``{section: {key: value}}`` of the observed constants only (the fitted file)."""
@@ -114,7 +115,8 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
                              "prior_sigma": c.prior_sigma}  # fmt: skip
         n_obs = int(moves[:, j].sum())
         if not observed:
-            messages.append(f"{c.path} is unobserved (kept at {prob.c0[j]:.4g}): record ≥ "
+            messages.append(f"{c.path} is not observed by these shots (kept at {prob.c0[j]:.4g}): "
+                            f"record ≥ "
                             f"{_more(n_obs, None)} {c.observed_by}")  # fmt: skip
         elif rel > TARGET_REL:
             messages.append(f"{c.path} is known to ±{100 * rel:.1f} %: about "
@@ -151,6 +153,7 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
         messages.append(f"{len(outliers)} of {n} records contradict the fit (residual over "
                         f"{2 * CAUCHY:.0f} σ; worst {', '.join(worst)}): recorded on another "
                         "table, balls moved by hand, or a model this table does not follow")
+    held_out = {path: {"value": value(params, path), "why": why} for path, why in held(params)}
     before = residual_table(records, params)
     after = residual_table(records, fitted)
     at_shots = residual_table(records, fitted, offsets)
@@ -159,7 +162,7 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
         residuals_before=before, residuals_after=after, residuals_fitted_shots=at_shots,
         messages=messages, records=n, seconds=time.perf_counter() - t0,
         simulation_calls=prob.calls,
-        simulated_shots=prob.shots, offsets=offsets,
+        simulated_shots=prob.shots, offsets=offsets, held=held_out,
     )  # fmt: skip
 
 
@@ -205,6 +208,7 @@ def _model_error(prob: Problem, fitted: Params, z, data, jac) -> float:
                 continue
             res, _ = features(sims.final[sel], sims.pocket[sel], sims.first_contact[sel],
                               prob.obs[i], prob.pockets)  # fmt: skip
+            res = res @ prob.whiten[i].T  # as the fit's data are
             floor[i] += np.mean(((res - data[i]) ** 2).sum(1))
     # Sensitivity of each record's residuals to all constants scaled by 1 + ε (d/dε).
     vals = prob.values(prob.split(z)[0])

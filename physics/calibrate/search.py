@@ -28,7 +28,7 @@ SCAN_SPEEDS = np.exp(np.linspace(-0.3, 0.3, 6))  # start grid of speed factors
 SCAN_IMPLIED = np.radians([-0.05, -0.02, 0.0, 0.02, 0.05])  # round the implied aim, rad
 # Zoom grids of each record's aim and speed: (half-width in σ_θ, half-width in log speed).
 ZOOM = ((0.4, 0.06), (0.1, 0.015), (0.025, 0.004))
-ZOOM_POINTS = (7, 9)  # aim × speed points of a zoom grid
+ZOOM_POINTS = (5, 7)  # aim × speed points of a zoom grid
 SEARCH_SIGMA_POS = 0.05  # m: position scale of the global search
 SEARCH_RECORDS = 16  # records the global search uses
 SEARCH_STEPS = (1.0, 0.5, 0.25)  # its sweeps' steps, in prior σ

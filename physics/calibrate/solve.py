@@ -40,18 +40,39 @@ from physics.records import ShotRecord
 
 MIN_RECORDS = 10  # fewer usable records give no fit
 ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
-POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after each outer step
+POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after a round's grids
+TRIAL_POLISH = 1  # ... and after each trial step of the outer unknowns
 JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
 LM_TRIES = 6  # damping increases (× 5) tried before a round stops
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
 
 
-def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS):
+def best_of(prob: Problem, candidates: list):
+    """Of several ``z`` that differ in the nuisances only, each record's best (all evaluated in
+    one batch each), with its evaluation."""
+    k, n = prob.k, prob.n
+    z = candidates[0].copy()
+    best = evaluate(prob, z)
+    for other in candidates[1:]:
+        new = evaluate(prob, other)
+        better = prob.record_costs(other, new[0]) < prob.record_costs(z, best[0])
+        for part, fresh in zip(best[:3], new[:3], strict=True):
+            part[better] = fresh[better]
+        best = (*best[:3], [b if ok else a for a, b, ok in zip(best[3], new[3], better,
+                                                                strict=True)])  # fmt: skip
+        idx = np.flatnonzero(better)
+        z[k + 3 + idx] = other[k + 3 + idx]
+        z[k + 3 + n + idx] = other[k + 3 + n + idx]
+    return z, best
+
+
+def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS, evaluated=None):
     """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three shots
-    a record a step, one batch), a record keeping a step only where it lowers its cost."""
+    a record a step, one batch), a record keeping a step only where it lowers its cost
+    (``evaluated``: ``z``'s evaluation, when known)."""
     z = z.copy()
     k, n = prob.k, prob.n
-    data, da, dl, keys = evaluate(prob, z)
+    data, da, dl, keys = evaluate(prob, z) if evaluated is None else evaluated
     for _ in range(iterations):
         w = prob.residuals(z, data)[0]
         trial = z.copy()
@@ -106,11 +127,17 @@ def solve(prob: Problem, z, iterations: int):
         for _ in range(LM_TRIES):
             step = bounded_step(prob, z, H, g, mu)
             dn = nuisance_step(step, mu)
-            z_new = z.copy()
-            z_new[: k + 3] += step
+            z_held = z.copy()
+            z_held[: k + 3] += step
+            z_new = z_held.copy()
             z_new[k + 3 : k + 3 + n] += dn[:, 0]
             z_new[k + 3 + n :] += dn[:, 1]
-            z_new, new = polish(prob, refine(prob, z_new, ZOOM[-1:]))
+            # Near the fit, each record's better of its nuisances' linearised optimum and its
+            # nuisances as they were, then a Gauss–Newton polish, are as good as a grid and
+            # cost 9 shots a record; only a record whose cost jumped (it crossed an outcome's
+            # edge) has its shot searched again by the grids.
+            z_best, evaluated = best_of(prob, [z_new, z_held])
+            z_new, new = polish(prob, z_best, TRIAL_POLISH, evaluated)
             jumped = np.flatnonzero(prob.record_costs(z_new, new[0]) - prob.record_costs(
                 z, data) > JUMP_COST)  # fmt: skip
             if len(jumped):
@@ -134,11 +161,11 @@ def solve(prob: Problem, z, iterations: int):
 
 
 def fit(records: list[ShotRecord], params: Params | None = None, say=None,
-        rounds=ROUNDS, seed: int = 0, search: bool = True, stop=None) -> FitResult:  # fmt: skip
+        rounds=ROUNDS, seed: int = 0, search: bool = False, stop=None) -> FitResult:  # fmt: skip
     """Fit the constants of ``params``' collision model (physics.calibrate.constants), the
-    power speeds and the noise to ``records`` from ``params`` (``search=False``: no global
-    search, for a start known to be close; ``stop() → True`` abandons the fit at its next
-    batch, a ``BadInput``)."""
+    power speeds and the noise to ``records`` from ``params`` (``search=True``: first the
+    global search, for a start that may be far, at many times the cost; ``stop() → True``
+    abandons the fit at its next batch, a ``BadInput``)."""
     t0 = time.perf_counter()
     params = params or Params()
     say = say or (lambda *a: None)
@@ -161,6 +188,8 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         z = polish(prob, refine(prob, z, ZOOM if r == 0 else ZOOM[1:]))[0]
         if r == 0:  # the power speeds from the refined shots, not the coarse grid's
             z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
+        u, _, delta, logv = prob.split(z)
+        prob.table_noise(prob.params_at(u), delta, logv)
         say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
             f"{int(prob.active.sum())} constants")  # fmt: skip

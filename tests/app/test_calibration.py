@@ -99,3 +99,41 @@ def _routes(client, services):
     (services.store.root / "other.toml").write_text("[serial]\nbaudrate = 9600\n")
     r = client.post("/api/calibration/reload", json={"file": f"{services.store.name}/other.toml"})
     assert r.status_code == 400 and "only physics, powers, noise" in r.json()["hint"]
+
+
+def test_records_the_server_writes_are_read_and_fitted_by_poolbot_calibrate(services_factory,
+                                                                             tmp_path):
+    """End to end: shots played as the virtual robot plays them (its noise model, its physics),
+    recorded by the server's shot-record path (a photo, the shot sent, the next photo), then
+    ``poolbot calibrate`` on the run's ``shots.jsonl``: every record read and kept, a fit, a
+    parameters file that loads."""
+    from app.cli import main as cli_main
+    from physics import noise
+    from physics.bench_calibrate import random_aim
+    from physics.calibrate import MIN_RECORDS
+    from physics.layouts import random_layout
+    from physics.params import Params
+
+    services = services_factory()
+    cal = services.pipeline.calibration
+    params = services.planner.params
+    rng = np.random.default_rng(11)
+    shots = MIN_RECORDS + 2
+    for k in range(shots):
+        before = random_layout(params, rng, 3)
+        power = k % 3 + 1
+        shot = {"x": 0.0, "y": 0.0, "angle": random_aim(before, rng, params), "power": power}
+        angle, speed = noise.executed(shot["angle"], params.power_speed(power), params.noise,
+                                      rng)  # fmt: skip
+        after = simulate(before, [float(angle)], [float(speed)], params).final[0]
+        cal.seen(before, f"{2 * k:04d}-mcu")
+        cal.sent(shot, f"{2 * k:04d}-mcu")
+        cal.seen(after, f"{2 * k + 1:04d}-mcu")
+        _wait(lambda k=k: cal.records + cal.left_out_count == k + 1, "no record written")
+    assert cal.records == shots, cal.left_out
+    out = tmp_path / "fitted.toml"
+    assert cli_main(["calibrate", str(cal.records_path), "-o", str(out), "--json"]) == 0
+    fitted = Params.load(out)
+    text = out.read_text()
+    assert f"from {shots} shot records" in text and "[powers]" in text
+    assert len(fitted.powers.speeds) == 3 and all(v > 0 for v in fitted.powers.speeds)

@@ -124,14 +124,15 @@ def test_fit_recovers_the_power_speeds_and_writes_a_loadable_file(tmp_path):
     the fitted constants (``calibrate.CONSTANTS``) are still the seed model's; with the realistic
     model the speeds come out within about 4 %, short of this tolerance. The seed's pockets too
     (no facings, gone on the mouth line): with the default facings, hard shots that rattle out
-    of the jaws make power 3's fit 8.6 % off on these records."""
+    of the jaws make power 3's fit 8.6 % off on these records. Pinned: the records' seed (3) and
+    the fit's (0, its default); on these records the speeds come out 1.6, −1.4, 0.1 % off."""
     seed_pockets = {f"{kind}_{key}": 0.0 for kind in ("corner", "side")
                     for key in ("facing_angle", "jaw_radius", "depth")}  # fmt: skip
     start = Params().with_values({"physics": {"model": "seed"}, "table": seed_pockets})
     true_speeds = (1.0, 2.3, 4.7)
     truth = start.with_values({"powers": {"speeds": list(true_speeds)}})
     records = simulated_records(30, truth, np.random.default_rng(3), known_speed=8, balls=(2, 3))
-    result = calibrate.fit(records, start, rounds=(2,), search=False)
+    result = calibrate.fit(records, start)  # every round: the weights settle in the later ones
     for p, true in enumerate(true_speeds):
         fitted = result.powers[p]
         assert fitted["observed"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from physics import simulate
-from physics.calibrate import available
+from physics.calibrate import available, held
 from physics.calibrate.batch import simulate_many
 from physics.layouts import random_layout
 from physics.params import Params
@@ -43,7 +43,11 @@ def test_the_constants_fitted_are_those_of_the_collision_model():
     realistic = {c.path for c in available(Params())}
     seed = {c.path for c in available(Params().with_values({"physics": {"model": "seed"}}))}
     assert "physics.nose_friction" in realistic and "physics.cushion_friction" not in realistic
-    assert {"physics.ball_friction_a", "physics.ball_friction_b", "physics.ball_friction_c",
-            "physics.cushion_omega_ratio", "physics.spinning_friction"} <= realistic
+    assert {"physics.ball_friction_b", "physics.cushion_omega_ratio",
+            "physics.spinning_friction"} <= realistic
+    # The throw curve μ(v) = a + b·e^(−c·v) is one scale to rest positions: a and c are held.
+    assert not {"physics.ball_friction_a", "physics.ball_friction_c"} & realistic
+    assert {p for p, _ in held(Params())} == {"physics.ball_friction_a", "physics.ball_friction_c"}
+    assert held(Params().with_values({"physics": {"model": "seed"}})) == []
     assert "physics.cushion_friction" in seed and "physics.nose_friction" not in seed
     assert "physics.ball_friction_b" not in seed
