@@ -204,7 +204,9 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
         f"{args.seed}, {args.known_speed} with a known speed) in {time.perf_counter() - t:.1f} s; "
         "fitting from the defaults")  # fmt: skip
     load = os.getloadavg()
+    cpu = time.process_time()
     result = fit(records, start, say=say, search=args.search)
+    cpu = time.process_time() - cpu  # every thread of this process: what an idle machine needs
     load_after = os.getloadavg()
     rows = compare(result, truth)
     say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}")
@@ -214,12 +216,19 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
     say(f"{'noise.model_rel':34s} {0.0:9.4g} {result.noise['model_rel']['value']:9.4g}")
     for path, h in result.held.items():
         say(f"{path:34s} {value(truth, path):9.4g} {h['value']:9.4g}  held (not fitted)")
-    worst = max((abs(r["error"]) for r in rows if r["observed"]), default=math.nan)
+    # The noise σ's are spreads of N fitted offsets: their own statistical σ is σ / √(2N) (7 %
+    # at 100 records), so they are compared with that, not with the constants' 3 %.
+    worst = max((abs(r["error"]) for r in rows if r["observed"]
+                 and not r["name"].startswith("noise.")), default=math.nan)  # fmt: skip
+    spread = 1 / math.sqrt(2 * len(records))
+    noise_z = max(abs(r["error"]) / spread for r in rows if r["name"].startswith("noise."))
     say(f"fit {result.seconds:.1f} s for {len(records)} records ({result.simulated_shots} shots "
         f"simulated), load average {load[0]:.2f} before / {load_after[0]:.2f} after, "
-        f"{os.cpu_count()} CPUs")  # fmt: skip
+        f"{os.cpu_count()} CPUs; CPU time {cpu:.1f} s (an idle machine's wall time is at most "
+        "this)")  # fmt: skip
     say(f"target: every observable constant within {100 * TARGET_REL:.0f} %: "
-        f"{'met' if worst <= TARGET_REL else 'not met'} (worst {100 * worst:.2f} %); fit ≤ "
+        f"{'met' if worst <= TARGET_REL else 'not met'} (worst {100 * worst:.2f} %; the noise "
+        f"σ's within {noise_z:.1f} of their statistical σ, ±{100 * spread:.1f} %); fit ≤ "
         f"{TARGET_SECONDS:.0f} s for 100 records: "
         f"{'met' if result.seconds <= TARGET_SECONDS else 'not met'} (under load)")  # fmt: skip
     for m in result.messages:
@@ -240,7 +249,8 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
     if args.json:
         json.dump({"records": len(records), "known_speed": args.known_speed, "seed": args.seed,
                    "figures": rows, "model_rel": result.noise["model_rel"]["value"],
-                   "fit_seconds": result.seconds, "simulated_shots": result.simulated_shots,
+                   "fit_seconds": result.seconds, "fit_cpu_seconds": cpu,
+                   "simulated_shots": result.simulated_shots,
                    "load_average": [load[0], load_after[0]], "worst_error": worst,
                    "messages": result.messages, "world": args.world, "racks": racks},
                   sys.stdout)  # fmt: skip

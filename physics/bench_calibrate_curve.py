@@ -103,12 +103,12 @@ def run_curve(args, say, start: Params) -> int:
     summary = {}
     for n in sizes:
         mine = [r for r in rows if r["records"] == n]
-        med = {k: float(np.nanmedian([np.nan if r[k] is None else r[k] for r in mine]))
+        med = {k: _median([r[k] for r in mine])
                for k in ("pot_success", "predicted", "balls_per_visit", "ratio",
                          "worst_constant_error", "fit_seconds")}  # fmt: skip
-        med["prediction_points"] = float(np.nanmedian([
+        med["prediction_points"] = _median([
             abs(r["predicted"] - r["pot_success"]) * 100 if r["predicted"] is not None
-            else np.nan for r in mine]))  # fmt: skip
+            else None for r in mine])  # fmt: skip
         summary[n] = med
         say(_line({"table": "all", "records": n, **med}))
     last = summary[sizes[-1]]
@@ -128,6 +128,12 @@ def run_curve(args, say, start: Params) -> int:
                   sys.stdout, default=float)  # fmt: skip
         print()
     return 0
+
+
+def _median(values) -> float:
+    """The median of the known values (None and NaN left out), NaN when none is."""
+    known = [float(v) for v in values if v is not None and not math.isnan(v)]
+    return float(np.median(known)) if known else math.nan
 
 
 def _line(r: dict) -> str:

@@ -5,8 +5,8 @@ recompile): :func:`evaluate` runs every record's shot with its aim and its speed
 nuisance derivatives), :func:`constant_jacobian` every record's shot under each active constant
 nudged — each one batch of all records × all nudges. A derivative whose nudge changes the
 outcome (another first contact, a ball dropped or not), or moves a rest point by more than
-``CHAOTIC`` per prior σ (a chaotic path), is taken as zero. The power speeds enter
-only the priors, so their columns are exact.
+``CHAOTIC`` per relative change of the constant (a chaotic path), is taken as zero. The power
+speeds enter only the priors, so their columns are exact.
 
 :func:`reduced_system` projects every record's two nuisances out (variable projection): the
 outer step is in the constants and the three power speeds only, the nuisances follow by their
@@ -26,10 +26,12 @@ from physics.calibrate.problem import Problem
 H_ANGLE = 2e-4  # rad: aim nudge of the finite differences
 H_LOG_SPEED = 1e-3  # log-speed nudge
 H_PRIOR = 0.05  # constant nudge, in prior σ
-# A record whose rest points move more than this (m) per prior σ of a constant is chaotic in it
-# (a path of many cushions and contacts: the nudge moved it by decimetres); its derivative is
-# no slope a step can follow, so it is taken as zero, like an outcome change.
-CHAOTIC = 0.5
+# A record whose rest points move more than this (m) per unit relative change of a constant
+# (d/d ln c) is chaotic in it (a path of many cushions and contacts: the nudge moved it by
+# decimetres); its derivative is no slope a step can follow, so it is taken as zero, like an
+# outcome change. A smooth path moves at most about its length (a rest distance goes as 1/μ_r):
+# so per relative change, not per prior σ, which would drop the long rolls that tell μ_r best.
+CHAOTIC = 8.0
 
 
 def evaluate(prob: Problem, z):
@@ -67,10 +69,13 @@ def constant_jacobian(prob: Problem, z, data, keys) -> np.ndarray:
     runs = prob.run(plist, lambda i: np.full(m, prob.obs[i].angle + delta[i]),
                     lambda i: np.full(m, math.exp(logv[i])),
                     lambda i: np.arange(m))  # fmt: skip
+    # prior σ over value: a slope per prior σ times this is one per relative change
+    per_rel = np.abs(prob.values(u)) / prob.ps
     for i, (res, k2) in enumerate(runs):
         for c, j in enumerate(active):
             slope = (res[c] - data[i]) / steps[c]
-            if k2[c] == keys[i] and np.hypot(*slope[:2]) + np.hypot(*slope[2:]) < CHAOTIC:
+            moved = (np.hypot(*slope[:2]) + np.hypot(*slope[2:])) * per_rel[j]
+            if k2[c] == keys[i] and moved < CHAOTIC:
                 jac[i, :, j] = slope
     return jac
 

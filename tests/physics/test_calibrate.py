@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from app.cli import main as cli_main
-from physics import calibrate
+from physics import calibrate, simulate
 from physics.bench_calibrate import simulated_records
 from physics.errors import BadInput
 from physics.jsonable import plain
@@ -100,8 +100,6 @@ def test_outcome_rule_names_what_cannot_be_this_shots_outcome():
     why = outcome_problem(rec(hand, angle=math.pi / 2), params)
     assert why is not None and "ball 3 moved 5.0 cm" in why
     # What the simulator itself gives is an outcome.
-    from physics import simulate
-
     out = simulate(before, [shot["angle"]], [params.power_speed(1)], params).final[0]
     assert outcome_problem(rec(out), params) is None
 
@@ -150,3 +148,38 @@ def test_fit_recovers_the_power_speeds_and_writes_a_loadable_file(tmp_path):
     mu_r = result.constants["physics.rolling_friction"]
     if mu_r["observed"]:
         assert loaded.physics.rolling_friction == pytest.approx(mu_r["value"], rel=1e-4)
+
+
+def test_records_the_table_state_noise_moves_weigh_less():
+    """The table-state noise (``noise.position``) weighs each record: a shot that touches no
+    ball keeps its full weight, a cut whose object ball runs into a cushion and on weighs less
+    than a straight, soft full hit, and with no table-state noise every record weighs fully."""
+    from physics.calibrate.constants import available
+    from physics.calibrate.features import prepare
+    from physics.calibrate.problem import Problem
+
+    params = Params()
+    alone = np.full((16, 2), np.nan)
+    alone[0] = (0.6, 0.5)
+    straight = _two_balls()
+    cut = _two_balls()
+    cut[3] = (1.2, 0.49)  # a cut of about 30°: the object ball's line turns with its centre
+    shots = [(alone, 0.3, 1.0), (straight, 0.0, 1.0), (cut, 0.0, 3.0)]
+    records = []
+    for before, angle, speed in shots:
+        after = simulate(before, [angle], [speed], params).final[0]
+        records.append(ShotRecord(before=before, angle=angle, power=None, after=after,
+                                  speed=speed))  # fmt: skip
+    for noise, expect_identity in ((params.noise.position, False), (0.0, True)):
+        start = params.with_values({"noise": {"position": noise}})
+        prob = Problem(prepare(records), start, available(start), lambda *a: None)
+        zeros = np.zeros(len(records))
+        prob.table_noise(start, zeros, np.log([s for _, _, s in shots]))
+        gains = [np.linalg.norm(w, 2) for w in prob.whiten]  # the largest weight kept
+        smallest = [np.linalg.svd(w, compute_uv=False).min() for w in prob.whiten]
+        np.testing.assert_allclose(prob.whiten[0], np.eye(4), atol=1e-9)
+        assert max(gains) <= 1 + 1e-9
+        if expect_identity:
+            np.testing.assert_allclose(prob.whiten, np.broadcast_to(np.eye(4), (3, 4, 4)))
+        else:
+            assert smallest[2] < smallest[1] < 1.0, smallest
