@@ -2,7 +2,7 @@
 
 On each of ``--tables`` drawn tables (seeds ``--seed``, ``--seed + 1``, …; constants drawn in
 ``bench_calibrate.TRUE_RANGES``, unknown to the fit) the robot records the largest N shots
-(played by ``--world``, pooltool by default for the curve's purpose, or poolbot's simulator),
+(played by ``--world``: ``pooltool`` for the issue's unknown tables, default poolbot's own),
 then for each N fits from the first N records (N = 0: the defaults, no fit) and plays
 ``--racks`` racks (practice, the same breaks for every N) planned with what it knows. The
 straight-in baseline plays the same racks once a table. Printed: per table and N the pots per
