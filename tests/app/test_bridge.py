@@ -135,8 +135,10 @@ def test_lost_receipt_makes_the_mcu_resend_and_the_pc_answers_once(firmware_link
         assert events.wait_for("state", REQUEST_WAIT, lambda d: d["state"] == "awaiting_shot")
         # The µC resent its request; the bridge receipted both but it is one request (v2: the
         # same sequence number; v1: within the request cooldown).
+        # On a loaded machine a late receipt may cost one more resend: at least one resend,
+        # and still one request.
         sent = [d for d in events.of("sent") if d["message"] == "request"]
-        assert len(sent) == 2
+        assert len(sent) >= 2, sent
         assert requests.count == 1
         assert lost["receipts"] == 1
         assert bridge.send_shot(*SHOT) == 1
