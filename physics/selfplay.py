@@ -291,6 +291,12 @@ class Side:
     broke: int = 0
     won_breaking: int = 0
 
+    def add(self, other: Side) -> None:
+        """Add ``other``'s counts (one game's) to these."""
+        for name in self.__dataclass_fields__:
+            if name not in ("name", "player"):
+                setattr(self, name, getattr(self, name) + getattr(other, name))
+
     def to_json(self) -> dict:
         n = max(self.shots, 1)
         return {"player": self.player, "shots": self.shots, "fouls": self.fouls,
@@ -441,7 +447,9 @@ def run_games(games: int, seed: int, params: Params, opponent: str = "baseline",
     """Play ``games`` whole games of the planner against ``opponent`` (``baseline`` or
     ``self``), the break alternating (the robot breaks the even games); the figures as
     ``{"games", "won", "lost", "abandoned", "breaker_won", "robot": {...}, "opponent": {...}}``.
-    The planner plays in game mode (``planner.practice`` off: a miss hands the table over)."""
+    The planner plays in game mode (``planner.practice`` off: a miss hands the table over).
+    Interrupted (KeyboardInterrupt), it stops and gives the figures of the games played to the
+    end (``"games"`` of ``"asked"``, ``"interrupted": true``); the game in play is dropped."""
     if opponent not in OPPONENTS:
         raise BadInput(f"unknown opponent {opponent!r}", hint=f"use one of {', '.join(OPPONENTS)}")
     game_params = params.with_values({"planner": {"practice": False}})
@@ -449,18 +457,29 @@ def run_games(games: int, seed: int, params: Params, opponent: str = "baseline",
     sides = {name: Side(name, player) for name, player in players.items()}
     results = []
     t0 = time.perf_counter()
+    interrupted = False
     for g in range(games):
         table = noise.model_variant(params, model_error, np.random.default_rng([seed, g, 99]))
         breaker = "robot" if g % 2 == 0 else "opponent"
-        results.append(play_game(players, breaker, game_params, np.random.default_rng([seed, g]),
-                                 sides, table, log, np.random.default_rng([seed, g, 7])))
+        game_sides = {name: Side(name, side.player) for name, side in sides.items()}
+        try:
+            result = play_game(players, breaker, game_params, np.random.default_rng([seed, g]),
+                               game_sides, table, log, np.random.default_rng([seed, g, 7]))
+        except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, see the CLI): the games finished count
+            interrupted = True
+            break
+        results.append(result)
+        for name, side in sides.items():
+            side.add(game_sides[name])
+    played = len(results)
     finished = sum(r is not None for r in results)
     breaker_won = sides["robot"].won_breaking + sides["opponent"].won_breaking
     return {
-        "games": games, "seed": seed, "opponent": opponent,
-        "won": sides["robot"].won / max(games, 1),
+        "games": played, "asked": games, "interrupted": interrupted,
+        "seed": seed, "opponent": opponent,
+        "won": sides["robot"].won / max(played, 1),
         "won_games": sides["robot"].won, "lost_games": sides["opponent"].won,
-        "abandoned": games - finished,
+        "abandoned": played - finished,
         "breaker_won": breaker_won / max(finished, 1),
         "robot": sides["robot"].to_json(), "opponent_side": sides["opponent"].to_json(),
         "seconds": time.perf_counter() - t0,

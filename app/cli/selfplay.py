@@ -11,7 +11,9 @@ breaking side's win rate, and whether the robot wins 90 % against the baseline."
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
 import sys
 
 from app.cli import add_common, load_params
@@ -158,7 +160,8 @@ def _run_games(args, params) -> int:
     if args.games < 1:
         raise BadInput(f"--games must be at least 1, not {args.games}", hint="e.g. --games 10")
     log = _log_game if args.verbose else None
-    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world, \
+            _terminate_as_interrupt():
         figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,
                                      args.model_error)  # fmt: skip
     figures["world"] = args.world
@@ -171,11 +174,14 @@ def _run_games(args, params) -> int:
         print(json.dumps(figures))
         return 0
     r, o = figures["robot"], figures["opponent_side"]
-    print(f"selfplay: {args.games} games against {args.opponent}, seed {args.seed}; the break "
+    played = figures["games"]
+    print(f"selfplay: {played} games against {args.opponent}, seed {args.seed}; the break "
           f"alternates; played in {args.world}"
           + (f" ({figures['world_errors']} shots pooltool failed on)"
-             if figures["world_errors"] else ""))  # fmt: skip
-    print(f"games won by the robot: {figures['won_games']} of {args.games} "
+             if figures["world_errors"] else "")
+          + (f"; interrupted after {played} of {args.games} games"
+             if figures["interrupted"] else ""))  # fmt: skip
+    print(f"games won by the robot: {figures['won_games']} of {played} "
           f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
           f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
     rows = [("shots", "shots", "{:d}"), ("visits", "visits", "{:d}"),
@@ -194,6 +200,23 @@ def _run_games(args, params) -> int:
     if "target" in figures:
         print(figures["target"])
     return 0
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (``kill PID``) stops a long run like Ctrl-C: the games finished are printed."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _log_game(shooter, out, turn, match) -> None:

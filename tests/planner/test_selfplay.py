@@ -83,3 +83,26 @@ def test_a_break_leaves_a_valid_table_with_the_cue_ball_and_the_eight_up():
         after = selfplay.break_rack(P, np.random.default_rng([1, k]))
         table_state.validate(after, P)
         assert not np.isnan(after[0, 0]) and not np.isnan(after[8, 0])
+
+
+def test_interrupted_games_report_the_games_played_to_the_end(monkeypatch):
+    """Ctrl-C (or SIGTERM through the CLI) in a long ``--games`` run: the figures of the games
+    finished, the one in play dropped."""
+    calls = []
+
+    def fake_game(players, breaker, params, rng, sides, table, log, lie_rng):
+        calls.append(breaker)
+        if len(calls) == 3:
+            sides["robot"].shots += 99  # a game in play when interrupted: not counted
+            raise KeyboardInterrupt
+        sides[breaker].broke += 1
+        sides["robot"].shots += 10
+        sides["robot"].won += 1
+        return "won"
+
+    monkeypatch.setattr(selfplay, "play_game", fake_game)
+    figures = selfplay.run_games(5, 0, Params())
+    assert figures["interrupted"] and figures["games"] == 2 and figures["asked"] == 5
+    assert figures["won_games"] == 2 and figures["won"] == 1.0
+    assert figures["robot"]["shots"] == 20 and figures["robot"]["broke"] == 1
+    assert figures["opponent_side"]["broke"] == 1
