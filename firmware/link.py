@@ -37,8 +37,9 @@ counts for a v2 message (a stale or stray receipt is ignored). A v2 request or s
 number is that of the last one of its kind is a resend: it is receipted again but not
 delivered twice (``duplicates``).
 
-PC end (``PcLink``): every request is receipted by the link itself; a request within
-``request_cooldown_us`` of the last accepted one is the same request (``requests_merged``), and
+PC end (``PcLink``): every request is receipted by the link itself; a v1 request within
+``request_cooldown_us`` of the last accepted one is the same request (``requests_merged``; a
+v2 one is told by its number, so a new press right after a cancel is never lost), and
 v1 receipts are sent at most once per ``receipt_interval_us`` (a real resend comes only after
 the µC's receipt timeout), so a flood of 55s gives a bounded number of requests and receipts.
 ``noisy(now)`` is true while ``noisy_bytes`` or more bytes of noise arrived in the last
@@ -337,7 +338,11 @@ class PcLink(Link):
             if kind == protocol.KIND_REQUEST:
                 self._receipt_request(message, now)
                 last = self._last_request_us
-                if last is not None and now - last < self.request_cooldown_us:
+                # v1 has no numbers: a 55 within the cooldown is the µC's resend (or noise). A
+                # v2 resend keeps its number (dropped above as a duplicate), so a v2 request
+                # with a new number is a new press (cancel, then take shot again), however soon.
+                if (message.version == 1 and last is not None
+                        and now - last < self.request_cooldown_us):
                     self.requests_merged += 1
                     continue
                 self._last_request_us = now

@@ -314,6 +314,27 @@ def test_a_resent_request_is_one_request():
     assert [m.kind for m in wire.at_mcu] == ["receipt"]
 
 
+def test_a_new_v2_request_right_after_the_last_is_delivered():
+    # A press, cancel, press again within the request cooldown (the dashboard's game take
+    # shot cancels the machine's wait and presses at once): the second request has a new
+    # number, so it is a new request, not the first one's resend. Merged, it was receipted
+    # (the machine waited for a shot) but never handed to the PC, which planned nothing.
+    wire = Wire(request_cooldown_us=S)
+    wire.pc.start()
+    wire.pump()
+    exchange(wire)
+    wire.at_pc.clear()
+    wire.now += 2 * S
+    first = wire.mcu.request()
+    wire.pump()
+    wire.now += 300 * MS
+    second = wire.mcu.request()
+    wire.pump()
+    assert first.seq != second.seq and first.version == second.version == 2
+    assert [m.kind for m in wire.at_pc] == ["request", "request"]
+    assert wire.pc.requests_merged == 0 and wire.pc.duplicates == 0
+
+
 def test_a_stale_receipt_does_not_answer_a_v2_message():
     wire = Wire()
     wire.pc.start()
