@@ -47,6 +47,10 @@ class GameKeeper:
         self.lock = threading.RLock()
         self.pending_place: dict | None = None  # {"spot", "plan", "item"} awaiting the person
         self.history: list[dict] = []  # the robot's turns of this game
+        # A game against a person was started or set on the dashboard: the robot's plans are
+        # then made in game mode (a miss hands the table over: safeties), even on the virtual
+        # robot, whose planner otherwise plays alone (practice).
+        self.against_person = False
         # Counts every change published: a client keeps the state with the highest, so an answer
         # that left before a change (take shot, while the shot was played) cannot undo it.
         self.version = 0
@@ -79,7 +83,7 @@ class GameKeeper:
                     self._record(entry)
                     raise BadInput(f"the game is over: the robot {m.result} ({m.reason})",
                                    hint="start a new game on the dashboard", code="game_over")
-                plan = planner.plan(balls, m.group, m)
+                plan = self._plan(planner, balls)
                 if plan.get("place") is not None and plan.get("shot") is not None:
                     self.pending_place = {"spot": plan["place"], "plan": plan, "item": item}
                     plan = {**plan, "awaiting_place": True}
@@ -127,14 +131,22 @@ class GameKeeper:
             plan["shot"] = robot.shot(balls[0], s["angle"], int(s["power"]), self.params).to_json()
             plan["placement_check"] = {"distance": off, "confirmed": True}
             return plan
-        plan = planner.plan(balls, self.match.group, self.match)
+        plan = self._plan(planner, balls)
         return {**plan, "placement_check": {"distance": off, "confirmed": False}}
+
+    def _plan(self, planner, balls: np.ndarray) -> dict:
+        """The robot's plan for the match: its group, its rules, ball in hand; in game mode once
+        a game against a person runs (else the planner's own mode)."""
+        practice = False if self.against_person else None
+        return planner.plan(balls, self.match.group, self.match, practice=practice)
 
     # -- the user's controls ------------------------------------------------------------------
     def control(self, action: str, **values) -> dict:
         """Apply one of the user's controls to the match; the game's state."""
         with self.lock:
             m = self.match
+            if action in ("new", "group", "turn", "ball_in_hand"):
+                self.against_person = True
             if action == "new":
                 self.history, self.pending_place = [], None
                 m.new_game(values.get("breaker", "robot"))
@@ -165,6 +177,7 @@ class GameKeeper:
             out["robot_turns"] = len(self.history)
             out["history_file"] = self._history_name()
             out["version"] = self.version
+            out["mode"] = "game" if self.against_person else "practice"
             return out
 
     def history_json(self) -> dict:

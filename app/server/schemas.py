@@ -171,6 +171,8 @@ class Game(Model):
     place: list[float] | None = Field(None, description="[x, y] m: where to put the cue ball")
     called_pocket: int | None = Field(None, description="pocket 0-5 called for the eight")
     version: int | None = Field(None, description="counts the game's changes: keep the highest")
+    mode: str | None = Field(None, description="game (a game against a person was started: "
+                             "safeties) or practice (the robot plays alone)")
 
 
 class GameHistory(Model):

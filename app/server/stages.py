@@ -104,12 +104,18 @@ class PlannerStage:
         self.state = "ready"
         return self.warm_seconds
 
-    def plan(self, balls: np.ndarray, group: str = "open", game=None) -> dict:
-        """The plan object (DESIGN.md) for this table state; ``shot`` is None if none found."""
+    def plan(self, balls: np.ndarray, group: str = "open", game=None,
+             practice: bool | None = None) -> dict:
+        """The plan object (DESIGN.md) for this table state; ``shot`` is None if none found.
+        ``practice`` overrides ``planner.practice`` for this plan (False: a game against a
+        person, where a miss hands the table over, on the virtual robot too)."""
         import physics
 
+        params = self.params
+        if practice is not None and practice != params.planner.practice:
+            params = params.with_values({"planner": {"practice": practice}})
         with self.lock:
-            result = physics.plan(balls, group=group, params=self.params, game=game)
+            result = physics.plan(balls, group=group, params=params, game=game)
             plan = result.to_json()
             self._alternative_paths(balls, plan)
         return plain(plan)

@@ -226,3 +226,50 @@ def test_robot_shot_judged_as_played_and_a_cue_less_table_is_ball_in_hand(keeper
     assert first["awaiting_place"] and k.match.robot_in_hand
     again = k.plan_turn(cue_less, "0003-mcu", planner)  # not placed yet: still awaited
     assert again["awaiting_place"] and k.to_json()["place"] == first["place"]
+
+
+class RecordingPlanner:
+    """A planner stage that remembers the mode each plan was asked in (and finds no shot)."""
+
+    def __init__(self):
+        self.asked = []
+
+    def plan(self, balls, group="open", game=None, practice=None):
+        self.asked.append((group, game, practice))
+        return {"shot": None, "place": None, "group": group}
+
+
+def test_the_robot_plans_in_game_mode_once_a_game_against_a_person_runs(keeper):
+    k, _ = keeper
+    planner = RecordingPlanner()
+    k.plan_turn(table(), "0001-mcu", planner)
+    assert planner.asked[-1][2] is None  # alone: the planner's own mode (practice, virtual)
+    assert k.to_json()["mode"] == "practice"
+    k.control("new", breaker="robot")
+    k.control("group", group="stripes")
+    k.plan_turn(table(), "0002-mcu", planner)
+    group, game, practice = planner.asked[-1]
+    assert practice is False and group == "stripes" and game is k.match
+    assert k.to_json()["mode"] == "game"
+
+
+def test_planner_stage_plans_in_the_mode_asked(test_params, monkeypatch):
+    import physics
+    from app.server.stages import PlannerStage
+
+    seen = []
+
+    class Result:
+        def to_json(self):
+            return {"shot": None, "alternatives": [], "paths": None}
+
+    def fake_plan(balls, group, params, game):
+        seen.append(params.planner.practice)
+        return Result()
+
+    monkeypatch.setattr(physics, "plan", fake_plan)
+    stage = PlannerStage(test_params.with_values({"planner": {"practice": True}}))
+    stage.plan(table(), "solids")
+    stage.plan(table(), "solids", practice=False)
+    stage.plan(table(), "solids", practice=True)
+    assert seen == [True, False, True]
