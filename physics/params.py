@@ -187,6 +187,10 @@ class Planner:
     # seed 3 87.8 %. In game mode, before the confirmation stage, 0 → 77.7 %, 6.5 % safeties,
     # 2.15 balls/visit; 0.6 → 83.4 %, 27 %, 1.55 (seed 3). Lower it against a weak opponent.
     min_pot_chance: float = 0.75
+    # ... and only for a safety that leaves the opponent at most this next-pot chance (the
+    # mean over its noisy samples, 1 after a foul); 1: any safety. In practice a position shot
+    # leaves the opponent nothing (only its fouls count), so this applies to game mode.
+    safety_max_leave: float = 1.0
     confirm_top: int = 4  # finalists whose odds are measured again on fresh samples ...
     confirm_samples: int = 64  # ... this many each (0: no confirmation)
     robust_safeties: int = 8  # non-potting candidates (safeties) re-simulated besides robust_top

@@ -32,8 +32,8 @@ frozen dataclass, each batched through the simulator:
    ``confirm_samples`` fresh samples and table states, and only those fresh figures rank them.
 6. :func:`choice` → :class:`Choice`. The shot with the best expected score wins (ties: the
    higher success probability), except that a pot attempt below ``min_pot_chance`` gives way
-   to the best safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are
-   reported as alternatives.
+   to the best safety where one fouls at most ``SAFE_FOUL`` of the time and leaves the
+   opponent at most ``safety_max_leave``; the runners-up are reported as alternatives.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
@@ -465,7 +465,7 @@ def robust(table: Situation, sw: Sweep, params: Params) -> Ranked:
     ev = estimate(table, c.angles[chosen], c.powers[chosen], cfg.robust_samples, n_tables,
                   params, np.random.default_rng(cfg.seed))  # fmt: skip
     intents = tuple(_intent(v.success[i], p) for i, p in zip(chosen, ev.p_success, strict=True))
-    return Ranked(chosen, ev, intents, _rank(ev, intents, cfg.min_pot_chance), n_tables)
+    return Ranked(chosen, ev, intents, _rank(ev, intents, cfg), n_tables)
 
 
 def confirm(table: Situation, sw: Sweep, rb: Ranked, params: Params) -> Ranked:
@@ -488,7 +488,7 @@ def confirm(table: Situation, sw: Sweep, rb: Ranked, params: Params) -> Ranked:
     intents = list(rb.intents)
     for j in finalists:
         intents[j] = _intent(sw.verdict.success[rb.chosen[j]], ev.p_success[j])
-    final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
+    final_order = finalists[_rank(ev, intents, cfg, finalists)]
     done = set(finalists.tolist())
     rest = np.array([j for j in rb.order if j not in done], int)
     return replace(rb, estimate=ev, intents=tuple(intents),
@@ -767,14 +767,18 @@ def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.
     return np.array(picked, int)
 
 
-def _rank(ev, intents, min_pot_chance: float, among=None) -> np.ndarray:
+def _rank(ev, intents, cfg, among=None) -> np.ndarray:
     """Order of the candidates ``among`` (default all; positions into it): the best expected
-    score first (ties: the higher success probability), pot attempts below ``min_pot_chance``
-    after every other shot when one of those fouls at most ``SAFE_FOUL`` of the time."""
+    score first (ties: the higher success probability), pot attempts below
+    ``cfg.min_pot_chance`` after every other shot when one of those fouls at most ``SAFE_FOUL``
+    of the time and, a safety, leaves the opponent at most ``cfg.safety_max_leave`` (a safety
+    that leaves an easy pot is no reason to pass up a likely one)."""
     idx = np.arange(len(intents)) if among is None else np.asarray(among)
     expected, p_success = ev.expected[idx], ev.p_success[idx]
-    risky = np.array([intents[j] == "pot" for j in idx]) & (p_success < min_pot_chance)
-    sound = ~risky & (ev.p_foul[idx] <= SAFE_FOUL)
+    is_pot = np.array([intents[j] == "pot" for j in idx], bool)
+    risky = is_pot & (p_success < cfg.min_pot_chance)
+    safe_leave = is_pot | (ev.p_handed[idx] <= cfg.safety_max_leave)
+    sound = ~risky & (ev.p_foul[idx] <= SAFE_FOUL) & safe_leave
     ranked = np.where(risky, -np.inf, expected) if sound.any() else expected
     return np.lexsort((-p_success, -expected, -ranked))
 

@@ -17,6 +17,8 @@ BENCHES = {
     "pipeline": ("app.server.bench_pipeline", "button to shot frame on the virtual robot"),
     "load": ("app.server.bench_load", "cancel latency under queued plans, memory, disk recovery"),
     "calibrate": ("physics.bench_calibrate", "constants recovered from simulated shot records"),
+    "ball-in-hand": ("physics.bench_ball_in_hand",
+                     "next ball potted from the planner's placement vs where the cue ball lies"),
 }
 
 

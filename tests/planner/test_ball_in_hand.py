@@ -90,3 +90,22 @@ def test_selfplay_games_refuses_a_negative_count(capsys):
 
     assert main(["selfplay", "--games", "-1"]) == 2
     assert "--games" in capsys.readouterr().err
+
+
+def test_bench_ball_in_hand_prints_both_rates(params):
+    from physics import bench_ball_in_hand
+
+    figures = bench_ball_in_hand.run(2, 0, params, draws=2)
+    for side in ("placed", "where_it_lies"):
+        assert 0.0 <= figures[side]["potted"] <= 1.0
+        assert figures[side]["no_shot"] <= 2
+    assert figures["target_met"] == (figures["placed"]["potted"] >= 0.9)
+    kitchen = bench_ball_in_hand.run(1, 0, params, draws=1, kitchen=True)
+    assert kitchen["kitchen"] and 0.0 <= kitchen["placed"]["potted"] <= 1.0
+
+
+def test_bench_ball_in_hand_refuses_no_layouts(capsys):
+    from app.cli import main
+
+    assert main(["bench", "ball-in-hand", "--layouts", "0"]) == 2
+    assert "--layouts" in capsys.readouterr().err

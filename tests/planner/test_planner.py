@@ -177,3 +177,33 @@ def test_in_practice_a_long_odds_pot_gives_way_to_a_position_shot():
 def test_model_error_alone_spreads_the_samples_over_tables():
     exact = FAST.with_values({"noise": {"position": 0.0, "model_rel": 0.1}})
     assert plan(straight_in(), "solids", exact, paths=False).counts["robust_tables"] > 1
+
+
+def _two_shots(pot_chance: float, leave: float):
+    """The estimates of a pot attempt (``pot_chance``) and a safety leaving ``leave``."""
+    from physics.planner import Estimate
+
+    ev = Estimate(expected=np.array([pot_chance * 2 - (1 - pot_chance), -2 * leave]),
+                  p_success=np.array([pot_chance, 0.0]), p_position=np.zeros(2),
+                  p_handed=np.array([(1 - pot_chance) * 0.5, leave]), p_foul=np.zeros(2),
+                  position_seconds=0.0)  # fmt: skip
+    return ev, ("pot", "safety")
+
+
+LIKELY_POT = 0.7  # below min_pot_chance (0.75), yet likely
+POOR_SAFETY = 0.6  # the opponent's next-pot chance a poor safety leaves
+GOOD_SAFETY = 0.1
+
+
+def test_a_likely_pot_gives_way_only_to_a_safety_that_leaves_little():
+    from physics.planner import _rank
+
+    cfg = FAST.planner
+    assert cfg.min_pot_chance > LIKELY_POT
+    any_safety = FAST.with_values({"planner": {"safety_max_leave": 1.0}}).planner
+    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3}}).planner
+    ev, intents = _two_shots(LIKELY_POT, POOR_SAFETY)
+    assert _rank(ev, intents, any_safety)[0] == 1  # the poor safety, by the hard threshold
+    assert _rank(ev, intents, strict)[0] == 0  # the pot: the safety leaves too much
+    ev, intents = _two_shots(LIKELY_POT, GOOD_SAFETY)
+    assert _rank(ev, intents, strict)[0] == 1  # a real safety still wins
