@@ -26,6 +26,7 @@ with no shot ends the visit. A rack ends when the eight goes down (won or lost) 
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field
@@ -252,16 +253,21 @@ def run(racks: int, seed: int, params: Params, players=("planner", "baseline"), 
         model_error: float = 0.0, practice: bool = True):  # fmt: skip
     """Play ``racks`` racks with each player from the same breaks; ``{player: Stats}``. With
     ``model_error`` each rack is played on a table whose frictions and restitutions differ from
-    the players' model by that relative σ (:func:`physics.noise.model_variant`)."""
+    the players' model by that relative σ (:func:`physics.noise.model_variant`). Interrupted
+    (KeyboardInterrupt), the figures of the racks every player finished (``Stats.racks``)."""
     stats = {p: Stats(p) for p in players}
     for k in range(racks):
-        table = noise.model_variant(params, model_error, np.random.default_rng([seed, k, 99]))
-        start = break_rack(table, np.random.default_rng([seed, k]))
-        for j, player in enumerate(players):
-            t0 = time.perf_counter()
-            play_rack(start, player, params, np.random.default_rng([seed, k, j + 1]),
-                      stats[player], log, table, practice)  # fmt: skip
-            stats[player].seconds += time.perf_counter() - t0
+        before = copy.deepcopy(stats)
+        try:
+            table = noise.model_variant(params, model_error, np.random.default_rng([seed, k, 99]))
+            start = break_rack(table, np.random.default_rng([seed, k]))
+            for j, player in enumerate(players):
+                t0 = time.perf_counter()
+                play_rack(start, player, params, np.random.default_rng([seed, k, j + 1]),
+                          stats[player], log, table, practice)  # fmt: skip
+                stats[player].seconds += time.perf_counter() - t0
+        except KeyboardInterrupt:  # Ctrl-C (or SIGTERM, see the CLI): the racks finished count
+            return before
     return stats
 
 

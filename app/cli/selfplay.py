@@ -59,27 +59,31 @@ def run(args) -> int:
         return _run_games(args, params)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None
-    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world, \
+            _terminate_as_interrupt():
         stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error,
                              practice=not args.game)  # fmt: skip
+    played = stats[players[0]].racks
     figures = {name: s.to_json() for name, s in stats.items()}
     world_errors = len(getattr(world, "errors", []))
     checks = _targets(figures)
     if args.json:
-        print(json.dumps({"racks": args.racks, "seed": args.seed, "world": args.world,
+        print(json.dumps({"racks": played, "asked": args.racks, "seed": args.seed,
+                          "world": args.world,
                           "game": args.game, "model": params.physics.model,
                           "world_errors": world_errors, "players": figures,
                           "targets": checks}))  # fmt: skip
         return 0
     n = params.noise
     print(
-        f"selfplay: {args.racks} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
+        f"selfplay: {played} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
         f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm; table's physics off "
         f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}; "
         f"played in {args.world}" + (" (default models)" if args.world == "pooltool" else "")
         + f"; planner in {'game' if args.game else 'practice'} mode; poolbot model "
         + repr(params.physics.model)
         + (f", {world_errors} shots pooltool failed on" if world_errors else "")
+        + (f"; interrupted after {played} of {args.racks} racks" if played < args.racks else "")
     )  # fmt: skip
     rows = [
         ("shots", "shots", "{:d}"),

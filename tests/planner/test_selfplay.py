@@ -106,3 +106,34 @@ def test_interrupted_games_report_the_games_played_to_the_end(monkeypatch):
     assert figures["won_games"] == 2 and figures["won"] == 1.0
     assert figures["robot"]["shots"] == 20 and figures["robot"]["broke"] == 1
     assert figures["opponent_side"]["broke"] == 1
+
+
+def test_interrupted_racks_report_the_racks_finished(monkeypatch):
+    calls = []
+
+    def fake_rack(start, player, params, rng, stats, log, table, practice):
+        calls.append(player)
+        if len(calls) == 4:  # rack 2, the baseline's turn: rack 2 is dropped for both
+            raise KeyboardInterrupt
+        stats.shots += 5
+        stats.racks += 1
+
+    monkeypatch.setattr(selfplay, "play_rack", fake_rack)
+    monkeypatch.setattr(selfplay, "break_rack", lambda table, rng: None)
+    stats = selfplay.run(5, 0, Params())
+    assert stats["planner"].racks == stats["baseline"].racks == 1
+    assert stats["planner"].shots == stats["baseline"].shots == 5
+
+
+def test_sigterm_stops_a_long_run_like_ctrl_c():
+    import os
+    import signal
+    import time
+
+    from app.cli.selfplay import _terminate_as_interrupt
+
+    previous = signal.getsignal(signal.SIGTERM)
+    with _terminate_as_interrupt(), pytest.raises(KeyboardInterrupt):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the signal arrives first
+    assert signal.getsignal(signal.SIGTERM) is previous
