@@ -191,6 +191,8 @@ class Planner:
     # mean over its noisy samples, 1 after a foul); 1: any safety. In practice a position shot
     # leaves the opponent nothing (only its fouls count), so this applies to game mode.
     safety_max_leave: float = 1.0
+    # Where only safeties that leave more are left, pots below this still give way to them.
+    least_pot_chance: float = 0.0
     confirm_top: int = 4  # finalists whose odds are measured again on fresh samples ...
     confirm_samples: int = 64  # ... this many each (0: no confirmation)
     robust_safeties: int = 8  # non-potting candidates (safeties) re-simulated besides robust_top

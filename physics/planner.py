@@ -772,14 +772,21 @@ def _rank(ev, intents, cfg, among=None) -> np.ndarray:
     score first (ties: the higher success probability), pot attempts below
     ``cfg.min_pot_chance`` after every other shot when one of those fouls at most ``SAFE_FOUL``
     of the time and, a safety, leaves the opponent at most ``cfg.safety_max_leave`` (a safety
-    that leaves an easy pot is no reason to pass up a likely one)."""
+    that leaves an easy pot is no reason to pass up a likely one); where only such safeties
+    are left, pots below ``cfg.least_pot_chance`` still give way to them."""
     idx = np.arange(len(intents)) if among is None else np.asarray(among)
     expected, p_success = ev.expected[idx], ev.p_success[idx]
     is_pot = np.array([intents[j] == "pot" for j in idx], bool)
     risky = is_pot & (p_success < cfg.min_pot_chance)
-    safe_leave = is_pot | (ev.p_handed[idx] <= cfg.safety_max_leave)
-    sound = ~risky & (ev.p_foul[idx] <= SAFE_FOUL) & safe_leave
-    ranked = np.where(risky, -np.inf, expected) if sound.any() else expected
+    clean = ~risky & (ev.p_foul[idx] <= SAFE_FOUL)
+    sound = clean & (is_pot | (ev.p_handed[idx] <= cfg.safety_max_leave))
+    long_odds = is_pot & (p_success < cfg.least_pot_chance)
+    if sound.any():
+        ranked = np.where(risky, -np.inf, expected)
+    elif clean.any():  # only safeties that leave more: they still beat the longest odds
+        ranked = np.where(long_odds, -np.inf, expected)
+    else:
+        ranked = expected
     return np.lexsort((-p_success, -expected, -ranked))
 
 

@@ -207,3 +207,19 @@ def test_a_likely_pot_gives_way_only_to_a_safety_that_leaves_little():
     assert _rank(ev, intents, strict)[0] == 0  # the pot: the safety leaves too much
     ev, intents = _two_shots(LIKELY_POT, GOOD_SAFETY)
     assert _rank(ev, intents, strict)[0] == 1  # a real safety still wins
+
+
+LONG_ODDS_POT = 0.4
+
+
+def test_long_odds_still_give_way_to_a_poor_safety_below_the_least_chance():
+    from physics.planner import _rank
+
+    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3}}).planner
+    floored = FAST.with_values({"planner": {"safety_max_leave": 0.3,
+                                            "least_pot_chance": 0.5}}).planner  # fmt: skip
+    ev, intents = _two_shots(LONG_ODDS_POT, POOR_SAFETY)
+    assert _rank(ev, intents, strict)[0] == 0  # by expected score, the long-odds pot
+    assert _rank(ev, intents, floored)[0] == 1  # below the least chance: the safety
+    ev, intents = _two_shots(LIKELY_POT, POOR_SAFETY)
+    assert _rank(ev, intents, floored)[0] == 0  # above it: the pot
