@@ -602,7 +602,9 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     t0 = time.perf_counter()
     spots = placements(table.balls, params, kitchen)
     if not len(spots):
-        spot = layouts.free_spot(table.balls, layouts.head_spot(params), params)
+        others = table.balls.copy()
+        others[0] = np.nan
+        spot = layouts.free_spot(others, layouts.head_spot(params), params)
         return Placement(spot, kitchen, 0, 0, 0.0, 0.0, time.perf_counter() - t0)
     tables = np.repeat(table.balls[None], len(spots), axis=0)
     tables[:, 0] = spots
@@ -612,9 +614,13 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     flat_chance = chance.reshape(len(spots), -1)
     order = np.argsort(-flat_chance.max(axis=1), kind="stable")[:PLACE_TOP]
     order = order[flat_chance[order].max(axis=1) > 0]
-    if not len(order):
-        return Placement(spots[np.argmax(flat_chance.max(axis=1))], kitchen, len(spots), 0,
-                         0.0, 0.0, time.perf_counter() - t0)  # fmt: skip
+    if not len(order):  # no straight pot anywhere: the head spot's nearest free point (the
+        # grid's first spot, a corner, was taken before: the striker often fits no shot there,
+        # and a game of self-play passed ball in hand to and fro until it was abandoned)
+        others = table.balls.copy()
+        others[0] = np.nan
+        spot = layouts.free_spot(others, layouts.head_spot(params), params)
+        return Placement(spot, kitchen, len(spots), 0, 0.0, 0.0, time.perf_counter() - t0)
     rng = np.random.default_rng([params.planner.seed, 2])
     best = (-np.inf, 0.0, order[0])
     for k in order:

@@ -109,3 +109,23 @@ def test_bench_ball_in_hand_refuses_no_layouts(capsys):
 
     assert main(["bench", "ball-in-hand", "--layouts", "0"]) == 2
     assert "--layouts" in capsys.readouterr().err
+
+
+def test_no_straight_pot_anywhere_places_at_the_head_spot(params, layout, monkeypatch):
+    """With no straight pot from any placement, the cue ball goes on the head spot's nearest
+    free point (not the search grid's first spot, a corner where the striker may not fit)."""
+    from physics import planner, position
+
+    real = position.pot_chances
+
+    def nothing(tables, mask, p):
+        chance, angle = real(tables, mask, p)
+        return np.zeros_like(chance), angle
+
+    monkeypatch.setattr(position, "pot_chances", nothing)
+    table = planner._table(layout, "solids", params, None)
+    placed = planner.ball_in_hand_stage(table, params)
+    others = layout.copy()
+    others[0] = np.nan
+    expected = layouts.free_spot(others, layouts.head_spot(params), params)
+    assert np.allclose(placed.spot, expected) and placed.simulated == 0
