@@ -201,7 +201,8 @@ def test_a_likely_pot_gives_way_only_to_a_safety_that_leaves_little():
     cfg = FAST.planner
     assert cfg.min_pot_chance > LIKELY_POT
     any_safety = FAST.with_values({"planner": {"safety_max_leave": 1.0}}).planner
-    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3}}).planner
+    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3,
+                                           "least_pot_chance": 0.0}}).planner  # fmt: skip
     ev, intents = _two_shots(LIKELY_POT, POOR_SAFETY)
     assert _rank(ev, intents, any_safety)[0] == 1  # the poor safety, by the hard threshold
     assert _rank(ev, intents, strict)[0] == 0  # the pot: the safety leaves too much
@@ -215,7 +216,8 @@ LONG_ODDS_POT = 0.4
 def test_long_odds_still_give_way_to_a_poor_safety_below_the_least_chance():
     from physics.planner import _rank
 
-    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3}}).planner
+    strict = FAST.with_values({"planner": {"safety_max_leave": 0.3,
+                                           "least_pot_chance": 0.0}}).planner  # fmt: skip
     floored = FAST.with_values({"planner": {"safety_max_leave": 0.3,
                                             "least_pot_chance": 0.5}}).planner  # fmt: skip
     ev, intents = _two_shots(LONG_ODDS_POT, POOR_SAFETY)
