@@ -193,10 +193,11 @@ class Planner:
     # selfplay --world pooltool --game --racks 8 --seed 1 (2026-12-15, under load): 1 (before)
     # 85.9 % potted, 1.58x the baseline's balls per visit (24 racks); 0.3 76.9 % (predicted
     # 77.7), 3.24x; 0.5 87.0 % (83.5), 2.69x, scratches 2.3 %; 0.3 with least_pot_chance 0.6
-    # 95.2 % (88.4), 2.17x, scratches 1.3 %, safeties 58 % of shots.
-    safety_max_leave: float = 0.3
+    # 95.2 % (88.4), 2.17x, scratches 1.3 %, safeties 58 % of shots; but seed 2 (4 racks)
+    # 63.6 % (83.1), fouls 17.9 %, 2.06x: not robust yet, so off by default (1 and 0).
+    safety_max_leave: float = 1.0
     # Where only safeties that leave more are left, pots below this still give way to them.
-    least_pot_chance: float = 0.6
+    least_pot_chance: float = 0.0
     confirm_top: int = 4  # finalists whose odds are measured again on fresh samples ...
     confirm_samples: int = 64  # ... this many each (0: no confirmation)
     robust_safeties: int = 8  # non-potting candidates (safeties) re-simulated besides robust_top
