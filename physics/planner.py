@@ -32,8 +32,8 @@ frozen dataclass, each batched through the simulator:
    ``confirm_samples`` fresh samples and table states, and only those fresh figures rank them.
 6. :func:`choice` → :class:`Choice`. The shot with the best expected score wins (ties: the
    higher success probability), except that a pot attempt below ``min_pot_chance`` gives way
-   to the best safety where one fouls at most ``SAFE_FOUL`` of the time; the runners-up are
-   reported as alternatives.
+   to the best safety where one fouls at most ``SAFE_FOUL`` of the time and leaves the
+   opponent at most ``safety_max_leave``; the runners-up are reported as alternatives.
 
 Then the chosen shot is simulated once more with paths, for drawing.
 
@@ -465,7 +465,7 @@ def robust(table: Situation, sw: Sweep, params: Params) -> Ranked:
     ev = estimate(table, c.angles[chosen], c.powers[chosen], cfg.robust_samples, n_tables,
                   params, np.random.default_rng(cfg.seed))  # fmt: skip
     intents = tuple(_intent(v.success[i], p) for i, p in zip(chosen, ev.p_success, strict=True))
-    return Ranked(chosen, ev, intents, _rank(ev, intents, cfg.min_pot_chance), n_tables)
+    return Ranked(chosen, ev, intents, _rank(ev, intents, cfg), n_tables)
 
 
 def confirm(table: Situation, sw: Sweep, rb: Ranked, params: Params) -> Ranked:
@@ -488,7 +488,7 @@ def confirm(table: Situation, sw: Sweep, rb: Ranked, params: Params) -> Ranked:
     intents = list(rb.intents)
     for j in finalists:
         intents[j] = _intent(sw.verdict.success[rb.chosen[j]], ev.p_success[j])
-    final_order = finalists[_rank(ev, intents, cfg.min_pot_chance, finalists)]
+    final_order = finalists[_rank(ev, intents, cfg, finalists)]
     done = set(finalists.tolist())
     rest = np.array([j for j in rb.order if j not in done], int)
     return replace(rb, estimate=ev, intents=tuple(intents),
@@ -602,7 +602,9 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     t0 = time.perf_counter()
     spots = placements(table.balls, params, kitchen)
     if not len(spots):
-        spot = layouts.free_spot(table.balls, layouts.head_spot(params), params)
+        others = table.balls.copy()
+        others[0] = np.nan
+        spot = layouts.free_spot(others, layouts.head_spot(params), params)
         return Placement(spot, kitchen, 0, 0, 0.0, 0.0, time.perf_counter() - t0)
     tables = np.repeat(table.balls[None], len(spots), axis=0)
     tables[:, 0] = spots
@@ -612,9 +614,13 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     flat_chance = chance.reshape(len(spots), -1)
     order = np.argsort(-flat_chance.max(axis=1), kind="stable")[:PLACE_TOP]
     order = order[flat_chance[order].max(axis=1) > 0]
-    if not len(order):
-        return Placement(spots[np.argmax(flat_chance.max(axis=1))], kitchen, len(spots), 0,
-                         0.0, 0.0, time.perf_counter() - t0)  # fmt: skip
+    if not len(order):  # no straight pot anywhere: the head spot's nearest free point (the
+        # grid's first spot, a corner, was taken before: the striker often fits no shot there,
+        # and a game of self-play passed ball in hand to and fro until it was abandoned)
+        others = table.balls.copy()
+        others[0] = np.nan
+        spot = layouts.free_spot(others, layouts.head_spot(params), params)
+        return Placement(spot, kitchen, len(spots), 0, 0.0, 0.0, time.perf_counter() - t0)
     rng = np.random.default_rng([params.planner.seed, 2])
     best = (-np.inf, 0.0, order[0])
     for k in order:
@@ -767,15 +773,26 @@ def _pick_separated(prior, angles, powers, k: int, separation_deg: float) -> np.
     return np.array(picked, int)
 
 
-def _rank(ev, intents, min_pot_chance: float, among=None) -> np.ndarray:
+def _rank(ev, intents, cfg, among=None) -> np.ndarray:
     """Order of the candidates ``among`` (default all; positions into it): the best expected
-    score first (ties: the higher success probability), pot attempts below ``min_pot_chance``
-    after every other shot when one of those fouls at most ``SAFE_FOUL`` of the time."""
+    score first (ties: the higher success probability), pot attempts below
+    ``cfg.min_pot_chance`` after every other shot when one of those fouls at most ``SAFE_FOUL``
+    of the time and, a safety, leaves the opponent at most ``cfg.safety_max_leave`` (a safety
+    that leaves an easy pot is no reason to pass up a likely one); where only such safeties
+    are left, pots below ``cfg.least_pot_chance`` still give way to them."""
     idx = np.arange(len(intents)) if among is None else np.asarray(among)
     expected, p_success = ev.expected[idx], ev.p_success[idx]
-    risky = np.array([intents[j] == "pot" for j in idx]) & (p_success < min_pot_chance)
-    sound = ~risky & (ev.p_foul[idx] <= SAFE_FOUL)
-    ranked = np.where(risky, -np.inf, expected) if sound.any() else expected
+    is_pot = np.array([intents[j] == "pot" for j in idx], bool)
+    risky = is_pot & (p_success < cfg.min_pot_chance)
+    clean = ~risky & (ev.p_foul[idx] <= SAFE_FOUL)
+    sound = clean & (is_pot | (ev.p_handed[idx] <= cfg.safety_max_leave))
+    long_odds = is_pot & (p_success < cfg.least_pot_chance)
+    if sound.any():
+        ranked = np.where(risky, -np.inf, expected)
+    elif clean.any():  # only safeties that leave more: they still beat the longest odds
+        ranked = np.where(long_odds, -np.inf, expected)
+    else:
+        ranked = expected
     return np.lexsort((-p_success, -expected, -ranked))
 
 

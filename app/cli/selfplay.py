@@ -11,7 +11,9 @@ breaking side's win rate, and whether the robot wins 90 % against the baseline."
 
 from __future__ import annotations
 
+import contextlib
 import json
+import signal
 import sys
 
 from app.cli import add_common, load_params
@@ -57,27 +59,31 @@ def run(args) -> int:
         return _run_games(args, params)
     players = ("planner",) if args.no_baseline else ("planner", "baseline")
     log = _log if args.verbose else None
-    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world, \
+            _terminate_as_interrupt():
         stats = selfplay.run(args.racks, args.seed, params, players, log, args.model_error,
                              practice=not args.game)  # fmt: skip
+    played = stats[players[0]].racks
     figures = {name: s.to_json() for name, s in stats.items()}
     world_errors = len(getattr(world, "errors", []))
     checks = _targets(figures)
     if args.json:
-        print(json.dumps({"racks": args.racks, "seed": args.seed, "world": args.world,
+        print(json.dumps({"racks": played, "asked": args.racks, "seed": args.seed,
+                          "world": args.world,
                           "game": args.game, "model": params.physics.model,
                           "world_errors": world_errors, "players": figures,
                           "targets": checks}))  # fmt: skip
         return 0
     n = params.noise
     print(
-        f"selfplay: {args.racks} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
+        f"selfplay: {played} racks, seed {args.seed}; noise aim {n.angle_deg}°, "
         f"speed {n.speed_rel:.0%}, position {n.position * 1000:.1f} mm; table's physics off "
         f"the model by σ {args.model_error:.0%}; planner's model noise σ {n.model_rel:.0%}; "
         f"played in {args.world}" + (" (default models)" if args.world == "pooltool" else "")
         + f"; planner in {'game' if args.game else 'practice'} mode; poolbot model "
         + repr(params.physics.model)
         + (f", {world_errors} shots pooltool failed on" if world_errors else "")
+        + (f"; interrupted after {played} of {args.racks} racks" if played < args.racks else "")
     )  # fmt: skip
     rows = [
         ("shots", "shots", "{:d}"),
@@ -158,7 +164,8 @@ def _run_games(args, params) -> int:
     if args.games < 1:
         raise BadInput(f"--games must be at least 1, not {args.games}", hint="e.g. --games 10")
     log = _log_game if args.verbose else None
-    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world:
+    with worlds.playing(worlds.make(args.world, params, args.pooltool)) as world, \
+            _terminate_as_interrupt():
         figures = selfplay.run_games(args.games, args.seed, params, args.opponent, log,
                                      args.model_error)  # fmt: skip
     figures["world"] = args.world
@@ -171,11 +178,14 @@ def _run_games(args, params) -> int:
         print(json.dumps(figures))
         return 0
     r, o = figures["robot"], figures["opponent_side"]
-    print(f"selfplay: {args.games} games against {args.opponent}, seed {args.seed}; the break "
+    played = figures["games"]
+    print(f"selfplay: {played} games against {args.opponent}, seed {args.seed}; the break "
           f"alternates; played in {args.world}"
           + (f" ({figures['world_errors']} shots pooltool failed on)"
-             if figures["world_errors"] else ""))  # fmt: skip
-    print(f"games won by the robot: {figures['won_games']} of {args.games} "
+             if figures["world_errors"] else "")
+          + (f"; interrupted after {played} of {args.games} games"
+             if figures["interrupted"] else ""))  # fmt: skip
+    print(f"games won by the robot: {figures['won_games']} of {played} "
           f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
           f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
     rows = [("shots", "shots", "{:d}"), ("visits", "visits", "{:d}"),
@@ -194,6 +204,23 @@ def _run_games(args, params) -> int:
     if "target" in figures:
         print(figures["target"])
     return 0
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (``kill PID``) stops a long run like Ctrl-C: the games finished are printed."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _log_game(shooter, out, turn, match) -> None:
