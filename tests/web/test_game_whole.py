@@ -157,9 +157,13 @@ def test_a_whole_game_against_a_scripted_person(live_server, browser_factory, di
         return f"keeper {keeper.to_json()}; referee {referee.to_json()}; {diagnosis(services)}"
 
     def shows_turn(player: str) -> None:
-        page.wait_for_selector(f"#game-turn[data-turn='{player}']", timeout=PAGE_WAIT_MS)
-        text = page.locator("#game-turn").inner_text()
-        assert ("robot's turn" if player == "robot" else "your turn") in text, text
+        # the marker and the words at one moment (read apart, a turn that passed on between
+        # the two reads on a loaded machine showed the next turn's words)
+        words = "robot's turn" if player == "robot" else "your turn"
+        page.wait_for_function(
+            "([p, w]) => { const e = document.getElementById('game-turn');"
+            " return e && e.dataset.turn === p && e.textContent.includes(w); }",
+            arg=[player, words], timeout=PAGE_WAIT_MS)
 
     def run_once() -> str:
         """Press the game's take shot; the outcome of the pipeline's run it starts."""
