@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from physics.roots import INF
 from physics.sim.collisions import MODELS
 from physics.sim.events import rail_in_mouth, refresh
 from physics.sim.motion import mode_of, norm, settle, slip_after, spin, unit
@@ -49,32 +48,31 @@ V_WEDGE = 5e-2  # m/s: see _pressed (a ball this slow stops within 13 mm anyway)
 
 
 def _transition(s: State, a):
-    """Ball ``a``'s mode change: its slip ends (rolling) or it stops. New ``(v, u)``."""
+    """Ball ``a``'s mode change: its slip ends (rolling) or it stops. New ``(v, u)`` of the
+    event's two balls (both ``a``: a single-ball event names its ball twice), (2, 2) each."""
     was_sliding = s.mode[a] == SLIDING
     va = jnp.where(was_sliding, s.v[a], 0.0)
-    return s.v.at[a].set(va), s.u.at[a].set(0.0)
+    return jnp.stack([va, va]), jnp.zeros((2, 2))
 
 
 def _collide_pair(k: Consts, s: State, a, b, recent):
-    """Balls ``a`` and ``b`` in contact, through the model's ``ball_ball``: new ``(v, u, w_z)``;
-    restitution 1 for a ``recent`` repeat (``T_COLLAPSE``)."""
+    """Balls ``a`` and ``b`` in contact, through the model's ``ball_ball``: their new
+    ``(v, u, w_z)`` ((2, 2), (2, 2), (2,)); restitution 1 for a ``recent`` repeat
+    (``T_COLLAPSE``)."""
     model = MODELS[k.model]
-    v, u = s.v, s.u
+    va, vb, ua, ub = s.v[a], s.v[b], s.u[a], s.u[b]
     n = unit(s.r[b] - s.r[a])
     e = jnp.where(recent, 1.0, k.e_ball)
-    wa, wb = spin(v[a], u[a], s.w_z[a], k.R), spin(v[b], u[b], s.w_z[b], k.R)
-    va2, wa2, vb2, wb2 = model.ball_ball(k.replace(e_ball=e), v[a], wa, v[b], wb, n)
-    ua2 = slip_after(u[a], v[a], wa, va2, wa2, k.R)
-    ub2 = slip_after(u[b], v[b], wb, vb2, wb2, k.R)
-    return (
-        v.at[a].set(va2).at[b].set(vb2),
-        u.at[a].set(ua2).at[b].set(ub2),
-        s.w_z.at[a].set(wa2[2]).at[b].set(wb2[2]),
-    )
+    wa, wb = spin(va, ua, s.w_z[a], k.R), spin(vb, ub, s.w_z[b], k.R)
+    va2, wa2, vb2, wb2 = model.ball_ball(k.replace(e_ball=e), va, wa, vb, wb, n)
+    ua2 = slip_after(ua, va, wa, va2, wa2, k.R)
+    ub2 = slip_after(ub, vb, wb, vb2, wb2, k.R)
+    return jnp.stack([va2, vb2]), jnp.stack([ua2, ub2]), jnp.stack([wa2[2], wb2[2]])
 
 
 def _pressed(k: Consts, s: State, a, b, recent, v_p, u_p):
-    """The rules for balls pressed together, applied over the collision ``(v_p, u_p)``.
+    """The rules for balls pressed together, applied over the collision ``(v_p, u_p)`` (the
+    new velocities and slips of ``a`` and ``b``, (2, 2) each).
 
     - Resting contact: a creeping ball pressed by another at walking pace stops, and the other
       bounces off it (``V_PRESS``, ``V_CREEP``).
@@ -86,44 +84,42 @@ def _pressed(k: Consts, s: State, a, b, recent, v_p, u_p):
     - Held again within ``T_COLLAPSE`` while slower than ``V_WEDGE``: a ball wedged between held
       ones (it would bounce to and fro between them, thousands of times in no time) stops too.
     """
-    v, u = s.v, s.u
-    pair = jnp.stack([a, b])
+    va, vb, ua, ub = s.v[a], s.v[b], s.u[a], s.u[b]
     n = unit(s.r[b] - s.r[a])
-    vn = jnp.dot(v[a] - v[b], n)
+    vn = jnp.dot(va - vb, n)
     e = jnp.where(recent, 1.0, k.e_ball)
-    speed_a, speed_b = norm(v[a]), norm(v[b])
+    speed_a, speed_b = norm(va), norm(vb)
     pressed = vn < V_PRESS
     hold_b = pressed & (speed_b < V_CREEP) & (speed_b <= speed_a)
     hold_a = pressed & (speed_a < V_CREEP) & (speed_a < speed_b)
     rebound = (1.0 + e) * jnp.maximum(vn, 0.0) * n
-    v_hb = v.at[a].add(-rebound).at[b].set(0.0)
-    u_hb = u.at[a].add(-rebound).at[b].set(0.0)
-    v_ha = v.at[b].add(rebound).at[a].set(0.0)
-    u_ha = u.at[b].add(rebound).at[a].set(0.0)
+    zero = jnp.zeros(2)
+    v_hb, u_hb = jnp.stack([va + (-rebound), zero]), jnp.stack([ua + (-rebound), zero])
+    v_ha, u_ha = jnp.stack([zero, vb + rebound]), jnp.stack([zero, ub + rebound])
     t_hat = jnp.stack([-n[1], n[0]])
-    vt = jnp.dot(v[a] - v[b], t_hat)
+    vt = jnp.dot(va - vb, t_hat)
     dke = 0.25 * (V_PRESS * V_PRESS - vn * vn)  # per unit mass, for equal masses
     disc = vt * vt - 4.0 * dke
     jn = 0.5 * (vn + V_PRESS)
     jt = 0.5 * (vt - jnp.sign(vt) * jnp.sqrt(jnp.maximum(disc, 0.0)))
     glide = pressed & recent & ~hold_a & ~hold_b & (disc >= 0)
     dv = jn * n + jt * t_hat
-    v_g, u_g = v.at[a].add(-dv).at[b].add(dv), u.at[a].add(-dv).at[b].add(dv)
+    v_g, u_g = jnp.stack([va + (-dv), vb + dv]), jnp.stack([ua + (-dv), ub + dv])
     v_p = jnp.where(hold_b, v_hb, jnp.where(hold_a, v_ha, v_p))
     u_p = jnp.where(hold_b, u_hb, jnp.where(hold_a, u_ha, u_p))
     v_p = jnp.where(glide, v_g, v_p)
     u_p = jnp.where(glide, u_g, u_p)
     wedged = (hold_a | hold_b) & recent & (jnp.maximum(speed_a, speed_b) < V_WEDGE)
     snap = pressed & recent & ~glide
-    v_p = jnp.where(snap, v_p.at[pair].add(-(2.0 / 7.0) * u_p[pair]), v_p)
-    u_p = jnp.where(snap, u_p.at[pair].set(0.0), u_p)
-    v_p = jnp.where(wedged, v_p.at[pair].set(0.0), v_p)
-    u_p = jnp.where(wedged, u_p.at[pair].set(0.0), u_p)
+    v_p = jnp.where(snap, v_p + (-(2.0 / 7.0) * u_p), v_p)
+    u_p = jnp.where(snap, 0.0, u_p)
+    v_p = jnp.where(wedged, 0.0, v_p)
+    u_p = jnp.where(wedged, 0.0, u_p)
     return v_p, u_p
 
 
 def _pair_contact(k: Consts, s: State, a, b):
-    """A ball–ball contact of ``a`` and ``b``: new ``(v, u, w_z)``."""
+    """A ball–ball contact of ``a`` and ``b``: their new ``(v, u, w_z)``."""
     recent = (s.t - s.last_hit[a] < T_COLLAPSE) | (s.t - s.last_hit[b] < T_COLLAPSE)
     v_p, u_p, wz_p = _collide_pair(k, s, a, b, recent)
     v_p, u_p = _pressed(k, s, a, b, recent, v_p, u_p)
@@ -165,21 +161,24 @@ class _Wall:
 def _wall_contact(k: Consts, s: State, a, wall: _Wall):
     """Ball ``a`` at a cushion line (a bounce, or nothing in a mouth), a drop line (it sinks, or
     rattles back off the pocket's back), a jaw's nose or a facing (a bounce: one cushion
-    response for all, with the event's normal): new ``(v, u, w_z)``."""
+    response for all, with the event's normal): new ``(v, u, w_z)`` of the event's balls (both
+    ``a``)."""
     w = spin(s.v[a], s.u[a], s.w_z[a], k.R)
     vb, wb = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal, wall.reach)
     ub = slip_after(s.u[a], s.v[a], w, vb, wb, k.R)
     vb = jnp.where(wall.bounces, vb, jnp.where(wall.sinks, 0.0, s.v[a]))
     ub = jnp.where(wall.bounces, ub, jnp.where(wall.sinks, 0.0, s.u[a]))
     wz = jnp.where(wall.bounces, wb[2], jnp.where(wall.sinks, 0.0, s.w_z[a]))
-    return s.v.at[a].set(vb), s.u.at[a].set(ub), s.w_z.at[a].set(wz)
+    return jnp.stack([vb, vb]), jnp.stack([ub, ub]), jnp.stack([wz, wz])
 
 
 def apply_event(k: Consts, s: State, kind, index) -> State:
     """Apply the event ``(kind, index)`` at the current time; re-solve what it changed.
 
     Every kind is computed and the one that happened selected (the shot is traced once for all
-    kinds). A *recheck* (a lower bound come due) changes nothing but the re-solved times.
+    kinds), on the event's two balls only (a single-ball event names its ball twice): each
+    state array is written once. A *recheck* (a lower bound come due) changes nothing but the
+    re-solved times.
     """
     a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
     b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
@@ -194,38 +193,37 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
 
     is_t, is_w, is_p = kind == KIND_TRANSITION, kind == KIND_WALL, kind == KIND_PAIR
     is_w, is_p = is_w & ~recheck, is_p & ~recheck
-    v_w = jnp.where(recheck, s.v, v_w)
-    u_w = jnp.where(recheck, s.u, u_w)
-    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, s.v)))
-    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, s.u)))
-    w_z = jnp.where(is_w, wz_w, jnp.where(is_p, wz_p, s.w_z))
+    v0, u0, wz0 = s.v[pair], s.u[pair], s.w_z[pair]
+    v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, v0)))
+    u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, u0)))
+    w_z = jnp.where(is_w, wz_w, jnp.where(is_p, wz_p, wz0))
     s = _record(s, pair, is_w, is_p, wall, v, u, w_z)
-    # A pair event touches two balls; a single-ball event re-solves that ball only.
-    s = s._replace(t_trans=s.t_trans.at[a].set(INF), t_wall=s.t_wall.at[a].set(INF))
+    # A pair event touches two balls; a single-ball event re-solves that ball only (refresh
+    # rewrites the mode-change and wall times of the event's balls).
     force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
     force_jaws = recheck & (kind == KIND_WALL)
     return refresh(k, s, pair, force_pair, force_jaws)
 
 
 def _record(s: State, pair, is_w, is_p, wall: _Wall, v, u, w_z) -> State:
-    """The event's new motion ``(v, u, w_z)`` into the state: settled slips and modes of its
-    balls ``pair`` (2,), and the shot's record (pockets, first contact, cushion after it)."""
+    """The event's new motion ``(v, u, w_z)`` of its balls ``pair`` (2,) into the state: settled
+    slips and modes, and the shot's record (pockets, first contact, cushion after it)."""
     a, b = pair[0], pair[1]
     # Only the balls of this event change: settling or re-moding any other ball here would leave
     # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
-    vs, us = settle(v[pair], u[pair])
-    v, u = v.at[pair].set(vs), u.at[pair].set(us)
-    present = s.mode != GONE
+    v, u = settle(v, u)
     gone = is_w & wall.sinks
-    present = present.at[a].set(present[a] & ~gone)
+    present_a = (s.mode[a] != GONE) & ~gone
+    present = jnp.stack([present_a, jnp.where(b == a, present_a, s.mode[b] != GONE)])
     pocket = s.pocket.at[a].set(jnp.where(gone, wall.drop, s.pocket[a]))
-    mode = s.mode.at[pair].set(mode_of(v[pair], u[pair], present[pair]))
+    mode = s.mode.at[pair].set(mode_of(v, u, present))
 
-    last_hit = jnp.where(is_p, s.last_hit.at[a].set(s.t).at[b].set(s.t), s.last_hit)
+    last_hit = s.last_hit.at[pair].set(jnp.where(is_p, s.t, s.last_hit[pair]))
     cue_hit = is_p & (a == 0) & (s.first_contact < 0)
     first = jnp.where(cue_hit, b, s.first_contact)
     cushion = s.cushion_after | (is_w & (wall.bounces & ~wall.is_drop) & (s.first_contact >= 0))
     return s._replace(
-        v=v, u=u, w_z=w_z, mode=mode, pocket=pocket, first_contact=first, cushion_after=cushion,
-        last_hit=last_hit, events=s.events + 1,
+        v=s.v.at[pair].set(v), u=s.u.at[pair].set(u), w_z=s.w_z.at[pair].set(w_z), mode=mode,
+        pocket=pocket, first_contact=first, cushion_after=cushion, last_hit=last_hit,
+        events=s.events + 1,
     )  # fmt: skip
