@@ -24,6 +24,7 @@ from physics.sim.state import (
     KIND_PAIR,
     KIND_TRANSITION,
     KIND_WALL,
+    N_BALLS,
     N_DROPS,
     N_FACINGS,
     N_JAWS,
@@ -172,13 +173,14 @@ def _wall_contact(k: Consts, s: State, a, wall: _Wall):
     return jnp.stack([vb, vb]), jnp.stack([ub, ub]), jnp.stack([wz, wz])
 
 
-def apply_event(k: Consts, s: State, kind, index) -> State:
+def apply_event(k: Consts, s: State, kind, index, going=True) -> State:
     """Apply the event ``(kind, index)`` at the current time; re-solve what it changed.
 
     Every kind is computed and the one that happened selected (the shot is traced once for all
     kinds), on the event's two balls only (a single-ball event names its ball twice): each
     state array is written once. A *recheck* (a lower bound come due) changes nothing but the
-    re-solved times.
+    re-solved times. ``going`` false: nothing is written, the state stays as it is (a shot
+    that is over, in a batch: cheaper than selecting the old state afterwards).
     """
     a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
     b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
@@ -197,33 +199,35 @@ def apply_event(k: Consts, s: State, kind, index) -> State:
     v = jnp.where(is_t, v_t, jnp.where(is_w, v_w, jnp.where(is_p, v_p, v0)))
     u = jnp.where(is_t, u_t, jnp.where(is_w, u_w, jnp.where(is_p, u_p, u0)))
     w_z = jnp.where(is_w, wz_w, jnp.where(is_p, wz_p, wz0))
-    s = _record(s, pair, is_w, is_p, wall, v, u, w_z)
+    s = _record(s, pair, is_w & going, is_p & going, wall, v, u, w_z, going)
     # A pair event touches two balls; a single-ball event re-solves that ball only (refresh
     # rewrites the mode-change and wall times of the event's balls).
     force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
     force_jaws = recheck & (kind == KIND_WALL)
-    return refresh(k, s, pair, force_pair, force_jaws)
+    return refresh(k, s, pair, force_pair, force_jaws, going)
 
 
-def _record(s: State, pair, is_w, is_p, wall: _Wall, v, u, w_z) -> State:
+def _record(s: State, pair, is_w, is_p, wall: _Wall, v, u, w_z, going=True) -> State:
     """The event's new motion ``(v, u, w_z)`` of its balls ``pair`` (2,) into the state: settled
-    slips and modes, and the shot's record (pockets, first contact, cushion after it)."""
+    slips and modes, and the shot's record (pockets, first contact, cushion after it). Nothing
+    is written unless ``going`` (``is_w`` and ``is_p`` are false then too)."""
     a, b = pair[0], pair[1]
+    rows = jnp.where(going, pair, N_BALLS)  # out of range: dropped
     # Only the balls of this event change: settling or re-moding any other ball here would leave
     # its cached events stale (a ball switched to rolling whose slide-end timer then stops it).
     v, u = settle(v, u)
     gone = is_w & wall.sinks
     present_a = (s.mode[a] != GONE) & ~gone
     present = jnp.stack([present_a, jnp.where(b == a, present_a, s.mode[b] != GONE)])
-    pocket = s.pocket.at[a].set(jnp.where(gone, wall.drop, s.pocket[a]))
-    mode = s.mode.at[pair].set(mode_of(v, u, present))
+    pocket = s.pocket.at[rows[0]].set(jnp.where(gone, wall.drop, s.pocket[a]), mode="drop")
+    mode = s.mode.at[rows].set(mode_of(v, u, present), mode="drop")
 
-    last_hit = s.last_hit.at[pair].set(jnp.where(is_p, s.t, s.last_hit[pair]))
+    last_hit = s.last_hit.at[rows].set(jnp.where(is_p, s.t, s.last_hit[pair]), mode="drop")
     cue_hit = is_p & (a == 0) & (s.first_contact < 0)
     first = jnp.where(cue_hit, b, s.first_contact)
     cushion = s.cushion_after | (is_w & (wall.bounces & ~wall.is_drop) & (s.first_contact >= 0))
     return s._replace(
-        v=s.v.at[pair].set(v), u=s.u.at[pair].set(u), w_z=s.w_z.at[pair].set(w_z), mode=mode,
-        pocket=pocket, first_contact=first, cushion_after=cushion, last_hit=last_hit,
-        events=s.events + 1,
+        v=s.v.at[rows].set(v, mode="drop"), u=s.u.at[rows].set(u, mode="drop"),
+        w_z=s.w_z.at[rows].set(w_z, mode="drop"), mode=mode, pocket=pocket, first_contact=first,
+        cushion_after=cushion, last_hit=last_hit, events=s.events + jnp.where(going, 1, 0),
     )  # fmt: skip

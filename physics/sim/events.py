@@ -199,14 +199,15 @@ def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, 
     return t[:m], bound[:m], t[m:].reshape(2, 2), bound[m:].reshape(2, 2)
 
 
-def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False) -> State:
+def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=True) -> State:
     """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs.
 
     ``force_pair`` (a pair index) or ``force_jaws`` (the jaws of ``balls[0]``): a lower bound that
-    has come due, to be solved exactly in this refresh."""
+    has come due, to be solved exactly in this refresh. ``going`` false: nothing is written (a
+    shot that is over; cheaper in a batch than selecting the old state afterwards)."""
     a_v, _ = accelerations(k, s.v, s.u, s.mode)
-    t_trans = s.t_trans.at[balls].set(
-        s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls])
+    t_trans = s.t_trans.at[jnp.where(going, balls, N_BALLS)].set(
+        s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls]), mode="drop"
     )
     s = s._replace(t_trans=t_trans)
     # Each candidate once: a single-ball event names its ball twice, and a pair event's pair is
@@ -227,8 +228,8 @@ def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False) -> Stat
     delay, code, wall_bound = jax.vmap(
         lambda r, v, a, m, h, tj, bj: wall_event(k, r, v, a, m, h, tj, bj)
     )(s.r[balls], s.v[balls], a_v[balls], s.mode[balls], horizon, t_jaws, bound_jaws)
-    prow = jnp.where(keep_pair, pidx, len(PAIR_I))  # out of range: dropped
-    brow = jnp.where(keep_ball, balls, N_BALLS)
+    prow = jnp.where(keep_pair & going, pidx, len(PAIR_I))  # out of range: dropped
+    brow = jnp.where(keep_ball & going, balls, N_BALLS)
     return s._replace(
         t_wall=s.t_wall.at[brow].set(s.t + delay, mode="drop"),
         wall_kind=s.wall_kind.at[brow].set(code, mode="drop"),

@@ -80,11 +80,14 @@ def _still_running(k: Consts, s: State, max_events: int):
 
 
 def _step(k: Consts, s: State, max_events: int) -> State:
-    """One event of one shot, or nothing when the shot is over."""
+    """One event of one shot, or nothing when the shot is over.
+
+    A shot that is over advances by 0 (exactly the same state) and its event writes nothing
+    (``apply_event``'s ``going``): cheaper in a batch than selecting the old state afterwards."""
     t_next, kind, index = next_event(s)
     going = _still_running(k, s, max_events)
-    s2 = apply_event(k, advance(k, s, t_next), kind, index)._replace(rest_time=t_next)
-    return jax.tree.map(lambda new, old: jnp.where(going, new, old), s2, s)
+    s2 = apply_event(k, advance(k, s, jnp.where(going, t_next, s.t)), kind, index, going)
+    return s2._replace(rest_time=jnp.where(going, t_next, s.rest_time))
 
 
 class Outcome(NamedTuple):
