@@ -26,8 +26,6 @@ from physics.sim.state import (
     N_LINES,
     PAIR_I,
     PAIR_INDEX,
-    PAIR_J,
-    PAIRS_OF,
     ROLLING,
     SLIDING,
     Consts,
@@ -157,18 +155,23 @@ def _smallest(x, count: int):
     return jnp.stack(picks)
 
 
-def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, force):
-    """Delays of the pair contacts ``pidx`` (M,) and of the jaws of ``balls`` (2,).
+def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force):
+    """Delays of the contacts of ``balls`` (2,) with every ball (2 × 16 candidates, ``keep_pair``
+    (32,) says which are pairs to solve) and with the jaws of their nearest pockets.
 
     Every candidate is screened exactly (``_chord_screen``); the ``EXACT_CONTACTS`` with the
     earliest lower bounds are solved exactly, any other candidate that passed keeps its lower
     bound, marked, and is solved when that time comes (a "recheck" event, no collision).
-    Returns ``(t_pairs (M,), bound_pairs (M,), t_jaws (2, 2), bound_jaws (2, 2))``.
+    A pair's relative motion is taken from ball ``balls[m]`` to the other ball (the reverse of
+    the pair's own ``i → j`` when the other ball is ``i``: the screen and the contact time do not
+    depend on the sign, exactly), so the arrays of all 16 balls are read whole, not gathered.
+    Returns ``(t_pairs (2, 16), bound_pairs (2, 16), t_jaws (2, 2), bound_jaws (2, 2))``.
     """
-    i = jnp.asarray(PAIR_I)[pidx]
-    j = jnp.asarray(PAIR_J)[pidx]
     moving = (s.mode == ROLLING) | (s.mode == SLIDING)
-    valid_pair = (s.mode[i] != GONE) & (s.mode[j] != GONE) & (moving[i] | moving[j]) & keep_pair
+    mine, mine_moving = s.mode[balls] != GONE, moving[balls]
+    valid_pair = (
+        (s.mode[None] != GONE) & mine[:, None] & (moving[None] | mine_moving[:, None])
+    ).reshape(-1) & keep_pair
     jaw_ids = jax.vmap(lambda r: nearest_jaws(k, r))(s.r[balls])  # (2, 2)
     jaw_pts = k.jaws[jaw_ids].reshape(-1, 2)
     owner = jnp.repeat(balls, 2)
@@ -176,13 +179,14 @@ def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, 
     valid_jaw = (
         moving[owner] & near_mouth & jnp.repeat(k.drop_on[jaw_ids[:, 0] // 2] & keep_ball, 2)
     )
-    p0 = jnp.concatenate([s.r[j] - s.r[i], s.r[owner] - jaw_pts])
-    p1 = jnp.concatenate([s.v[j] - s.v[i], s.v[owner]])
-    p2 = jnp.concatenate([0.5 * (a_v[j] - a_v[i]), 0.5 * a_v[owner]])
-    dist = jnp.concatenate([jnp.full(i.shape, 2.0 * k.R), k.R + k.jaw_r[jaw_ids.reshape(-1)]])
-    horizon = jnp.concatenate(
-        [jnp.minimum(s.t_trans[i], s.t_trans[j]), s.t_trans[owner]]
-    ) - s.t
+    rel = lambda x: (x[None] - x[balls][:, None]).reshape(-1, 2)  # noqa: E731
+    p0 = jnp.concatenate([rel(s.r), s.r[owner] - jaw_pts])
+    p1 = jnp.concatenate([rel(s.v), s.v[owner]])
+    p2 = jnp.concatenate([0.5 * rel(a_v), 0.5 * a_v[owner]])
+    m = 2 * N_BALLS
+    dist = jnp.concatenate([jnp.full(m, 2.0 * k.R), k.R + k.jaw_r[jaw_ids.reshape(-1)]])
+    t_both = jnp.minimum(s.t_trans[None], s.t_trans[balls][:, None]).reshape(-1)
+    horizon = jnp.concatenate([t_both, s.t_trans[owner]]) - s.t
     valid = jnp.concatenate([valid_pair, valid_jaw])
     possible, t_lb = _chord_screen(p0, p1, p2, dist, horizon)
     possible = possible & valid & (horizon > 0)
@@ -195,8 +199,9 @@ def contact_delays(k: Consts, s: State, a_v, pidx, balls, keep_pair, keep_ball, 
     chosen = jnp.zeros(possible.shape, bool).at[pick].set(possible[pick])
     t = jnp.where(possible, t_lb, INF).at[pick].set(jnp.where(possible[pick], t_exact, INF))
     bound = possible & ~chosen
-    m = i.shape[0]
-    return t[:m], bound[:m], t[m:].reshape(2, 2), bound[m:].reshape(2, 2)
+    return t[:m].reshape(2, -1), bound[:m].reshape(2, -1), t[m:].reshape(2, 2), (
+        bound[m:].reshape(2, 2)
+    )
 
 
 def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=True) -> State:
@@ -213,17 +218,19 @@ def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=T
     # Each candidate once: a single-ball event names its ball twice, and a pair event's pair is
     # among the pairs of both its balls. Duplicates would waste exact solves and make the scatter
     # below pick between differing copies.
-    pidx = jnp.asarray(PAIRS_OF)[balls].reshape(-1)
+    pidx = jnp.asarray(PAIR_INDEX)[balls].reshape(-1)  # (32,): ball m with ball y; -1: itself
     dup = balls[0] == balls[1]
-    ab = jnp.asarray(PAIR_INDEX)[balls[0], balls[1]]
-    n_of = N_BALLS - 1
-    keep_pair = jnp.concatenate([jnp.ones(n_of, bool), ~dup & (pidx[n_of:] != ab)])
-    keep_ball = jnp.stack([jnp.array(True), ~dup])
-    force = jnp.concatenate([pidx == force_pair, jnp.stack([force_jaws, force_jaws]),
-                             jnp.zeros(2, bool)])
-    t_pairs, bound_pairs, t_jaws, bound_jaws = contact_delays(
-        k, s, a_v, pidx, balls, keep_pair, keep_ball, force
+    others = jnp.arange(N_BALLS)
+    keep_pair = jnp.concatenate(
+        [others != balls[0], (others != balls[1]) & (others != balls[0]) & ~dup]
     )
+    keep_ball = jnp.stack([jnp.array(True), ~dup])
+    force = jnp.concatenate([(pidx == force_pair) & keep_pair,
+                             jnp.stack([force_jaws, force_jaws]), jnp.zeros(2, bool)])
+    t_pairs, bound_pairs, t_jaws, bound_jaws = contact_delays(
+        k, s, a_v, balls, keep_pair, keep_ball, force
+    )
+    t_pairs, bound_pairs = t_pairs.reshape(-1), bound_pairs.reshape(-1)
     horizon = s.t_trans[balls] - s.t
     delay, code, wall_bound = jax.vmap(
         lambda r, v, a, m, h, tj, bj: wall_event(k, r, v, a, m, h, tj, bj)
