@@ -74,20 +74,31 @@ def run(k: Consts, s: State, max_events: int, sample_times=None):
     return s, paths
 
 
-def _still_running(k: Consts, s: State, max_events: int):
-    t_next, _, _ = next_event(s)
+def _going(k: Consts, s: State, t_next, max_events: int):
+    """Whether a shot whose next event is at ``t_next`` goes on (not at rest, nor guarded)."""
     return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
 
 
-def _step(k: Consts, s: State, max_events: int) -> State:
-    """One event of one shot, or nothing when the shot is over.
+def _still_running(k: Consts, s: State, max_events: int):
+    return _going(k, s, next_event(s)[0], max_events)
+
+
+def _step_next(k: Consts, s: State, nxt, max_events: int):
+    """One event of one shot whose next event ``nxt = next_event(s)`` is known, or nothing
+    when the shot is over: the new state and its own next event.
 
     A shot that is over advances by 0 (exactly the same state) and its event writes nothing
     (``apply_event``'s ``going``): cheaper in a batch than selecting the old state afterwards."""
-    t_next, kind, index = next_event(s)
-    going = _still_running(k, s, max_events)
+    t_next, kind, index = nxt
+    going = _going(k, s, t_next, max_events)
     s2 = apply_event(k, advance(k, s, jnp.where(going, t_next, s.t)), kind, index, going)
-    return s2._replace(rest_time=jnp.where(going, t_next, s.rest_time))
+    s2 = s2._replace(rest_time=jnp.where(going, t_next, s.rest_time))
+    return s2, next_event(s2)
+
+
+def _step(k: Consts, s: State, max_events: int) -> State:
+    """One event of one shot, or nothing when the shot is over."""
+    return _step_next(k, s, next_event(s), max_events)[0]
 
 
 class Outcome(NamedTuple):
@@ -109,49 +120,54 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
     every finished lane idle. Results are identical to simulating each shot alone.
     """
     q = angles.shape[0]
-    step = jax.vmap(lambda s: _step(k, s, max_events))
+    # Each lane carries its next event (``next_event``), found once per iteration, at the end of
+    # its step: the loop's test, the refill and the next step read it.
+    step = jax.vmap(lambda s, nxt: _step_next(k, s, nxt, max_events))
     init = jax.vmap(lambda a, v: initial_state(k, balls, a, v))
-    running = jax.vmap(lambda s: _still_running(k, s, max_events))
-    # Stopped by the guard: events still pending, but too many or too late.
-    unfinished = jax.vmap(lambda s: jnp.isfinite(next_event(s)[0]))
+    nexts = jax.vmap(next_event)
+    going = jax.vmap(lambda s, t: _going(k, s, t, max_events))
 
-    def write(out: Outcome, shot, s: State, mask) -> Outcome:
+    def write(out: Outcome, shot, s: State, t_next, mask) -> Outcome:
         row = jnp.where(mask, shot, q)  # row q is a dump for lanes with nothing to write
         final = jnp.where((s.mode != GONE)[..., None], s.r, jnp.nan)
+        # Stopped by the guard: events still pending, but too many or too late.
         vals = Outcome(final, s.pocket, s.first_contact, s.cushion_after, s.rest_time,
-                       s.events, unfinished(s))
+                       s.events, jnp.isfinite(t_next))
         return jax.tree.map(lambda o, x: o.at[row].set(x, mode="drop"), out, vals)
 
     fills = max(1, lanes // refill_every)  # fresh states made per refill, at most
 
     def refill(carry):
-        s, shot, ptr, out = carry
-        done = (shot < 0) | ~running(s)
-        out = write(out, shot, s, done & (shot >= 0))
+        s, nxt, shot, ptr, out = carry
+        done = (shot < 0) | ~going(s, nxt[0])
+        out = write(out, shot, s, nxt[0], done & (shot >= 0))
         rank = jnp.cumsum(done) - 1  # among the free lanes
         take = done & (ptr + rank < n) & (rank < fills)
         # The k-th lane taken gets shot ptr + k; only those lanes get a fresh state computed.
         slots = jnp.nonzero(take, size=fills, fill_value=lanes)[0]
         ids = ptr + jnp.arange(fills)
         fresh = init(angles[jnp.clip(ids, 0, q - 1)], speeds[jnp.clip(ids, 0, q - 1)])
-        s = jax.tree.map(lambda o, f: o.at[slots].set(f, mode="drop"), s, fresh)
+        put = lambda o, f: o.at[slots].set(f, mode="drop")  # noqa: E731
+        s = jax.tree.map(put, s, fresh)
+        nxt = jax.tree.map(put, nxt, nexts(fresh))
         shot = jnp.where(done, -1, shot).at[slots].set(ids, mode="drop")
-        return s, shot, ptr + jnp.sum(take), out
+        return s, nxt, shot, ptr + jnp.sum(take), out
 
     def cond(carry):
-        it, (s, shot, ptr, out) = carry
-        return (ptr < n) | jnp.any((shot >= 0) & running(s))
+        it, (s, nxt, shot, ptr, out) = carry
+        return (ptr < n) | jnp.any((shot >= 0) & going(s, nxt[0]))
 
     def any_done(inner):
-        s, shot, ptr, out = inner
-        return jnp.any((shot < 0) | ~running(s))
+        s, nxt, shot, ptr, out = inner
+        return jnp.any((shot < 0) | ~going(s, nxt[0]))
 
     def body(carry):
         it, inner = carry
         # Refill only when a lane is free: fresh states cost as much as an event.
         inner = lax.cond((it % refill_every == 0) & any_done(inner), refill, lambda c: c, inner)
-        s, shot, ptr, out = inner
-        return it + 1, (step(s), shot, ptr, out)
+        s, nxt, shot, ptr, out = inner
+        s, nxt = step(s, nxt)
+        return it + 1, (s, nxt, shot, ptr, out)
 
     s0 = init(jnp.zeros(lanes), jnp.zeros(lanes))
     out0 = Outcome(
@@ -159,6 +175,7 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
         first_contact=jnp.full((q,), -1), cushion_after=jnp.zeros((q,), bool),
         rest_time=jnp.zeros((q,)), events=jnp.zeros((q,), int), truncated=jnp.zeros((q,), bool),
     )  # fmt: skip
-    carry = (jnp.zeros((), int), (s0, jnp.full((lanes,), -1), jnp.zeros((), int), out0))
-    _, (s, shot, _, out) = lax.while_loop(cond, body, carry)
-    return write(out, shot, s, shot >= 0)
+    carry = (jnp.zeros((), int),
+             (s0, nexts(s0), jnp.full((lanes,), -1), jnp.zeros((), int), out0))  # fmt: skip
+    _, (s, nxt, shot, _, out) = lax.while_loop(cond, body, carry)
+    return write(out, shot, s, nxt[0], shot >= 0)
