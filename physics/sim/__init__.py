@@ -18,11 +18,12 @@ state array); a finished shot writes nothing (dropped scatter rows) instead of a
 state field; a refresh's pair candidates are its two balls against all 16 (no gathers of pair
 members); each lane carries its next event; and no matrix-vector ``dot`` on the hot path (the
 lines and facings are summed out: a batched dot is a library call, 11 per event). Together
-1.24× (quiet machine, 16 balls: 9,368 against 7,560 shots/s). What did not: unrolling the Stronge root's Newton loop (about 1.35× slower:
-XLA recomputes its sines across fusions; with an optimization barrier per step 1.9× slower),
-96 or 24 lanes instead of 48, ``EXACT_CONTACTS`` 1 or 3 instead of 2 (3: 2 % fewer events,
-slower). Events of a 16-ball shot: 58 % mode changes, 18 % cushions, 15 % pair collisions,
-7 % rechecks of a pair's bound, 2 % jaws and drop lines.
+1.24× (quiet machine, 16 balls: 9,368 against 7,560 shots/s). What did not: unrolling the
+Stronge root's Newton loop (about 1.35× slower: XLA recomputes its sines across fusions; with
+an optimization barrier per step 1.9× slower), 96 or 24 lanes instead of 48, ``EXACT_CONTACTS``
+1 or 3 instead of 2 (3: 2 % fewer events, slower). Events of a 16-ball shot: 58 % mode
+changes, 18 % cushions, 15 % pair collisions, 7 % rechecks of a pair's bound, 2 % jaws and
+drop lines.
 """
 
 from physics.sim.apply import apply_event
