@@ -46,22 +46,21 @@ def rail_in_mouth(k: Consts, line, s):
     return corner | side
 
 
-def _rows_dot(m, x):
-    """``m @ x`` for a few rows ``m`` (M, 2) and one vector ``x`` (2,), written out: batched, a
-    matrix–vector ``dot`` (the table's lines, or rows gathered per shot) is a library call on
-    the CPU, several times costlier per event than the element-wise sum."""
-    return m[:, 0] * x[0] + m[:, 1] * x[1]
-
-
 def in_mouth_region(k: Consts, r):
     """Whether a centre is on or past a cushion line: only then can it reach a jaw or facing."""
-    d0 = _rows_dot(k.line_n, r) - k.line_o
+    d0 = k.line_n @ r - k.line_o
     return jnp.any(d0 < LINE_TOL)
 
 
 def nearest_jaws(k: Consts, r):
     """Jaw indices (2,) of the pocket nearest to centre ``r``."""
     return 2 * jnp.argmin(norm(k.pockets - r)) + jnp.arange(2)
+
+
+def _rows_dot(m, x):
+    """``m @ x`` for a few rows ``m`` (M, 2) and one vector ``x`` (2,), written out: batched, a
+    matrix–vector ``dot`` of rows gathered per shot is a library call, costlier than the sum."""
+    return m[:, 0] * x[0] + m[:, 1] * x[1]
 
 
 def facing_delays(k: Consts, r, v, a, facings, horizon):
@@ -91,9 +90,9 @@ def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
     # Lines: cushions (0-3) and pocket drop lines (4-9).
     n = jnp.concatenate([k.line_n, k.drop_n])
     o = jnp.concatenate([k.line_o, k.drop_o])
-    d0 = _rows_dot(n, r) - o
-    dv = _rows_dot(n, v)
-    da = _rows_dot(n, a)
+    d0 = n @ r - o
+    dv = n @ v
+    da = n @ a
     t_line = quadratic_first_crossing(d0, dv, da, horizon, T_MIN)
     # A centre on a cushion line heading out: a bounce now, unless it is entering a mouth.
     s0 = jnp.where(jnp.arange(4) % 2 == 0, r[0], r[1])
