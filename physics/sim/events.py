@@ -57,24 +57,18 @@ def nearest_jaws(k: Consts, r):
     return 2 * jnp.argmin(norm(k.pockets - r)) + jnp.arange(2)
 
 
-def _rows_dot(m, x):
-    """``m @ x`` for a few rows ``m`` (M, 2) and one vector ``x`` (2,), written out: batched, a
-    matrix–vector ``dot`` of rows gathered per shot is a library call, costlier than the sum."""
-    return m[:, 0] * x[0] + m[:, 1] * x[1]
-
-
 def facing_delays(k: Consts, r, v, a, facings, horizon):
     """Delays (2,) until one ball's centre meets the contact lines of ``facings`` (2,), ``R``
     inside each facing, where the contact point lies on it: the one falling crossing of each
     line (a parabola crosses a line falling at most once), kept if it lands on the facing."""
     n, o = k.facing_n[facings], k.facing_o[facings]
-    d0 = _rows_dot(n, r) - o
-    dv = _rows_dot(n, v)
-    t = quadratic_first_crossing(d0, dv, _rows_dot(n, a), horizon, T_MIN)
+    d0 = n @ r - o
+    dv = n @ v
+    t = quadratic_first_crossing(d0, dv, n @ a, horizon, T_MIN)
     t = jnp.where((jnp.abs(d0) <= LINE_TOL) & (dv < 0), 0.0, t)  # on it and heading in
     tt = jnp.where(jnp.isfinite(t), t, 0.0)
     f = k.facing_dir[facings]
-    along = _rows_dot(f, r) + _rows_dot(f, v) * tt + 0.5 * _rows_dot(f, a) * tt * tt
+    along = f @ r + (f @ v) * tt + 0.5 * (f @ a) * tt * tt
     on_face = (along >= k.facing_lo[facings]) & (along <= k.facing_hi[facings])
     return jnp.where(on_face & in_mouth_region(k, r), t, INF)
 
