@@ -16,9 +16,10 @@ XLA ops on 48-element arrays, so their count matters more than their arithmetic.
 (same outcomes, bit for bit): an event computes and writes only its two balls (one scatter per
 state array); a finished shot writes nothing (dropped scatter rows) instead of a select per
 state field; a refresh's pair candidates are its two balls against all 16 (no gathers of pair
-members); each lane carries its next event; and no matrix-vector ``dot`` on the hot path (the
-lines and facings are summed out: a batched dot is a library call, 11 per event). Together
-1.24× (quiet machine, 16 balls: 9,368 against 7,560 shots/s). What did not: unrolling the
+members); each lane carries its next event. Together 1.17–1.22× (quiet machine, 16 balls:
+9,086 against 7,790 shots/s). Not kept: the 11 matrix-vector ``dot`` per event (lines and
+facings, each a library call) summed out by hand gave 1.24× but changed last bits, and a
+whole-game browser test then went another way and failed. What did not help: unrolling the
 Stronge root's Newton loop (about 1.35× slower: XLA recomputes its sines across fusions; with
 an optimization barrier per step 1.9× slower), 96 or 24 lanes instead of 48, ``EXACT_CONTACTS``
 1 or 3 instead of 2 (3: 2 % fewer events, slower). Events of a 16-ball shot: 58 % mode
