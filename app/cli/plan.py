@@ -47,11 +47,14 @@ def run(args) -> int:
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     group = args.group or file_group(args.source) or "open"
-    compiled.prefetch("plan")  # the input is good: load the simulator while the planner is imported
+    paths = args.json and not args.no_paths
+    # the input is good: load the simulator while the planner is imported (a run with paths
+    # uses one program more, so it keeps its own list)
+    compiled.prefetch("plan-paths" if paths else "plan")
     announce_compiles()
     from physics.planner import plan
 
-    result = plan(balls, group, params, paths=args.json and not args.no_paths)
+    result = plan(balls, group, params, paths=paths)
     if args.json:
         print(json.dumps(result.to_json()))
     else:
