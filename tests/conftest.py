@@ -39,6 +39,21 @@ def test_params():
     return Params().with_values({"serial": FAST_SERIAL, "planner": TEST_PLANNER})
 
 
+ROBOT_HOMING_WAIT = 60.0  # s for the virtual machine's power-on homing (well under 1 s at 20x)
+
+
+def _homed(services) -> None:
+    """Wait until the virtual machine has homed: a press during ``homing`` is ignored, as on the
+    real firmware, and a test that pressed at once on a loaded machine waited for nothing."""
+    import time
+
+    robot = services.robot
+    deadline = time.monotonic() + ROBOT_HOMING_WAIT
+    while robot is not None and robot.state in ("off", "homing"):
+        assert time.monotonic() < deadline, f"the virtual machine is still {robot.state}"
+        time.sleep(0.01)
+
+
 @pytest.fixture
 def services_factory(tmp_path, test_params):
     """``start(**settings) -> Services`` on a fresh data folder; all closed after the test."""
@@ -54,6 +69,7 @@ def services_factory(tmp_path, test_params):
         kw.setdefault("seed", 1)
         services = Services.start(make_settings(data_dir=tmp_path / "data", **kw))
         started.append(services)
+        _homed(services)
         return services
 
     yield start
