@@ -63,7 +63,7 @@ def played(balls: np.ndarray, shot, params, draws: int, rng: np.random.Generator
 
 def run(n: int, seed: int, params, draws: int = 8, kitchen: bool = False) -> dict:
     """Both plans of every layout, each shot played ``draws`` times; the figures."""
-    from physics.layouts import free_spot, head_spot
+    from physics.layouts import cue_free_spot, head_spot
     from physics.planner import plan
     from physics.selfplay import observe
 
@@ -77,8 +77,7 @@ def run(n: int, seed: int, params, draws: int = 8, kitchen: bool = False) -> dic
         seen = observe(balls, params, rng)
         lies = balls.copy()
         if kitchen and lies[0, 0] > params.table.length / 4:  # beyond the head string: the
-            lies[0] = np.nan  # nearest free spot to the head spot
-            lies[0] = free_spot(lies, head_spot(params), params)
+            lies[0] = cue_free_spot(lies, head_spot(params), params)  # head spot's nearest
             seen = seen.copy()
             seen[0] = lies[0]
         for name in ("placed", "lies"):

@@ -189,6 +189,14 @@ def free_spot(balls: np.ndarray, near: np.ndarray, params: Params) -> np.ndarray
     raise RuntimeError(f"no free spot within {SPOT_REACH} m of {tuple(np.round(near, 3))}")
 
 
+def cue_free_spot(balls: np.ndarray, near: np.ndarray, params: Params) -> np.ndarray:
+    """:func:`free_spot` for the cue ball: the free point nearest ``near`` among the other balls
+    (the cue ball, wherever it lies, is the one being placed, never in the way)."""
+    others = np.array(balls, float)
+    others[0] = np.nan
+    return free_spot(others, near, params)
+
+
 def respot(balls: np.ndarray, ball: int, near: np.ndarray, params: Params) -> np.ndarray:
     """``balls`` with ``ball``, when pocketed, put back at the free point nearest ``near``."""
     balls = balls.copy()

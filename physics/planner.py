@@ -602,9 +602,7 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     t0 = time.perf_counter()
     spots = placements(table.balls, params, kitchen)
     if not len(spots):
-        others = table.balls.copy()
-        others[0] = np.nan
-        spot = layouts.free_spot(others, layouts.head_spot(params), params)
+        spot = layouts.cue_free_spot(table.balls, layouts.head_spot(params), params)
         return Placement(spot, kitchen, 0, 0, 0.0, 0.0, time.perf_counter() - t0)
     tables = np.repeat(table.balls[None], len(spots), axis=0)
     tables[:, 0] = spots
@@ -617,9 +615,7 @@ def ball_in_hand_stage(table: Situation, params: Params, kitchen: bool = False) 
     if not len(order):  # no straight pot anywhere: the head spot's nearest free point (the
         # grid's first spot, a corner, was taken before: the striker often fits no shot there,
         # and a game of self-play passed ball in hand to and fro until it was abandoned)
-        others = table.balls.copy()
-        others[0] = np.nan
-        spot = layouts.free_spot(others, layouts.head_spot(params), params)
+        spot = layouts.cue_free_spot(table.balls, layouts.head_spot(params), params)
         return Placement(spot, kitchen, len(spots), 0, 0.0, 0.0, time.perf_counter() - t0)
     rng = np.random.default_rng([params.planner.seed, 2])
     best = (-np.inf, 0.0, order[0])
@@ -733,8 +729,7 @@ def _with_cue(balls, params: Params) -> np.ndarray:
 
     balls = np.array(balls, float)
     if balls.shape == (16, 2) and np.isnan(balls[0]).any():
-        balls[0] = np.nan
-        balls[0] = layouts.free_spot(balls, layouts.head_spot(params), params)
+        balls[0] = layouts.cue_free_spot(balls, layouts.head_spot(params), params)
     return balls
 
 

@@ -332,9 +332,8 @@ def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match,
         spot = seen[0] if not np.isnan(seen[0, 0]) else layouts.head_spot(params)
         if match.kitchen and spot[0] > params.table.length / 4:
             spot = layouts.head_spot(params)
+        spot = layouts.cue_free_spot(seen, spot, params)
         seen = seen.copy()
-        seen[0] = np.nan
-        spot = layouts.free_spot(seen, spot, params)
         seen[0] = spot
         shot = baseline_shot(seen, group, params)
         return None if shot is None else (shot[0], shot[1], spot)
@@ -355,8 +354,7 @@ def _lie_pots(seen: np.ndarray, balls: np.ndarray, group: str, params: Params,
     if match.kitchen and spot[0] > params.table.length / 4:
         spot = layouts.head_spot(params)
     lie = balls.copy()
-    lie[0] = np.nan
-    lie[0] = layouts.free_spot(lie, spot, params)
+    lie[0] = layouts.cue_free_spot(balls, spot, params)
     view = seen.copy()
     view[0] = lie[0]
     p = plan(view, group, params, paths=False)

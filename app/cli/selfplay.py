@@ -156,7 +156,6 @@ def _check_model_error(args) -> None:
                        hint="leave out --model-error: pooltool is off the model")  # fmt: skip
 
 
-
 def _run_games(args, params) -> int:
     """``--games N --opponent baseline|self``: whole games through ``physics.match``."""
     from physics import selfplay, worlds

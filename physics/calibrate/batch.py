@@ -12,8 +12,8 @@ Shapes are padded to one size each (:data:`ITEM_BUCKETS`, :data:`TABLE_BUCKETS`,
 :data:`PARAM_BUCKETS`; a larger batch is chunked), so a fit uses one program: compiled once and
 kept on disk (``physics.compiled``), a later fit loads it instead of tracing and compiling (the
 compile is most of a cold fit: about 40 s on the 2-core CPU). The queue steps each shot with the
-kernel's public functions (``physics.sim``: ``next_event``, ``advance``, ``apply_event``), one
-event an iteration, computing the next event once.
+kernel's own step (``physics.sim.step``: one event an iteration, each lane carrying its next
+event, a finished shot writing nothing), like the simulator's queue.
 """
 
 from __future__ import annotations
@@ -65,25 +65,15 @@ def _compiled(devices: int, lanes: int, max_events: int):
     from jax.sharding import PartitionSpec as P
 
     from physics import compiled
-    from physics.sim import GONE, advance, apply_event, initial_state, next_event
-
-    def pending(k, s, t_next):
-        """A shot still running: an event pending, within the guards."""
-        return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
-
-    def step(k, s):
-        """One event of one shot (nothing when it is over) and whether it is still running."""
-        t_next, kind, index = next_event(s)
-        going = pending(k, s, t_next)
-        s2 = apply_event(k, advance(k, s, t_next), kind, index)._replace(rest_time=t_next)
-        return jax.tree.map(lambda new, old: jnp.where(going, new, old), s2, s), going
+    from physics.sim import GONE, initial_state, next_event, pending, step
 
     def queue(K, tables, tidx, pidx, angles, speeds, n):
         q = angles.shape[0]
         gather = lambda i: jax.tree.map(lambda x: x[i], K)  # noqa: E731
         init = jax.vmap(initial_state)
-        steps = jax.vmap(step)
-        running = jax.vmap(lambda k, s: pending(k, s, next_event(s)[0]))
+        steps = jax.vmap(lambda k, s, nxt: step(k, s, nxt, max_events))
+        nexts = jax.vmap(next_event)
+        going = jax.vmap(lambda k, s, t: pending(k, s, t, max_events))
         fills = max(1, lanes // REFILL_EVERY)
 
         def write(out, shot, s, mask):
@@ -93,8 +83,8 @@ def _compiled(devices: int, lanes: int, max_events: int):
             return tuple(o.at[row].set(x, mode="drop") for o, x in zip(out, vals, strict=True))
 
         def refill(inner):
-            s, kl, shot, live, ptr, out = inner
-            done = (shot < 0) | ~live
+            s, kl, nxt, shot, ptr, out = inner
+            done = (shot < 0) | ~going(kl, s, nxt[0])
             out = write(out, shot, s, done & (shot >= 0))
             rank = jnp.cumsum(done) - 1
             take = done & (ptr + rank < n) & (rank < fills)
@@ -106,31 +96,30 @@ def _compiled(devices: int, lanes: int, max_events: int):
             put = lambda o, f: o.at[slots].set(f, mode="drop")  # noqa: E731
             s = jax.tree.map(put, s, fresh)
             kl = jax.tree.map(put, kl, kf)
-            live = put(live, running(kf, fresh))
+            nxt = jax.tree.map(put, nxt, nexts(fresh))
             shot = jnp.where(done, -1, shot).at[slots].set(ids, mode="drop")
-            return s, kl, shot, live, ptr + jnp.sum(take), out
+            return s, kl, nxt, shot, ptr + jnp.sum(take), out
 
         def cond(carry):
-            _, (_, _, shot, live, ptr, _) = carry
-            return (ptr < n) | jnp.any((shot >= 0) & live)
+            _, (s, kl, nxt, shot, ptr, _) = carry
+            return (ptr < n) | jnp.any((shot >= 0) & going(kl, s, nxt[0]))
 
         def body(carry):
             it, inner = carry
-            free = jnp.any((inner[2] < 0) | ~inner[3])
+            s, kl, nxt, shot, _, _ = inner
+            free = jnp.any((shot < 0) | ~going(kl, s, nxt[0]))
             inner = lax.cond((it % REFILL_EVERY == 0) & free, refill, lambda c: c, inner)
-            s, kl, shot, live, ptr, out = inner
-            s, going = steps(kl, s)
-            # A shot whose step ran is re-checked at its next step; one that did not is over.
-            return it + 1, (s, kl, shot, live & going, ptr, out)
+            s, kl, nxt, shot, ptr, out = inner
+            s, nxt = steps(kl, s, nxt)
+            return it + 1, (s, kl, nxt, shot, ptr, out)
 
         zero = jnp.zeros(lanes, int)
         k0 = gather(zero)
         s0 = init(k0, tables[zero], jnp.zeros(lanes), jnp.zeros(lanes))
         out0 = (jnp.full((q, 16, 2), jnp.nan), jnp.full((q, 16), -1), jnp.full((q,), -1))
-        live0 = jnp.zeros(lanes, bool)
-        carry = (jnp.zeros((), int), (s0, k0, jnp.full((lanes,), -1), live0,
+        carry = (jnp.zeros((), int), (s0, k0, nexts(s0), jnp.full((lanes,), -1),
                                       jnp.zeros((), int), out0))  # fmt: skip
-        _, (s, kl, shot, _, _, out) = lax.while_loop(cond, body, carry)
+        _, (s, kl, _, shot, _, out) = lax.while_loop(cond, body, carry)
         return write(out, shot, s, shot >= 0)
 
     key = ("calibrate", devices, lanes, max_events, REFILL_EVERY, _source_key())

@@ -31,7 +31,7 @@ from physics.sim.apply import apply_event
 from physics.sim.collisions import MODELS
 from physics.sim.events import next_event, refresh
 from physics.sim.motion import accelerations, advance, slip, spin
-from physics.sim.queue import Outcome, initial_state, run, run_queue
+from physics.sim.queue import Outcome, initial_state, pending, run, run_queue, step
 from physics.sim.state import (
     GONE,
     KIND_PAIR,
@@ -56,5 +56,5 @@ __all__ = [
     "GONE", "KIND_PAIR", "KIND_TRANSITION", "KIND_WALL", "MODELS", "N_BALLS", "N_DROPS",
     "N_FACINGS", "N_JAWS", "N_LINES", "PAIR_I", "PAIR_J", "ROLLING", "SLIDING", "STILL", "Consts",
     "Outcome", "State", "accelerations", "advance", "apply_event", "initial_state", "make_consts",
-    "next_event", "refresh", "run", "run_queue", "slip", "spin",
+    "next_event", "pending", "refresh", "run", "run_queue", "slip", "spin", "step",
 ]  # fmt: skip

@@ -74,31 +74,27 @@ def run(k: Consts, s: State, max_events: int, sample_times=None):
     return s, paths
 
 
-def _going(k: Consts, s: State, t_next, max_events: int):
+def pending(k: Consts, s: State, t_next, max_events: int):
     """Whether a shot whose next event is at ``t_next`` goes on (not at rest, nor guarded)."""
     return jnp.isfinite(t_next) & (s.events < max_events) & (t_next <= k.max_time)
 
 
 def _still_running(k: Consts, s: State, max_events: int):
-    return _going(k, s, next_event(s)[0], max_events)
+    return pending(k, s, next_event(s)[0], max_events)
 
 
-def _step_next(k: Consts, s: State, nxt, max_events: int):
+def step(k: Consts, s: State, nxt, max_events: int):
     """One event of one shot whose next event ``nxt = next_event(s)`` is known, or nothing
-    when the shot is over: the new state and its own next event.
+    when the shot is over: the new state and its own next event (a work queue carries it, so
+    each lane finds its next event once an iteration; ``physics.calibrate.batch`` too).
 
     A shot that is over advances by 0 (exactly the same state) and its event writes nothing
     (``apply_event``'s ``going``): cheaper in a batch than selecting the old state afterwards."""
     t_next, kind, index = nxt
-    going = _going(k, s, t_next, max_events)
+    going = pending(k, s, t_next, max_events)
     s2 = apply_event(k, advance(k, s, jnp.where(going, t_next, s.t)), kind, index, going)
     s2 = s2._replace(rest_time=jnp.where(going, t_next, s.rest_time))
     return s2, next_event(s2)
-
-
-def _step(k: Consts, s: State, max_events: int) -> State:
-    """One event of one shot, or nothing when the shot is over."""
-    return _step_next(k, s, next_event(s), max_events)[0]
 
 
 class Outcome(NamedTuple):
@@ -122,10 +118,10 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
     q = angles.shape[0]
     # Each lane carries its next event (``next_event``), found once per iteration, at the end of
     # its step: the loop's test, the refill and the next step read it.
-    step = jax.vmap(lambda s, nxt: _step_next(k, s, nxt, max_events))
+    step_all = jax.vmap(lambda s, nxt: step(k, s, nxt, max_events))
     init = jax.vmap(lambda a, v: initial_state(k, balls, a, v))
     nexts = jax.vmap(next_event)
-    going = jax.vmap(lambda s, t: _going(k, s, t, max_events))
+    going = jax.vmap(lambda s, t: pending(k, s, t, max_events))
 
     def write(out: Outcome, shot, s: State, t_next, mask) -> Outcome:
         row = jnp.where(mask, shot, q)  # row q is a dump for lanes with nothing to write
@@ -166,7 +162,7 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
         # Refill only when a lane is free: fresh states cost as much as an event.
         inner = lax.cond((it % refill_every == 0) & any_done(inner), refill, lambda c: c, inner)
         s, nxt, shot, ptr, out = inner
-        s, nxt = step(s, nxt)
+        s, nxt = step_all(s, nxt)
         return it + 1, (s, nxt, shot, ptr, out)
 
     s0 = init(jnp.zeros(lanes), jnp.zeros(lanes))
