@@ -300,17 +300,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
     for it in range(FIT_ITERATIONS):
         if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
             return None
-        S = np.array([xy[0], xy[1], R])
-        centre_px = cam.project(S)
-        outline = silhouette(cam, S, R)
-        rel = outline - centre_px
-        r_pred = np.linalg.norm(rel, axis=1)
-        u = rel / r_pred[:, None]
-        measured, strength = _edges(image_bgr, centre_px, u, r_pred)
-        # the edge is measured as the change over two samples along the ray: for a small ball
-        # they lie under a pixel apart, where a soft edge changes proportionally less
-        span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
-        ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
+        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)
@@ -352,15 +342,25 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
                    outline, support, float(cam.depth(S)))
 
 
-def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float) -> float:
-    """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
+def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float):
+    """The sphere at ``xy`` against the photo: its centre (px), the rays' unit directions, the
+    predicted and the measured edge radius along each, and which rays found an edge."""
     S = np.array([xy[0], xy[1], R])
     centre_px = cam.project(S)
     rel = silhouette(cam, S, R) - centre_px
     r_pred = np.linalg.norm(rel, axis=1)
-    measured, strength = _edges(image_bgr, centre_px, rel / r_pred[:, None], r_pred)
+    u = rel / r_pred[:, None]
+    measured, strength = _edges(image_bgr, centre_px, u, r_pred)
+    # the edge is measured as the change over two samples along the ray: for a small ball they
+    # lie under a pixel apart, where a soft edge changes proportionally less
     span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
     ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
+    return centre_px, u, r_pred, measured, ok
+
+
+def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float) -> float:
+    """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
+    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
 

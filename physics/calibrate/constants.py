@@ -57,13 +57,12 @@ CONSTANTS: tuple[Constant, ...] = (
 
 
 # Constants a fit keeps at their starting values however many records it has, and why.
+THROW_CURVE = ("ball–ball friction μ(v) = a + b·e^(−c·v) is one number to these features (rest "
+               "positions of centre-struck shots): a and c held at their start, b fitted as its "
+               "scale")
 HELD: tuple[tuple[str, tuple[str, ...], str], ...] = (
-    ("physics.ball_friction_a", ("realistic",),
-     "ball–ball friction μ(v) = a + b·e^(−c·v) is one number to these features (rest positions "
-     "of centre-struck shots): a and c held at their start, b fitted as its scale"),
-    ("physics.ball_friction_c", ("realistic",),
-     "ball–ball friction μ(v) = a + b·e^(−c·v) is one number to these features (rest positions "
-     "of centre-struck shots): a and c held at their start, b fitted as its scale"),
+    ("physics.ball_friction_a", ("realistic",), THROW_CURVE),
+    ("physics.ball_friction_c", ("realistic",), THROW_CURVE),
 )  # fmt: skip
 
 
