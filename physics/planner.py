@@ -137,10 +137,10 @@ class Plan:
         }
 
 
-def _simulate(balls, angles, speeds, params, paths=False):
+def _simulate(balls, angles, speeds, params, paths=False, table_of=None):
     from physics import simulate
 
-    return simulate(balls, angles, speeds, params, paths=paths)
+    return simulate(balls, angles, speeds, params, paths=paths, table_of=table_of)
 
 
 @dataclass(frozen=True)
@@ -156,22 +156,33 @@ class Outcomes:
 def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray,
                      models: list[Params]) -> Outcomes:  # fmt: skip
     """Simulate ``(K, S)`` noisy shots, sample ``s`` on ``tables[s % len(tables)]`` with the
-    physics of ``models[s % len(tables)]`` (one simulator call per table); outcomes flat
-    ``(K·S, …)`` in sample order."""
+    physics of ``models[s % len(tables)]``; outcomes flat ``(K·S, …)`` in sample order. The
+    tables that share a model are one simulator batch (all of them unless ``noise.model_rel``
+    draws a model per table)."""
+    from physics.simulator import TABLES
+
     K, S = angles.shape
     n = len(tables)
-    order = np.arange(K * S).reshape(K, S)
+    which = np.tile(np.arange(S) % n, K)  # the table of each flat sample
     out: dict[str, np.ndarray] = {}
-    for t, (table, model) in enumerate(zip(tables, models, strict=True)):
-        idx = order[:, t::n].ravel()
-        if len(idx) == 0:
-            continue
-        sim = _simulate(table, angles.ravel()[idx], speeds.ravel()[idx], model)
-        for name in Outcomes.__dataclass_fields__:
-            v = np.asarray(getattr(sim, name))
-            if name not in out:
-                out[name] = np.zeros((K * S, *v.shape[1:]), v.dtype)
-            out[name][idx] = v
+    groups: dict[int, list[int]] = {}
+    for t, model in enumerate(models):
+        same = next((g for g in groups if models[g] is model or models[g] == model), t)
+        groups.setdefault(same, []).append(t)
+    for first, members in groups.items():
+        for c in range(0, len(members), TABLES):
+            chunk = members[c : c + TABLES]
+            idx = np.flatnonzero(np.isin(which, chunk))
+            if len(idx) == 0:
+                continue
+            local = np.searchsorted(chunk, which[idx])  # members are ascending
+            sim = _simulate(np.stack([tables[t] for t in chunk]), angles.ravel()[idx],
+                            speeds.ravel()[idx], models[first], table_of=local)  # fmt: skip
+            for name in Outcomes.__dataclass_fields__:
+                v = np.asarray(getattr(sim, name))
+                if name not in out:
+                    out[name] = np.zeros((K * S, *v.shape[1:]), v.dtype)
+                out[name][idx] = v
     return Outcomes(**out)
 
 

@@ -26,6 +26,7 @@ from physics.errors import BadInput
 from physics.params import Params
 
 QUEUES = ((64, 16), (8192, 48))  # (capacity, lanes) of the compiled work queues
+TABLES = 8  # table states one batch may start from: a fixed stack, so one program serves all
 # On the CPU a batch of at least SPLIT_MIN shots runs as one queue per core (a device each, see
 # physics.jaxconfig), all in one compiled program; POOLBOT_SIM_DEVICES=1 turns this off.
 SPLIT_MIN = QUEUES[0][0] + 1  # every batch too big for the small queue: two programs in all
@@ -68,6 +69,7 @@ def _compiled_paths(max_events: int):
 
 @cache
 def _compiled_queue(lanes: int, max_events: int):
+    """A work queue of ``lanes`` lanes: (k, tables (TABLES, 16, 2), table_of, angles, speeds, n)."""
     return compiled.jit(partial(sim.run_queue, lanes=lanes, max_events=max_events), "queue",
                         lanes, max_events)
 
@@ -75,13 +77,13 @@ def _compiled_queue(lanes: int, max_events: int):
 @cache
 def _compiled_split(devices: int, lanes: int, max_events: int):
     """One queue per device (CPU cores as devices), compiled once: rows of (devices, capacity)."""
-    def local(k, balls, angles, speeds, n):
-        out = sim.run_queue(k, balls, angles[0], speeds[0], n[0], lanes=lanes,
-                               max_events=max_events)  # fmt: skip
+    def local(k, tables, table_of, angles, speeds, n):
+        out = sim.run_queue(k, tables, table_of[0], angles[0], speeds[0], n[0], lanes=lanes,
+                            max_events=max_events)
         return jax.tree.map(lambda x: x[None], out)
 
     mesh = Mesh(np.array(jax.devices()[:devices]), ("d",))
-    split = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P("d"), P("d"), P("d")),
+    split = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P("d"), P("d"), P("d"), P("d")),
                           out_specs=P("d"), check_vma=False)  # fmt: skip
     return compiled.jit(split, "split", devices, lanes, max_events)
 
@@ -96,14 +98,18 @@ def split_devices() -> int:
     return max(1, min(n, len(devices)))
 
 
-def _check(balls, angles, speeds):
+def _check(balls, angles, speeds, table_of):
     balls = np.asarray(balls, np.float64)
-    if balls.shape != (16, 2):
+    if balls.shape == (16, 2):
+        balls = balls[None]
+    elif table_of is None or balls.ndim != 3 or balls.shape[1:] != (16, 2) \
+            or not 1 <= len(balls) <= TABLES:  # fmt: skip
         raise BadInput(
-            f"balls must have shape (16, 2), got {balls.shape}",
+            f"balls must have shape (16, 2), or (T <= {TABLES}, 16, 2) with table_of, "
+            f"got {balls.shape}",
             hint="pad to 16 balls with NaN rows for absent ones",
         )
-    if np.isnan(balls[0]).any():
+    if np.isnan(balls[:, 0]).any():
         raise BadInput("no cue ball (ball 0) on the table", hint="place the cue ball")
     angles = np.atleast_1d(np.asarray(angles, np.float64))
     speeds = np.atleast_1d(np.asarray(speeds, np.float64))
@@ -116,7 +122,16 @@ def _check(balls, angles, speeds):
         )
     if not (np.isfinite(angles).all() and np.isfinite(speeds).all()) or (speeds < 0).any():
         raise BadInput("angles and speeds must be finite, speeds >= 0", hint="check the shot")
-    return balls, angles, speeds
+    if table_of is None:
+        table_of = np.zeros(len(angles), np.int64)
+    table_of = np.asarray(table_of)
+    indices = np.issubdtype(table_of.dtype, np.integer) and table_of.shape == angles.shape
+    if not indices or (len(table_of) and not 0 <= table_of.min() <= table_of.max() < len(balls)):
+        raise BadInput(
+            f"table_of must be (N,) indices into the {len(balls)} table states",
+            hint="one table index per shot",
+        )
+    return balls, angles, speeds, table_of.astype(np.int32)
 
 
 def _queues(n: int):
@@ -130,12 +145,10 @@ def _queues(n: int):
     return out
 
 
-def _padded(a, v, size):
-    pad = size - len(a)
-    if pad:
-        a = np.concatenate([a, np.repeat(a[-1:], pad)])
-        v = np.concatenate([v, np.repeat(v[-1:], pad)])
-    return a, v
+def _padded(size, *arrays):
+    """Each array to ``size`` entries, its last one repeated."""
+    return [np.concatenate([a, np.repeat(a[-1:], size - len(a))]) if size > len(a) else a
+            for a in arrays]  # fmt: skip
 
 
 def simulate(
@@ -145,55 +158,62 @@ def simulate(
     params: Params | None = None,
     paths: bool = False,
     max_events: int = MAX_EVENTS,
+    table_of=None,
 ) -> SimResult:
-    """Simulate N centre-struck shots from one table state, all in one batch.
+    """Simulate N centre-struck shots, all in one batch.
 
-    balls: (16, 2) centres in m, NaN rows for absent balls. angles, speeds: (N,) the cue ball's
-    launch direction (rad, counter-clockwise from +x) and speed (m/s). With ``paths=True`` the
-    result also holds every ball's centre every ``params.physics.time_step`` (use for a few shots).
+    balls: (16, 2) centres in m, NaN rows for absent balls; or a stack of up to ``TABLES``
+    table states (T, 16, 2) with ``table_of`` (N,) the one each shot starts from (the planner's
+    noisy samples over several observed-table variants are one batch). angles, speeds: (N,) the
+    cue ball's launch direction (rad, counter-clockwise from +x) and speed (m/s). With
+    ``paths=True`` (one table state) the result also holds every ball's centre every
+    ``params.physics.time_step`` (use for a few shots).
     """
     params = params or Params()
-    balls, angles, speeds = _check(balls, angles, speeds)
+    tables, angles, speeds, table_of = _check(balls, angles, speeds, table_of)
     k = _consts(params)
     dt = params.physics.time_step
     if paths:
+        if len(tables) > 1:
+            raise BadInput("paths are recorded from one table state", hint="one call per table")
         n_samples = int(math.ceil(PATH_SECONDS / dt)) + 1
         sample_times = np.arange(n_samples) * dt
         fn = _compiled_paths(max_events)
         pending = []
         for start in range(0, len(angles), PATH_CHUNK):
             stop = start + PATH_CHUNK
-            a, v = _padded(angles[start:stop], speeds[start:stop], PATH_CHUNK)
-            pending.append(fn(k, balls, a, v, sample_times))
+            a, v = _padded(PATH_CHUNK, angles[start:stop], speeds[start:stop])
+            pending.append(fn(k, tables[0], a, v, sample_times))
         outs = [jax.device_get(o) for o, _ in pending]
         path_arr = np.concatenate([jax.device_get(p) for _, p in pending])[: len(angles)]
-    else:
-        devices = split_devices()
-        if devices > 1 and SPLIT_MIN <= len(angles) <= devices * QUEUES[-1][0]:
-            # Shot i on device i % devices: every device gets a like share of soft and hard shots.
-            cap, lanes = QUEUES[-1]
-            parts = [(angles[d::devices], speeds[d::devices]) for d in range(devices)]
-            counts = np.array([len(a) for a, _ in parts])
-            padded = [_padded(a, v, cap) for a, v in parts]
-            fn = _compiled_split(devices, lanes, max_events)
-            out = jax.device_get(fn(k, balls, np.stack([a for a, _ in padded]),
-                                    np.stack([v for _, v in padded]), counts))  # fmt: skip
-            cat = []
-            for x in out:
-                x = np.asarray(x)
-                whole = np.empty((len(angles),) + x.shape[2:], x.dtype)
-                for d in range(devices):
-                    whole[d::devices] = x[d, : counts[d]]
-                cat.append(whole)
-            return _result(cat, None, dt)
-        pending = []
-        for start, count, cap, lanes in _queues(len(angles)):
-            a, v = _padded(angles[start : start + count], speeds[start : start + count], cap)
-            pending.append(_compiled_queue(lanes, max_events)(k, balls, a, v, count))
-        outs = [jax.device_get(o) for o in pending]
-        path_arr = None
+        cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
+        return _result(cat, path_arr, dt)
+    stack = np.concatenate([tables, np.repeat(tables[:1], TABLES - len(tables), axis=0)])
+    devices = split_devices()
+    if devices > 1 and SPLIT_MIN <= len(angles) <= devices * QUEUES[-1][0]:
+        # Shot i on device i % devices: every device gets a like share of soft and hard shots.
+        cap, lanes = QUEUES[-1]
+        parts = [_padded(cap, table_of[d::devices], angles[d::devices], speeds[d::devices])
+                 for d in range(devices)]  # fmt: skip
+        counts = np.array([len(angles[d::devices]) for d in range(devices)])
+        fn = _compiled_split(devices, lanes, max_events)
+        out = jax.device_get(fn(k, stack, *(np.stack(col) for col in zip(*parts, strict=True)),
+                                counts))  # fmt: skip
+        cat = []
+        for x in out:
+            x = np.asarray(x)
+            whole = np.empty((len(angles),) + x.shape[2:], x.dtype)
+            for d in range(devices):
+                whole[d::devices] = x[d, : counts[d]]
+            cat.append(whole)
+        return _result(cat, None, dt)
+    pending = []
+    for start, count, cap, lanes in _queues(len(angles)):
+        t, a, v = _padded(cap, *(x[start : start + count] for x in (table_of, angles, speeds)))
+        pending.append(_compiled_queue(lanes, max_events)(k, stack, t, a, v, count))
+    outs = [jax.device_get(o) for o in pending]
     cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
-    return _result(cat, path_arr, dt)
+    return _result(cat, None, dt)
 
 
 def _result(cat, path_arr, dt) -> SimResult:

@@ -1,6 +1,8 @@
 """The run loop: a shot from its start to rest, event by event (``run``, optionally sampling
 the centres), and the work queue that simulates a batch of shots on a fixed number of lanes
-(``run_queue``). Written for one table; batching is ``vmap`` inside the queue.
+(``run_queue``). Written for one shot; batching is ``vmap`` inside the queue, and each queued shot
+names the table state it starts from (one of a stack), so that the noisy samples over several
+table states are one batch.
 
 One iteration finds the earliest event of the shot (``events.next_event``), advances every ball
 to it analytically (``motion.advance``) and applies it (``apply.apply_event``).
@@ -107,9 +109,10 @@ class Outcome(NamedTuple):
     truncated: jax.Array  # (Q,)
 
 
-def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
+def run_queue(k: Consts, tables, table_of, angles, speeds, n, lanes: int, max_events: int,
               refill_every: int = 4) -> Outcome:
-    """Shots ``0..n-1`` of ``angles, speeds`` ((Q,) each) on ``lanes`` shots at a time.
+    """Shots ``0..n-1`` of ``angles, speeds`` ((Q,) each) on ``lanes`` shots at a time, shot
+    ``i`` from the table state ``tables[table_of[i]]`` (``tables`` (T, 16, 2), ``table_of`` (Q,)).
 
     A work queue instead of one lockstep batch: a lane whose shot has come to rest takes the next
     shot of the queue (checked every ``refill_every`` events), so a long break does not keep
@@ -119,7 +122,7 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
     # Each lane carries its next event (``next_event``), found once per iteration, at the end of
     # its step: the loop's test, the refill and the next step read it.
     step_all = jax.vmap(lambda s, nxt: step(k, s, nxt, max_events))
-    init = jax.vmap(lambda a, v: initial_state(k, balls, a, v))
+    init = jax.vmap(lambda t, a, v: initial_state(k, tables[t], a, v))
     nexts = jax.vmap(next_event)
     going = jax.vmap(lambda s, t: pending(k, s, t, max_events))
 
@@ -142,7 +145,8 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
         # The k-th lane taken gets shot ptr + k; only those lanes get a fresh state computed.
         slots = jnp.nonzero(take, size=fills, fill_value=lanes)[0]
         ids = ptr + jnp.arange(fills)
-        fresh = init(angles[jnp.clip(ids, 0, q - 1)], speeds[jnp.clip(ids, 0, q - 1)])
+        at = jnp.clip(ids, 0, q - 1)
+        fresh = init(table_of[at], angles[at], speeds[at])
         put = lambda o, f: o.at[slots].set(f, mode="drop")  # noqa: E731
         s = jax.tree.map(put, s, fresh)
         nxt = jax.tree.map(put, nxt, nexts(fresh))
@@ -165,7 +169,7 @@ def run_queue(k: Consts, balls, angles, speeds, n, lanes: int, max_events: int,
         s, nxt = step_all(s, nxt)
         return it + 1, (s, nxt, shot, ptr, out)
 
-    s0 = init(jnp.zeros(lanes), jnp.zeros(lanes))
+    s0 = init(jnp.zeros(lanes, int), jnp.zeros(lanes), jnp.zeros(lanes))
     out0 = Outcome(
         final=jnp.full((q, N_BALLS, 2), jnp.nan), pocket=jnp.full((q, N_BALLS), -1),
         first_contact=jnp.full((q,), -1), cushion_after=jnp.zeros((q,), bool),

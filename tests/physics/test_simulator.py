@@ -266,3 +266,39 @@ def test_a_batch_split_over_cores_equals_one_queue(monkeypatch):
     for name in ("final", "rest_time"):
         np.testing.assert_allclose(getattr(split, name), getattr(whole, name), rtol=0,
                                    atol=SPLIT_TOL, err_msg=name)  # fmt: skip
+
+
+@pytest.mark.parametrize("count", [24, 130])  # the small queue; the large one (split on 2 cores)
+def test_shots_from_a_stack_of_tables_equal_one_call_per_table(count):
+    """The planner's noisy samples over several table states are one batch (``table_of``): each
+    shot's outcome is the one it has when its table is simulated alone."""
+    from physics import simulator
+
+    rng = np.random.default_rng(11)
+    tables = np.stack([random_layout(Params(), rng, n) for n in (15, 6, 9)])
+    angles = np.linspace(0, 2 * math.pi, count, endpoint=False)
+    speeds = np.resize([1.0, 2.5, 4.5], count)
+    table_of = np.arange(count) % len(tables)
+    stacked = physics.simulate(tables, angles, speeds, Params(), table_of=table_of)
+    for t in range(len(tables)):
+        alone = physics.simulate(tables[t], angles[table_of == t], speeds[table_of == t], Params())
+        for name in ("pocket", "first_contact", "cushion_after_contact", "events"):
+            np.testing.assert_array_equal(getattr(stacked, name)[table_of == t],
+                                          getattr(alone, name), err_msg=name)  # fmt: skip
+        for name in ("final", "rest_time"):
+            np.testing.assert_allclose(getattr(stacked, name)[table_of == t],
+                                       getattr(alone, name), rtol=0, atol=SPLIT_TOL,
+                                       err_msg=name)  # fmt: skip
+    assert len(tables) <= simulator.TABLES
+
+
+def test_a_stack_of_tables_is_checked():
+    from physics.errors import BadInput
+
+    tables = np.stack([random_layout(Params(), np.random.default_rng(1), 4)] * 2)
+    with pytest.raises(BadInput, match="table_of"):
+        physics.simulate(tables, [0.0, 1.0], [1.0, 1.0], Params(), table_of=[0, 2])
+    with pytest.raises(BadInput, match="shape"):
+        physics.simulate(tables, [0.0, 1.0], [1.0, 1.0], Params())  # no table_of
+    with pytest.raises(BadInput, match="one table state"):
+        physics.simulate(tables, [0.0], [1.0], Params(), paths=True, table_of=[1])
