@@ -34,13 +34,15 @@ H_PRIOR = 0.05  # constant nudge, in prior σ
 CHAOTIC = 8.0
 
 
-def evaluate(prob: Problem, z):
+def evaluate(prob: Problem, z, records=None):
     """Residuals and their nuisance derivatives at ``z``: data (N, 4) m, d/dδ (N, 4),
-    d/dlogv (N, 4), outcome keys (N,)."""
+    d/dlogv (N, 4), outcome keys (N,) — of every record, or of those of ``records`` (in
+    that order)."""
     u, _, delta, logv = prob.split(z)
     runs = prob.run(prob.params_at(u),
                     lambda i: prob.obs[i].angle + delta[i] + np.array([0.0, H_ANGLE, 0.0]),
-                    lambda i: np.exp(logv[i] + np.array([0.0, 0.0, H_LOG_SPEED])))  # fmt: skip
+                    lambda i: np.exp(logv[i] + np.array([0.0, 0.0, H_LOG_SPEED])),
+                    records=records)  # fmt: skip
     data = np.array([r[0][0] for r in runs])
     keys = [r[1][0] for r in runs]
     da = np.array([(r[0][1] - r[0][0]) / H_ANGLE if r[1][1] == r[1][0] else np.zeros(4)

@@ -39,7 +39,11 @@ from physics.params import Params
 from physics.records import ShotRecord
 
 MIN_RECORDS = 10  # fewer usable records give no fit
-ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
+# Levenberg–Marquardt iterations of each round. Each round's σ_pos is the last one's residual
+# spread, so the rounds anneal it (20 mm, then about 12, 6, 4, 2, 1.5 on 100 records): three
+# rounds ended at 11 mm, the objective still falling, the restitutions and the nose 6–9 % off
+# (seed 0); six end near the table-state noise's own spread, those within 1.6 %.
+ROUNDS = (8, 4, 4, 4, 4, 4)
 POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after a round's grids
 TRIAL_POLISH = 1  # ... and after each trial step of the outer unknowns
 JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
@@ -66,32 +70,51 @@ def best_of(prob: Problem, candidates: list):
     return z, best
 
 
-def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS, evaluated=None):
-    """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three shots
-    a record a step, one batch), a record keeping a step only where it lowers its cost
-    (``evaluated``: ``z``'s evaluation, when known)."""
+def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS, evaluated=None, only=None):
+    """Every record's nuisances (or those of the records ``only``) by Gauss–Newton steps with
+    the outer unknowns held (three shots a record a step, one batch), a record keeping a step
+    only where it lowers its cost (``evaluated``: ``z``'s evaluation of every record, when
+    known)."""
     z = z.copy()
     k, n = prob.k, prob.n
+    idx = np.arange(n) if only is None else np.asarray(only, int)
     data, da, dl, keys = evaluate(prob, z) if evaluated is None else evaluated
+    data, da, dl, keys = data.copy(), da.copy(), dl.copy(), list(keys)
     for _ in range(iterations):
+        if not len(idx):
+            break
         w = prob.residuals(z, data)[0]
         trial = z.copy()
-        for i in range(n):
+        for i in idx:
             r, jn, _ = record_system(prob, i, z, data, da, dl, np.zeros((n, 4, k)), w)
             step = -np.linalg.solve(jn.T @ jn + 1e-12 * np.eye(2), jn.T @ r)
             trial[k + 3 + i] += step[0]
             trial[k + 3 + n + i] += step[1]
-        new = evaluate(prob, trial)
-        better = prob.record_costs(trial, new[0]) < prob.record_costs(z, data)
+        new = evaluate(prob, trial, None if only is None else idx)
+        trial_data = data.copy()
+        trial_data[idx] = new[0]
+        better = (prob.record_costs(trial, trial_data) < prob.record_costs(z, data))[idx]
         if not better.any():
             break
+        take = idx[better]
         for part, fresh in zip((data, da, dl), new[:3], strict=True):
-            part[better] = fresh[better]
-        keys = [b if ok else a for a, b, ok in zip(keys, new[3], better, strict=True)]
-        idx = np.flatnonzero(better)
-        z[k + 3 + idx] = trial[k + 3 + idx]
-        z[k + 3 + n + idx] = trial[k + 3 + n + idx]
+            part[take] = fresh[better]
+        for j in np.flatnonzero(better):
+            keys[idx[j]] = new[3][j]
+        z[k + 3 + take] = trial[k + 3 + take]
+        z[k + 3 + n + take] = trial[k + 3 + n + take]
     return z, (data, da, dl, keys)
+
+
+def merged(full, part, idx):
+    """An evaluation of every record (``full``) with records ``idx`` replaced by ``part``
+    (their evaluation, in that order)."""
+    data, da, dl, keys = full[0].copy(), full[1].copy(), full[2].copy(), list(full[3])
+    idx = np.asarray(idx, int)
+    data[idx], da[idx], dl[idx] = part[0], part[1], part[2]
+    for j, i in enumerate(idx):
+        keys[i] = part[3][j]
+    return data, da, dl, keys
 
 
 def bounded_step(prob: Problem, z, H, g, mu) -> np.ndarray:
@@ -141,7 +164,11 @@ def solve(prob: Problem, z, iterations: int):
             jumped = np.flatnonzero(prob.record_costs(z_new, new[0]) - prob.record_costs(
                 z, data) > JUMP_COST)  # fmt: skip
             if len(jumped):
-                z_new, new = polish(prob, refine(prob, z_new, ZOOM, only=jumped))
+                # Only those records' shots are searched and polished again: the others'
+                # evaluation holds.
+                z_new = refine(prob, z_new, ZOOM, only=jumped)
+                new = merged(new, evaluate(prob, z_new, jumped), jumped)
+                z_new, new = polish(prob, z_new, evaluated=new, only=jumped)
             new_cost = prob.cost(z_new, new[0])
             if new_cost < cost:
                 z, (data, da, dl, keys), cost = z_new, new, new_cost
