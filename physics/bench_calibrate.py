@@ -141,21 +141,21 @@ def compare(result, truth: Params) -> list[dict]:
     mu_r_true = value(truth, "physics.rolling_friction")
     rows = []
 
-    def row(name, true, fitted, observed=True):
+    def row(name, true, fitted, observed=True, sigma=math.nan):
         err = (fitted - true) / true if true else fitted - true
         rows.append({"name": name, "true": true, "fitted": fitted, "error": err,
-                     "observed": observed})  # fmt: skip
+                     "observed": observed, "sigma_rel": sigma})  # fmt: skip
 
     for path, c in consts.items():
         true = value(truth, path)
         if not anchored and path == "physics.sliding_friction":
             row("sliding/rolling friction", true / mu_r_true, c["value"] / mu_r_fit, c["observed"])
         elif anchored or path != "physics.rolling_friction":
-            row(path, true, c["value"], c["observed"])
+            row(path, true, c["value"], c["observed"], c["sigma"] / abs(c["value"]))
     for p, c in enumerate(result.powers, start=1):
         true = truth.power_speed(p)
         if anchored:
-            row(f"power {p} speed", true, c["value"], c["observed"])
+            row(f"power {p} speed", true, c["value"], c["observed"], c["sigma"] / c["value"])
         else:
             row(f"power {p} speed/√rolling", true / math.sqrt(mu_r_true),
                 c["value"] / math.sqrt(mu_r_fit), c["observed"])
@@ -209,10 +209,14 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
     cpu = time.process_time() - cpu  # every thread of this process: what an idle machine needs
     load_after = os.getloadavg()
     rows = compare(result, truth)
-    say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}")
+    # The fit's own 1 σ beside each error: an error of several σ is the fit claiming more than
+    # the records hold.
+    say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}   {'fit ±1σ':>8s}")
     for r in rows:
         flag = "" if r["observed"] else "  (unobserved: start kept)"
-        say(f"{r['name']:34s} {r['true']:9.4g} {r['fitted']:9.4g} {100 * r['error']:7.2f} %{flag}")
+        sig = "" if math.isnan(r["sigma_rel"]) else f"   ±{100 * r['sigma_rel']:5.2f} %"
+        say(f"{r['name']:34s} {r['true']:9.4g} {r['fitted']:9.4g} {100 * r['error']:7.2f} %"
+            f"{sig}{flag}")  # fmt: skip
     say(f"{'noise.model_rel':34s} {0.0:9.4g} {result.noise['model_rel']['value']:9.4g}")
     for path, h in result.held.items():
         say(f"{path:34s} {value(truth, path):9.4g} {h['value']:9.4g}  held (not fitted)")

@@ -32,6 +32,10 @@ H_PRIOR = 0.05  # constant nudge, in prior σ
 # outcome change. A smooth path moves at most about its length (a rest distance goes as 1/μ_r):
 # so per relative change, not per prior σ, which would drop the long rolls that tell μ_r best.
 CHAOTIC = 8.0
+# The constants that scale with the square of every speed (:func:`scale_consistent`), rolling
+# friction first (its column is the one made consistent), and the scale direction's nudge.
+SCALE = ("physics.rolling_friction", "physics.sliding_friction", "physics.spinning_friction")
+H_SCALE = 5e-3  # relative speed nudge of the scale direction (the frictions 2 × this)
 
 
 def evaluate(prob: Problem, z, records=None):
@@ -52,9 +56,11 @@ def evaluate(prob: Problem, z, records=None):
     return data, da, dl, keys
 
 
-def constant_jacobian(prob: Problem, z, data, keys) -> np.ndarray:
+def constant_jacobian(prob: Problem, z, data, keys, dl=None) -> np.ndarray:
     """(N, 4, k) derivative of the data residuals by each active constant (in prior σ): every
-    record × every active constant nudged, one batch."""
+    record × every active constant nudged, one batch (with ``dl``, the data's log-speed
+    derivative, the scale direction too, and the columns made consistent with it:
+    :func:`scale_consistent`)."""
     u, _, delta, logv = prob.split(z)
     jac = np.zeros((prob.n, 4, prob.k))
     active = np.flatnonzero(prob.active)
@@ -68,18 +74,66 @@ def constant_jacobian(prob: Problem, z, data, keys) -> np.ndarray:
         steps.append(step)
         plist.append(prob.params_at(uj))
     m = len(active)
-    runs = prob.run(plist, lambda i: np.full(m, prob.obs[i].angle + delta[i]),
-                    lambda i: np.full(m, math.exp(logv[i])),
-                    lambda i: np.arange(m))  # fmt: skip
+    scale = _scale_members(prob) if dl is not None else None
+    speed_step = np.zeros(m)
+    if scale is not None:
+        # One more set: the scale direction (every scale friction × (1 + 2ε), each record's
+        # speed × (1 + ε)), which leaves a path nearly unchanged.
+        us = u.copy()
+        us[scale] += 2 * H_SCALE * prob.values(u)[scale] / prob.ps[scale]
+        plist.append(prob.params_at(us))
+        speed_step = np.append(speed_step, H_SCALE)
+    sets = len(plist)
+    runs = prob.run(plist, lambda i: np.full(sets, prob.obs[i].angle + delta[i]),
+                    lambda i: np.exp(logv[i] + speed_step),
+                    lambda i: np.arange(sets))  # fmt: skip
     # prior σ over value: a slope per prior σ times this is one per relative change
     per_rel = np.abs(prob.values(u)) / prob.ps
+    along = np.zeros((prob.n, 4))
     for i, (res, k2) in enumerate(runs):
         for c, j in enumerate(active):
             slope = (res[c] - data[i]) / steps[c]
             moved = (np.hypot(*slope[:2]) + np.hypot(*slope[2:])) * per_rel[j]
             if k2[c] == keys[i] and moved < CHAOTIC:
                 jac[i, :, j] = slope
+        if scale is not None and k2[m] == keys[i]:
+            slope = (res[m] - data[i]) / H_SCALE
+            if np.hypot(*slope[:2]) + np.hypot(*slope[2:]) < CHAOTIC:
+                along[i] = slope
+    if scale is not None:
+        scale_consistent(prob, u, jac, along, dl, scale)
     return jac
+
+
+def _scale_members(prob: Problem):
+    """Indices of the active constants of :data:`SCALE`, rolling friction first; None when
+    rolling friction is not fitted (nothing ties the scale then but the power speeds)."""
+    paths = [c.path for c in prob.consts]
+    if SCALE[0] not in paths or not prob.active[paths.index(SCALE[0])]:
+        return None
+    return np.array([paths.index(p) for p in SCALE if p in paths and prob.active[paths.index(p)]])
+
+
+def scale_consistent(prob: Problem, u, jac, along, dl, scale) -> None:
+    """Make every record's derivatives agree with its measured one along the scale direction.
+
+    Scaling every launch speed by ``1 + ε`` and the sliding, rolling and spinning frictions by
+    ``1 + 2ε`` runs every ball along nearly the same path, only faster (what changes is the
+    weak speed terms: the throw curve's ``e^(−c·v)``, the pockets' sink speed). The finite
+    differences of the single constants and of the speed are each zeroed where a nudge changes
+    the outcome or the path is chaotic; a record whose rolling friction slope is zeroed but
+    whose speed slope is not then tells the linearised fit that the scale direction moves its
+    data, which it hardly does, and the curvature reports the scale as known far better than it
+    is (seed 0 of the bench: μ_r ±0.4 % and 5 % off). So the rolling friction column is taken
+    from the scale direction's own derivative ``along`` (per ε: Σ over the scale frictions of
+    ``2 · slope · value / prior σ``, plus the log-speed slope), measured directly (zero where
+    that nudge changes the outcome or is chaotic itself). Used for the fit's uncertainties, not
+    its steps: with it in every step the rounds annealed σ_pos more slowly (5.6 mm against
+    1.5 mm after six rounds) and ended further off."""
+    r = scale[0]
+    per_rel = 2 * prob.values(u) / prob.ps
+    rest = along - dl - sum(jac[:, :, j] * per_rel[j] for j in scale[1:])
+    jac[:, :, r] = rest / per_rel[r]
 
 
 def record_system(prob: Problem, i, z, data, da, dl, jac, w):

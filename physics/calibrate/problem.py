@@ -7,9 +7,10 @@ error ``δ_i`` and launch speed ``v_i``, with the noise model as their prior (``
 record's known ``"speed"``); the constants have Gaussian priors (``Constant.prior_sigma``).
 Each feature residual (physics.calibrate.features) is divided by the position scale ``σ_pos``
 and a record's squared residual goes through a Cauchy loss (``c = CAUCHY``), so a record the
-model cannot explain (a shot that kissed a third ball) weighs little. Between rounds ``σ_θ``,
-``σ_v`` (EM: the fitted offsets' spread plus their own variance) and ``σ_pos`` (the residuals'
-robust spread) are estimated again.
+model cannot explain (a shot that kissed a third ball) weighs little; in the fit's later rounds
+a bounded one (Geman–McClure, :func:`robust`), so that such a record adds at most ``c²``.
+Between rounds ``σ_θ``, ``σ_v`` (EM: the fitted offsets' spread plus their own variance) and
+``σ_pos`` (the residuals' robust spread) are estimated again.
 
 :meth:`Problem.run` simulates any shots of every record under any number of parameter sets in
 one batch (physics.calibrate.batch).
@@ -34,6 +35,15 @@ MIN_SIGMA = (math.radians(0.005), 0.001, 0.0005)  # floors of σ_θ (rad), σ_v,
 TABLE_NOISE_STEP = 1.0  # secant of the data by a ball's seen centre, over this × noise.position
 
 
+def robust(sq, bounded: bool = False):
+    """``(ρ, ρ')`` of squared residual norms ``sq`` (in σ_pos²): Cauchy, ``c² ln(1 + s/c²)``,
+    or with ``bounded`` Geman–McClure, ``c² s / (c² + s)``, whose cost stops at ``c²``."""
+    c2 = CAUCHY**2
+    if bounded:
+        return c2 * sq / (c2 + sq), (c2 / (c2 + sq)) ** 2
+    return c2 * np.log1p(sq / c2), 1.0 / (1.0 + sq / c2)
+
+
 class Problem:
     """The records, the constants fitted, the priors and σ's, and the objective's parts."""
 
@@ -51,6 +61,7 @@ class Problem:
         self.sig_a = max(math.radians(start.noise.angle_deg), MIN_SIGMA[0])
         self.sig_v = max(start.noise.speed_rel, MIN_SIGMA[1])
         self.sig_pos = START_SIGMA_POS
+        self.bounded = False  # the loss: Cauchy, or Geman–McClure (see robust)
         self.power_of = np.array([o.power or 0 for o in obs])
         self.anchor = np.array([np.nan if o.log_anchor is None else o.log_anchor for o in obs])
         self.tables = np.stack([o.rec.before for o in obs])
@@ -168,10 +179,14 @@ class Problem:
                 lam[p - 1] = float(np.median(logv[sel]))
         return lam
 
+    def rho(self, sq):
+        """The robust loss of squared residual norms ``sq`` (in σ_pos²) and its slope (the
+        IRLS weight)."""
+        return robust(sq, self.bounded)
+
     def loss(self, data):
-        """The Cauchy loss of each record's residuals and its weight (IRLS)."""
-        s = (data**2).sum(1) / self.sig_pos**2
-        return CAUCHY**2 * np.log1p(s / CAUCHY**2), 1.0 / (1.0 + s / CAUCHY**2)
+        """The robust loss of each record's residuals and its weight (IRLS)."""
+        return self.rho((data**2).sum(1) / self.sig_pos**2)
 
     def residuals(self, z, data):
         """The weights, the prior residual parts and the objective."""

@@ -137,7 +137,7 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
     fitted = with_constants(params, {c: constants[c]["value"] for c in constants})
     fitted = with_speeds(fitted, [p["value"] for p in powers])
     offsets = np.stack([delta, logv - np.log([nominal_speed(o, fitted) for o in prob.obs])], 1)
-    model_rel = _model_error(prob, fitted, z, data, jac)
+    model_rel, reach = _model_error(prob, fitted, z, data, jac)
     noise = {
         "angle_deg": {"value": math.degrees(prob.sig_a),
                       "sigma": math.degrees(prob.sig_a) / math.sqrt(2 * n),
@@ -146,13 +146,17 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
                       "start": params.noise.speed_rel},
         "model_rel": {"value": model_rel, "sigma": math.nan, "start": params.noise.model_rel},
     }  # fmt: skip
-    s = (data**2).sum(1) / prob.sig_pos**2
+    # A record contradicts the fit when its residual is beyond what the table-state noise
+    # alone gives it (a chaotic path is far off at the truth too: 10–20 % of the bench's
+    # records, 9–16 cm, once σ_pos is down at the noise's ~2 mm).
+    s = np.maximum((data**2).sum(1) - reach, 0.0) / prob.sig_pos**2
     outliers = np.flatnonzero(s > (2 * CAUCHY) ** 2)
     if len(outliers) > 0.25 * n:
         worst = [prob.obs[i].rec.source for i in outliers[np.argsort(-s[outliers])][:5]]
         messages.append(f"{len(outliers)} of {n} records contradict the fit (residual over "
-                        f"{2 * CAUCHY:.0f} σ; worst {', '.join(worst)}): recorded on another "
-                        "table, balls moved by hand, or a model this table does not follow")
+                        f"{2 * CAUCHY:.0f} σ beyond the table-state noise's; worst "
+                        f"{', '.join(worst)}): recorded on another table, balls moved by hand, "
+                        "or a model this table does not follow")  # fmt: skip
     held_out = {path: {"value": value(params, path), "why": why} for path, why in held(params)}
     before = residual_table(records, params)
     after = residual_table(records, fitted)
@@ -181,10 +185,10 @@ def _noisy(balls, sigma: float, rng, params: Params):
     return out if d.min() > 2 * params.ball.radius else None
 
 
-def _model_error(prob: Problem, fitted: Params, z, data, jac) -> float:
+def _model_error(prob: Problem, fitted: Params, z, data, jac) -> tuple[float, np.ndarray]:
     """Relative σ of the constants that explains the residual spread beyond the table-state
     noise's (``noise.position``: each record's shot simulated from a few noisy table states, one
-    batch)."""
+    batch), and how far those states moved each record's data at most (squared, m²)."""
     _, _, delta, logv = prob.split(z)
     rng = np.random.default_rng(0)
     sigma = fitted.noise.position
@@ -196,6 +200,7 @@ def _model_error(prob: Problem, fitted: Params, z, data, jac) -> float:
                 tables.append(table)
                 owner.append(i)
     floor = np.full(prob.n, 4 * sigma**2)
+    reach = floor.copy()  # the farthest a noisy table state moved each record's data, m²
     if tables:
         owner = np.array(owner)
         sims = simulate_many(np.stack(tables), [fitted], np.arange(len(tables)),
@@ -209,10 +214,12 @@ def _model_error(prob: Problem, fitted: Params, z, data, jac) -> float:
             res, _ = features(sims.final[sel], sims.pocket[sel], sims.first_contact[sel],
                               prob.obs[i], prob.pockets)  # fmt: skip
             res = res @ prob.whiten[i].T  # as the fit's data are
-            floor[i] += np.mean(((res - data[i]) ** 2).sum(1))
+            moved = ((res - data[i]) ** 2).sum(1)
+            floor[i] += np.mean(moved)
+            reach[i] += np.max(moved)
     # Sensitivity of each record's residuals to all constants scaled by 1 + ε (d/dε).
     vals = prob.values(prob.split(z)[0])
     sens = ((jac * (vals / prob.ps)[None, None, :]).sum(axis=2) ** 2).sum(axis=1)
     ok = (data**2).sum(1) < (2 * CAUCHY * prob.sig_pos) ** 2  # outliers say nothing here
     excess = ((data**2).sum(1) - floor)[ok].sum()
-    return float(math.sqrt(max(excess, 0.0) / max(sens[ok].sum(), 1e-12)))
+    return float(math.sqrt(max(excess, 0.0) / max(sens[ok].sum(), 1e-12))), reach

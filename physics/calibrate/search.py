@@ -21,7 +21,7 @@ import numpy as np
 
 from physics.calibrate.constants import POWERS
 from physics.calibrate.features import implied_aim, nominal_speed
-from physics.calibrate.problem import CAUCHY, Problem
+from physics.calibrate.problem import Problem
 
 SCAN_ANGLES = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # start grid of aim offsets, × σ_θ
 SCAN_SPEEDS = np.exp(np.linspace(-0.3, 0.3, 6))  # start grid of speed factors
@@ -56,7 +56,7 @@ def scan(prob: Problem, u) -> tuple[np.ndarray, np.ndarray]:
         grid_a = np.repeat(offsets[i], len(speeds))
         grid_l = np.tile(speeds, len(offsets[i]))
         sq = (res**2).sum(1) / prob.sig_pos**2
-        cost = CAUCHY**2 * np.log1p(sq / CAUCHY**2) + (grid_a / prob.sig_a) ** 2
+        cost = prob.rho(sq)[0] + (grid_a / prob.sig_a) ** 2
         j = int(np.argmin(cost))
         delta[i], logv[i] = grid_a[j], nominal[i] + grid_l[j]
     return delta, logv
@@ -81,7 +81,7 @@ def refine(prob: Problem, z, stages=ZOOM, only=None) -> np.ndarray:
                         lambda i, gl=gl: np.exp(logv[i] + gl), records=idx)  # fmt: skip
         for i, (res, _) in zip(idx, runs, strict=True):
             sq = (res**2).sum(1) / prob.sig_pos**2
-            cost = (CAUCHY**2 * np.log1p(sq / CAUCHY**2) + ((delta[i] + ga) / prob.sig_a) ** 2
+            cost = (prob.rho(sq)[0] + ((delta[i] + ga) / prob.sig_a) ** 2
                     + ((logv[i] + gl - centre[i]) / prob.sig_l[i]) ** 2)  # fmt: skip
             j = int(np.argmin(cost))
             delta[i] += ga[j]
@@ -115,7 +115,7 @@ def profile_costs(prob: Problem, us: list, idx) -> list[float]:
         for i, (res, _) in zip(idx, runs, strict=True):
             a, _, base, n_a = grids[i]
             sq = (res[c * len(a) : (c + 1) * len(a)] ** 2).sum(1) / prob.sig_pos**2
-            cost = CAUCHY**2 * np.log1p(sq / CAUCHY**2) + (a / prob.sig_a) ** 2
+            cost = prob.rho(sq)[0] + (a / prob.sig_a) ** 2
             profiles[i] = (base + grid_l, cost.reshape(n_a, len(grid_l)).min(0))
         out.append(_profile_total(prob, u, idx, profiles, lam0))
     return out

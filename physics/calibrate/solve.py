@@ -8,7 +8,10 @@ records do not observe is put back to its starting value and left out (:func:`dr
 of a degenerate pair, one is kept). The aim and speed σ's stay the noise model's until the last
 round (estimated earlier, from offsets a wrong model inflates, they widen the priors and hide
 the constants the offsets pay for). A step that makes a record's cost jump (it crossed an
-outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again.
+outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again
+(and only that record's). From round ``BOUNDED_FROM`` on the loss is bounded (Geman–McClure):
+the first rounds, Cauchy, anneal σ_pos from 20 mm while far records still pull; the later ones
+leave the records the model cannot explain out of the balance.
 """
 
 from __future__ import annotations
@@ -48,6 +51,15 @@ POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after a round's g
 TRIAL_POLISH = 1  # ... and after each trial step of the outer unknowns
 JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
 LM_TRIES = 6  # damping increases (× 5) tried before a round stops
+# From this round on (σ_pos below about 8 mm) the loss is bounded (Geman–McClure, see
+# physics.calibrate.problem.robust): a record the model cannot explain at the table-state
+# noise's scale (a path of many cushions and contacts, chaotic in every constant) then adds at
+# most c² whatever the constants, where under the Cauchy loss it adds c² ln(1 + s/c²), which
+# still changes by tens as a 5 % change of the scale (μ_s, μ_r, speed²) moves it by
+# centimetres: such records outweighed the ten known speeds and the fit wandered along the
+# scale (from the truth itself to +9 % μ_r, seed 0). Bounded from the start, far records never
+# pull and σ_pos does not anneal (15 mm after six rounds).
+BOUNDED_FROM = 2
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
 
 
@@ -216,6 +228,8 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         if r == 0:  # the power speeds from the refined shots, not the coarse grid's
             z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
         u, _, delta, logv = prob.split(z)
+        if r >= BOUNDED_FROM:
+            prob.bounded = True
         prob.table_noise(prob.params_at(u), delta, logv)
         say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
@@ -229,9 +243,10 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         if r == 0:
             drop_unobserved(prob, A)
             z[: prob.k] *= prob.active
-    # The final curvature with the final σ's.
+    # The final curvature with the final σ's, its derivatives consistent along the scale
+    # direction (physics.calibrate.jacobian.scale_consistent).
     data, da, dl, keys = evaluate(prob, z)
-    jac = constant_jacobian(prob, z, data, keys)
+    jac = constant_jacobian(prob, z, data, keys, dl)
     A, _, _ = reduced_system(prob, z, data, da, dl, jac)
     sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
     return build_result(prob, z, data, jac, sd, records, params, t0)

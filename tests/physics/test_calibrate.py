@@ -183,3 +183,54 @@ def test_records_the_table_state_noise_moves_weigh_less():
             np.testing.assert_allclose(prob.whiten, np.broadcast_to(np.eye(4), (3, 4, 4)))
         else:
             assert smallest[2] < smallest[1] < 1.0, smallest
+
+
+BOUNDED_CAP_TOL = 1e-9  # the bounded loss never exceeds c² (up to rounding)
+SMALL_RESIDUAL_TOL = 0.01  # relative: both losses agree with s for s ≪ c²
+
+
+def test_the_bounded_loss_caps_what_a_record_the_model_cannot_explain_adds():
+    """Geman–McClure (the fit's later rounds) adds at most c² for any residual, and its weight
+    falls as 1/s² (Cauchy's as 1/s), so records far off at the table-state noise's scale cannot
+    outweigh the rest; near zero both are the plain squares."""
+    from physics.calibrate.problem import CAUCHY, robust
+
+    c2 = CAUCHY**2
+    sq = np.array([1e-3, 1.0, 100.0, 1e4, 1e6])
+    rho_b, w_b = robust(sq, bounded=True)
+    rho_c, w_c = robust(sq, bounded=False)
+    assert (rho_b <= c2 * (1 + BOUNDED_CAP_TOL)).all()
+    assert rho_c[-1] > 5 * c2  # Cauchy keeps growing (logarithmically)
+    np.testing.assert_allclose([rho_b[0], rho_c[0]], sq[0], rtol=SMALL_RESIDUAL_TOL)
+    np.testing.assert_allclose([w_b[0], w_c[0]], 1.0, rtol=SMALL_RESIDUAL_TOL)
+    # A record 100 σ off moves the bounded objective by almost nothing when it moves further.
+    assert rho_b[-1] - rho_b[-2] < 0.01 * (rho_c[-1] - rho_c[-2])
+    assert (np.diff(w_b) < 0).all() and (w_b <= w_c).all()
+
+
+def test_polishing_some_records_leaves_the_others_and_never_raises_a_cost():
+    """The fit re-searches only the records whose cost jumped in a step: polishing those moves
+    no other record's aim or speed, keeps the others' evaluation, and lowers (or keeps) the
+    polished records' costs."""
+    from physics.calibrate.constants import available
+    from physics.calibrate.features import prepare
+    from physics.calibrate.jacobian import evaluate
+    from physics.calibrate.problem import Problem
+    from physics.calibrate.solve import polish
+
+    params = Params()
+    records = simulated_records(4, params, np.random.default_rng(2), known_speed=4, balls=(2, 3))
+    prob = Problem(prepare(records), params, available(params), lambda *a: None)
+    n = prob.n
+    delta = np.full(n, math.radians(0.2))  # every shot 0.2° and 3 % off what was executed
+    logv = np.log([r.speed * 1.03 for r in records])
+    z = np.concatenate([np.zeros(prob.k), np.log(params.powers.speeds), delta, logv])
+    full = evaluate(prob, z)
+    z2, ev = polish(prob, z, evaluated=full, only=[1, 2])
+    kept = [0, 3]
+    for part in (prob.k + 3 + np.array(kept), prob.k + 3 + n + np.array(kept)):
+        np.testing.assert_array_equal(z2[part], z[part])
+    np.testing.assert_array_equal(ev[0][kept], full[0][kept])
+    before, after = prob.record_costs(z, full[0]), prob.record_costs(z2, ev[0])
+    assert (after[[1, 2]] <= before[[1, 2]]).all()
+    np.testing.assert_array_equal(after[kept], before[kept])
