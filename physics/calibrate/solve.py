@@ -60,6 +60,8 @@ LM_TRIES = 6  # damping increases (× 5) tried before a round stops
 # scale (from the truth itself to +9 % μ_r, seed 0). Bounded from the start, far records never
 # pull and σ_pos does not anneal (15 mm after six rounds).
 BOUNDED_FROM = 2
+PROFILE_CONSTANTS = 2  # constants profiled before the last round (profile_step) ...
+PROFILE_STEP = 0.04  # ... each this much up and down, relative
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
 
 
@@ -243,6 +245,8 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         if r == 0:
             drop_unobserved(prob, A)
             z[: prob.k] *= prob.active
+        if r == len(rounds) - 2:
+            z = profile_step(prob, z, A)
     # The final curvature with the final σ's, its derivatives consistent along the scale
     # direction (physics.calibrate.jacobian.scale_consistent).
     data, da, dl, keys = evaluate(prob, z)
@@ -250,6 +254,43 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     A, _, _ = reduced_system(prob, z, data, da, dl, jac)
     sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
     return build_result(prob, z, data, jac, sd, records, params, t0)
+
+
+def profile_step(prob: Problem, z, A):
+    """Before the last round: the ``PROFILE_CONSTANTS`` constants known worst (relative to their
+    value) each tried ``PROFILE_STEP`` up and down with every record's shot searched again by the
+    zoom grids, the best kept (the last round then refines from it).
+
+    The curvature sees each record's aim and speed in their current basin only; where a
+    constant changes which basin a record's shot is best in, its objective profile is flatter
+    than the curvature says and a Levenberg–Marquardt step does not cross it. The throw's ``b``
+    and the spinning friction are such: on seed 1 of the bench, with the shots searched again,
+    the objective is flat within about 8 over ±8 % of ``b`` (442–445, its fitted −10.6 % not the
+    lowest) where the shots only polished rise 20."""
+    k = prob.k
+    vals = prob.values(z[:k])
+    rel = sigmas(A)[:k] * prob.ps / np.maximum(np.abs(vals), 1e-12)
+    rel[~prob.active] = -1.0
+
+    def searched(zz):
+        zz, ev = polish(prob, refine(prob, zz, ZOOM[1:]))
+        return zz, prob.cost(zz, ev[0])
+
+    best_z, best = searched(z)
+    for j in np.argsort(-rel)[:PROFILE_CONSTANTS]:
+        if rel[j] < 0:
+            continue
+        centre = best_z.copy()
+        for sign in (-1.0, 1.0):
+            trial = centre.copy()
+            target = prob.values(centre[:k])[j] * (1 + sign * PROFILE_STEP)
+            trial[j] = np.clip((target - prob.c0[j]) / prob.ps[j], prob.lo[j], prob.hi[j])
+            trial, cost = searched(trial)
+            if cost < best:
+                prob.say(f"    profile: {prob.consts[j].path} {prob.values(trial[:k])[j]:.4g} "
+                         f"(objective {cost:.1f}, was {best:.1f})")  # fmt: skip
+                best_z, best = trial, cost
+    return best_z
 
 
 def drop_unobserved(prob: Problem, A) -> None:
