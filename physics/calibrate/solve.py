@@ -11,7 +11,9 @@ the constants the offsets pay for). A step that makes a record's cost jump (it c
 outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again
 (and only that record's). From round ``BOUNDED_FROM`` on the loss is bounded (Geman–McClure):
 the first rounds, Cauchy, anneal σ_pos from 20 mm while far records still pull; the later ones
-leave the records the model cannot explain out of the balance.
+leave the records the model cannot explain out of the balance. Before the last round
+(:func:`profile_step`) the two constants known worst are tried a step up and down with every
+record's shot searched again, which a step on the curvature does not do.
 """
 
 from __future__ import annotations
