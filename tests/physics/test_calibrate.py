@@ -234,3 +234,33 @@ def test_polishing_some_records_leaves_the_others_and_never_raises_a_cost():
     before, after = prob.record_costs(z, full[0]), prob.record_costs(z2, ev[0])
     assert (after[[1, 2]] <= before[[1, 2]]).all()
     np.testing.assert_array_equal(after[kept], before[kept])
+
+
+SCALE_IDENTITY_TOL = 1e-12  # m per unit relative change: the identity is exact arithmetic
+
+
+def test_derivatives_made_consistent_along_the_scale_direction():
+    """After ``scale_consistent`` every record's linearised data change along the scale
+    direction (speeds × (1 + ε), the scale frictions × (1 + 2ε)) is the measured one, however
+    the single-constant derivatives were zeroed (here: rolling friction's zeroed for a chaotic
+    record, whose speed slope is not), and the other constants' columns are untouched."""
+    from types import SimpleNamespace
+
+    from physics.calibrate.jacobian import scale_consistent
+
+    rng = np.random.default_rng(0)
+    n, k = 5, 4  # constants: rolling, sliding, spinning friction, a restitution
+    values = np.array([0.01, 0.2, 0.0127, 0.9])
+    ps = np.array([0.005, 0.1, 0.01, 0.05])
+    prob = SimpleNamespace(values=lambda u: values + ps * u, ps=ps)
+    jac = rng.normal(size=(n, 4, k))
+    jac[2, :, 0] = 0.0  # zeroed: chaotic in rolling friction
+    dl = rng.normal(size=(n, 4))
+    along = 1e-3 * rng.normal(size=(n, 4))  # the scale direction barely moves the data
+    kept = jac[:, :, 1:].copy()
+    scale = np.array([0, 1, 2])
+    scale_consistent(prob, np.zeros(k), jac, along, dl, scale)
+    per_rel = 2 * values / ps
+    linear = sum(jac[:, :, j] * per_rel[j] for j in scale) + dl
+    np.testing.assert_allclose(linear, along, atol=SCALE_IDENTITY_TOL)
+    np.testing.assert_array_equal(jac[:, :, 1:], kept)
