@@ -4,14 +4,15 @@ What is fitted: the physics constants of the collision model in use (``constants
 each, with bounds, a prior and the kind of shot that observes it), the three power speeds, the
 execution noise (aim σ, speed σ) and the model error left after the fit (``noise.model_rel``).
 
-The method — errors-in-variables least squares with a Cauchy loss, each record's aim and speed
-two nuisance unknowns with the noise model as their prior (``problem``), a global coordinate
-search and zoom grids of each record's shot (``search``), finite-difference derivatives and the
-nuisances projected out (``jacobian``), Levenberg–Marquardt rounds (``solve``), uncertainties
-from the curvature and the model error (``result``), the residual table and report (``report``),
-the command (``command``). Every simulation step is one batch of all records × all candidates
-(``batch``): the informative features only (``features``: where the cue ball and the first
-object ball stop, first contact, balls dropped).
+The method — errors-in-variables least squares with a robust loss (Cauchy, then bounded as the
+rounds anneal the position scale), each record's aim and speed two nuisance unknowns with the
+noise model as their prior (``problem``), a global coordinate search and zoom grids of each
+record's shot (``search``), finite-difference derivatives and the nuisances projected out
+(``jacobian``), Levenberg–Marquardt rounds and a profile step of the constants known worst
+(``solve``), uncertainties from the curvature and the model error (``result``), the residual
+table and report (``report``), the command (``command``). Every simulation step is one batch
+of all records × all candidates (``batch``): the informative features only (``features``: where
+the cue ball and the first object ball stop, first contact, balls dropped).
 
 What the records cannot tell
     Rest positions do not change when every launch speed² and both frictions are scaled alike
