@@ -8,7 +8,12 @@ records do not observe is put back to its starting value and left out (:func:`dr
 of a degenerate pair, one is kept). The aim and speed σ's stay the noise model's until the last
 round (estimated earlier, from offsets a wrong model inflates, they widen the priors and hide
 the constants the offsets pay for). A step that makes a record's cost jump (it crossed an
-outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again.
+outcome's edge: a ball now dropping, a contact missed) has that record's shot searched again
+(and only that record's). From round ``BOUNDED_FROM`` on the loss is bounded (Geman–McClure):
+the first rounds, Cauchy, anneal σ_pos from 20 mm while far records still pull; the later ones
+leave the records the model cannot explain out of the balance. Before the last round
+(:func:`profile_step`) the two constants known worst are tried a step up and down with every
+record's shot searched again, which a step on the curvature does not do.
 """
 
 from __future__ import annotations
@@ -39,11 +44,26 @@ from physics.params import Params
 from physics.records import ShotRecord
 
 MIN_RECORDS = 10  # fewer usable records give no fit
-ROUNDS = (8, 4, 2)  # Levenberg–Marquardt iterations of each round
+# Levenberg–Marquardt iterations of each round. Each round's σ_pos is the last one's residual
+# spread, so the rounds anneal it (20 mm, then about 12, 6, 4, 2, 1.5 on 100 records): three
+# rounds ended at 11 mm, the objective still falling, the restitutions and the nose 6–9 % off
+# (seed 0); six end near the table-state noise's own spread, those within 1.6 %.
+ROUNDS = (8, 4, 4, 4, 4, 4)
 POLISH_ITERATIONS = 2  # Gauss–Newton steps of the nuisances after a round's grids
 TRIAL_POLISH = 1  # ... and after each trial step of the outer unknowns
 JUMP_COST = 2.0  # a record whose cost rises more than this in a step is searched again
 LM_TRIES = 6  # damping increases (× 5) tried before a round stops
+# From this round on (σ_pos below about 8 mm) the loss is bounded (Geman–McClure, see
+# physics.calibrate.problem.robust): a record the model cannot explain at the table-state
+# noise's scale (a path of many cushions and contacts, chaotic in every constant) then adds at
+# most c² whatever the constants, where under the Cauchy loss it adds c² ln(1 + s/c²), which
+# still changes by tens as a 5 % change of the scale (μ_s, μ_r, speed²) moves it by
+# centimetres: such records outweighed the ten known speeds and the fit wandered along the
+# scale (from the truth itself to +9 % μ_r, seed 0). Bounded from the start, far records never
+# pull and σ_pos does not anneal (15 mm after six rounds).
+BOUNDED_FROM = 2
+PROFILE_CONSTANTS = 2  # constants profiled before the last round (profile_step) ...
+PROFILE_STEP = 0.04  # ... each this much up and down, relative
 OBSERVED = 0.5  # a constant is observed when its uncertainty is below this × its prior σ
 
 
@@ -66,32 +86,51 @@ def best_of(prob: Problem, candidates: list):
     return z, best
 
 
-def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS, evaluated=None):
-    """Every record's nuisances by Gauss–Newton steps with the outer unknowns held (three shots
-    a record a step, one batch), a record keeping a step only where it lowers its cost
-    (``evaluated``: ``z``'s evaluation, when known)."""
+def polish(prob: Problem, z, iterations: int = POLISH_ITERATIONS, evaluated=None, only=None):
+    """Every record's nuisances (or those of the records ``only``) by Gauss–Newton steps with
+    the outer unknowns held (three shots a record a step, one batch), a record keeping a step
+    only where it lowers its cost (``evaluated``: ``z``'s evaluation of every record, when
+    known)."""
     z = z.copy()
     k, n = prob.k, prob.n
+    idx = np.arange(n) if only is None else np.asarray(only, int)
     data, da, dl, keys = evaluate(prob, z) if evaluated is None else evaluated
+    data, da, dl, keys = data.copy(), da.copy(), dl.copy(), list(keys)
     for _ in range(iterations):
+        if not len(idx):
+            break
         w = prob.residuals(z, data)[0]
         trial = z.copy()
-        for i in range(n):
+        for i in idx:
             r, jn, _ = record_system(prob, i, z, data, da, dl, np.zeros((n, 4, k)), w)
             step = -np.linalg.solve(jn.T @ jn + 1e-12 * np.eye(2), jn.T @ r)
             trial[k + 3 + i] += step[0]
             trial[k + 3 + n + i] += step[1]
-        new = evaluate(prob, trial)
-        better = prob.record_costs(trial, new[0]) < prob.record_costs(z, data)
+        new = evaluate(prob, trial, None if only is None else idx)
+        trial_data = data.copy()
+        trial_data[idx] = new[0]
+        better = (prob.record_costs(trial, trial_data) < prob.record_costs(z, data))[idx]
         if not better.any():
             break
+        take = idx[better]
         for part, fresh in zip((data, da, dl), new[:3], strict=True):
-            part[better] = fresh[better]
-        keys = [b if ok else a for a, b, ok in zip(keys, new[3], better, strict=True)]
-        idx = np.flatnonzero(better)
-        z[k + 3 + idx] = trial[k + 3 + idx]
-        z[k + 3 + n + idx] = trial[k + 3 + n + idx]
+            part[take] = fresh[better]
+        for j in np.flatnonzero(better):
+            keys[idx[j]] = new[3][j]
+        z[k + 3 + take] = trial[k + 3 + take]
+        z[k + 3 + n + take] = trial[k + 3 + n + take]
     return z, (data, da, dl, keys)
+
+
+def merged(full, part, idx):
+    """An evaluation of every record (``full``) with records ``idx`` replaced by ``part``
+    (their evaluation, in that order)."""
+    data, da, dl, keys = full[0].copy(), full[1].copy(), full[2].copy(), list(full[3])
+    idx = np.asarray(idx, int)
+    data[idx], da[idx], dl[idx] = part[0], part[1], part[2]
+    for j, i in enumerate(idx):
+        keys[i] = part[3][j]
+    return data, da, dl, keys
 
 
 def bounded_step(prob: Problem, z, H, g, mu) -> np.ndarray:
@@ -141,7 +180,11 @@ def solve(prob: Problem, z, iterations: int):
             jumped = np.flatnonzero(prob.record_costs(z_new, new[0]) - prob.record_costs(
                 z, data) > JUMP_COST)  # fmt: skip
             if len(jumped):
-                z_new, new = polish(prob, refine(prob, z_new, ZOOM, only=jumped))
+                # Only those records' shots are searched and polished again: the others'
+                # evaluation holds.
+                z_new = refine(prob, z_new, ZOOM, only=jumped)
+                new = merged(new, evaluate(prob, z_new, jumped), jumped)
+                z_new, new = polish(prob, z_new, evaluated=new, only=jumped)
             new_cost = prob.cost(z_new, new[0])
             if new_cost < cost:
                 z, (data, da, dl, keys), cost = z_new, new, new_cost
@@ -189,6 +232,8 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         if r == 0:  # the power speeds from the refined shots, not the coarse grid's
             z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
         u, _, delta, logv = prob.split(z)
+        if r >= BOUNDED_FROM:
+            prob.bounded = True
         prob.table_noise(prob.params_at(u), delta, logv)
         say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
@@ -202,12 +247,52 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         if r == 0:
             drop_unobserved(prob, A)
             z[: prob.k] *= prob.active
-    # The final curvature with the final σ's.
+        if r == len(rounds) - 2:
+            z = profile_step(prob, z, A)
+    # The final curvature with the final σ's, its derivatives consistent along the scale
+    # direction (physics.calibrate.jacobian.scale_consistent).
     data, da, dl, keys = evaluate(prob, z)
-    jac = constant_jacobian(prob, z, data, keys)
+    jac = constant_jacobian(prob, z, data, keys, dl)
     A, _, _ = reduced_system(prob, z, data, da, dl, jac)
     sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
     return build_result(prob, z, data, jac, sd, records, params, t0)
+
+
+def profile_step(prob: Problem, z, A):
+    """Before the last round: the ``PROFILE_CONSTANTS`` constants known worst (relative to their
+    value) each tried ``PROFILE_STEP`` up and down with every record's shot searched again by the
+    zoom grids, the best kept (the last round then refines from it).
+
+    The curvature sees each record's aim and speed in their current basin only; where a
+    constant changes which basin a record's shot is best in, its objective profile is flatter
+    than the curvature says and a Levenberg–Marquardt step does not cross it. The throw's ``b``
+    and the spinning friction are such: on seed 1 of the bench, with the shots searched again,
+    the objective is flat within about 8 over ±8 % of ``b`` (442–445, its fitted −10.6 % not the
+    lowest) where the shots only polished rise 20."""
+    k = prob.k
+    vals = prob.values(z[:k])
+    rel = sigmas(A)[:k] * prob.ps / np.maximum(np.abs(vals), 1e-12)
+    rel[~prob.active] = -1.0
+
+    def searched(zz):
+        zz, ev = polish(prob, refine(prob, zz, ZOOM[1:]))
+        return zz, prob.cost(zz, ev[0])
+
+    best_z, best = searched(z)
+    for j in np.argsort(-rel)[:PROFILE_CONSTANTS]:
+        if rel[j] < 0:
+            continue
+        centre = best_z.copy()
+        for sign in (-1.0, 1.0):
+            trial = centre.copy()
+            target = prob.values(centre[:k])[j] * (1 + sign * PROFILE_STEP)
+            trial[j] = np.clip((target - prob.c0[j]) / prob.ps[j], prob.lo[j], prob.hi[j])
+            trial, cost = searched(trial)
+            if cost < best:
+                prob.say(f"    profile: {prob.consts[j].path} {prob.values(trial[:k])[j]:.4g} "
+                         f"(objective {cost:.1f}, was {best:.1f})")  # fmt: skip
+                best_z, best = trial, cost
+    return best_z
 
 
 def drop_unobserved(prob: Problem, A) -> None:
