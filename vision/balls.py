@@ -68,6 +68,8 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
+STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
+# sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 
 
 @dataclass(frozen=True)
@@ -325,7 +327,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
     if support < MIN_SUPPORT:
         return None
     angles = np.arctan2(u[inliers, 1], u[inliers, 0])
-    if _max_gap(angles) > math.radians(200):
+    if _max_gap(angles) > math.radians(200) or _strip(ok):
         return None
     if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
             and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
@@ -363,6 +365,25 @@ def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float)
     _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
+
+
+def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
+    """Whether the rays with an edge (``edge`` (RAYS,) in outline order) leave two opposite
+    sectors of ``2·half + 1`` rays with no edge at all: the circle was fitted between the two
+    sides of a straight band about a ball wide (a cushion's top seen far off, a cue's shaft, a
+    rail), which continues along the band where a ball would have an outline. A ball has an
+    edge all round — where it touches another ball or a cushion too (the dark crease, the
+    shadow); only rays hidden by a ball or a cue in front lose theirs, never on two opposite
+    sides at once."""
+    n = len(edge)
+    if n < 4 * half + 4:
+        return False
+    offsets = np.arange(-half, half + 1)
+    for k in range(n // 2):
+        sector = np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n])
+        if not edge[sector].any():
+            return True
+    return False
 
 
 def _max_gap(angles: np.ndarray) -> float:
