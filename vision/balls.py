@@ -41,6 +41,7 @@ WORK_RADIUS = 13.0  # px, radius of the nearest ball in the working image
 RAYS = 64  # edge rays per ball
 SEARCH = (0.7, 1.35)  # edge search along a ray, fractions of the predicted radius
 STEPS = 28  # samples along each ray
+STEP_SAMPLES = 3  # samples either side of an edge whose mean colours must differ (a step)
 FIT_ITERATIONS = 8
 INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an inlier
 TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
@@ -418,4 +419,12 @@ def _edges(image_bgr, centre_px, u, r_pred):
     idx = k + 1 + frac  # index into t (central difference is centred at k + 1)
     step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
     measured = r_pred * (SEARCH[0] + idx * step)
-    return measured, g1
+    # an outline is a step between two colours, a cloth's texture is not: the strength is also
+    # at most the difference of the mean colours just either side of the edge
+    n = lab.shape[1]
+    ramp = np.arange(1, STEP_SAMPLES + 1)
+    before = np.clip(k[:, None] + 1 - ramp[None, :], 0, n - 1)
+    after = np.clip(k[:, None] + 1 + ramp[None, :], 0, n - 1)
+    side = np.linalg.norm(lab[rows[:, None], before].mean(axis=1)
+                          - lab[rows[:, None], after].mean(axis=1), axis=-1)
+    return measured, np.minimum(g1, side)

@@ -2,13 +2,19 @@
 
 Each ball's visible pixels (those not hidden by a ball in front) are sampled from the photo,
 white-balanced against the white parts of the balls (the cue ball, stripe bands, number discs),
-and reduced to three features: the share of white pixels (cue ≈ 1, stripes 0.3–0.85, solids
+and reduced to features: the share of white pixels (cue ≈ 1, stripes 0.3–0.85, solids
 ≲ 0.25), the white share of the sampled disc's rim (a stripe's caps always reach it; a solid's
 number disc, which can whiten a quarter of the ball when it faces the camera, reaches it only
-foreshortened) and the median LAB colour of the rest. The cost of calling ball *i* number *n*
-combines the colour distance to the archetype of ``n``'s colour and how well the white shares fit
-``n``'s kind; every number is used at most once, by an optimal assignment (Hungarian, not
-greedy).
+foreshortened), the median LAB colour of the rest and, in photos, the *stripe evidence*: which
+sphere model explains the ball's white pixels better, a stripe's two white caps or a solid's one
+number disc, each tried in every orientation (:func:`vision.image_space.stripe_evidence`, the
+model the broadcast frames are read with). A white share and a rim cannot tell a stripe seen
+from its pole (a white middle, a coloured rim) from a solid showing its number disc; the models
+can (the cap is wider than the disc and round, the band keeps its colour). The cost of calling
+ball *i* number *n* combines the colour distance to the archetype of ``n``'s colour and how well
+the white pattern fits ``n``'s kind (the stripe evidence where measured, else the rim's white
+share, else the white share); every number is used at most once, by an optimal assignment
+(Hungarian, not greedy).
 
 Archetypes are data (:mod:`vision.archetypes`), re-calibratable from one photo of a known
 layout with :func:`calibrate_archetypes`.
@@ -44,6 +50,11 @@ LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
 EIGHT_WHITE = 0.45  # the eight's white share (its number disc and highlights), at most
 EIGHT_LIGHTNESS = 25.0  # LAB L above the black archetype's that costs the eight 1
 EIGHT_CHROMA = 22.0  # LAB chroma that costs the eight 1 (the cloth's tint mirrored in it)
+STRIPE_SCALE = 0.03  # stripe evidence (mean squared residual per pixel) on the wrong side that
+# costs 1: solids lie below 0 and stripes above, 0.1-0.2 apart (the two models' fits)
+RIM_SCALE = 0.04  # with the stripe evidence, the rim's white share counts as much as without
+MODEL_BLUR = 0.12  # blur of the sphere models, in ball radii: a photo's balls of 10-80 px are
+# sharper than broadcast video's (whose setting is vision.image_space.MODEL_BLUR)
 UNIDENTIFIABLE_COST = 40.0  # a ball whose best number costs more is numbered with a warning
 # An English pool set: plain (no white) red and yellow balls make most of the object balls.
 PLAIN_WHITE = 0.12  # white share under which a ball shows no number disc nor stripe
@@ -62,6 +73,7 @@ class BallLook:
     pixels: int
     rg: np.ndarray = field(default_factory=lambda: np.full(2, 1 / 3))
     rim: float = float("nan")  # white share of the outer ring of the sampled disc
+    stripe: float = float("nan")  # stripe evidence (> 0: the stripe model fits better)
 
 
 def chromaticity(bgr: np.ndarray) -> np.ndarray:
@@ -125,9 +137,11 @@ def white_reference(pixels: np.ndarray) -> np.ndarray:
     return top.astype(float).mean(0) + 1e-6
 
 
-def describe(samples: list[np.ndarray], offsets: list | None = None) -> list[BallLook]:
+def describe(samples: list[np.ndarray], offsets: list | None = None,
+             evidence=None) -> list[BallLook]:
     """White share and colour of each ball, white-balanced across all balls; with the pixels'
-    ``offsets`` (from :func:`sample_balls`), the white share of each ball's rim too."""
+    ``offsets`` (from :func:`sample_balls`), the white share of each ball's rim too; with
+    ``evidence`` (from :func:`stripe_evidences`), each ball's stripe evidence."""
     allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
     # white balance and exposure at once: the balls' white parts become WHITE_TARGET grey
     gain = WHITE_TARGET / white_reference(allpix)
@@ -158,23 +172,48 @@ def describe(samples: list[np.ndarray], offsets: list | None = None) -> list[Bal
         # (edges mixed with white, shading and JPEG's coarse chroma all lower the chroma)
         chroma = np.hypot(colour[:, 1] - 128, colour[:, 2] - 128)
         pure = chroma >= np.percentile(chroma, PURE_PERCENTILE)
+        stripe = float("nan") if evidence is None else float(evidence[k])
         looks.append(BallLook(share, np.median(colour[pure], axis=0), len(s),
-                              np.median(chromaticity(rgb[pure]), axis=0), rim))
+                              np.median(chromaticity(rgb[pure]), axis=0), rim, stripe))
     return looks
 
 
-def kind_cost(number: int, white: float, rim: float = float("nan")) -> float:
-    """How badly a ball's white share (and rim white share) fits ``number``'s kind. Solids and
-    stripes are told apart by the rim's white share where it was measured: a solid's number disc
-    facing the camera whitens its middle, never its rim; a stripe's caps always reach the rim.
-    (The larger of the two shares called a solid with its disc or a glare in the middle a stripe
-    on real photos.) Without a rim, the white share."""
+def stripe_evidences(image_bgr: np.ndarray, fits: list[BallFit]) -> np.ndarray:
+    """(n,) each fitted ball's stripe evidence (:func:`vision.image_space.stripe_evidence`:
+    > 0 where a stripe's two white caps explain its white pixels better than a solid's number
+    disc), read on a disc of the ball's outline radius, white-balanced on the cue ball (or the
+    balls' brightest pixels)."""
+    from vision.image_space import LIT_FLOOR, SAMPLE_SHRINK, _disc, ball_evidence
+
+    if not fits:
+        return np.zeros(0)
+    centres = [f.pixel for f in fits]
+    radii = [f.radius_px for f in fits]
+    lab = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+    labs = [_disc(lab, c, SAMPLE_SHRINK * r) for c, r in zip(centres, radii, strict=True)]
+    return ball_evidence(image_bgr, centres, radii, labs, [(MODEL_BLUR, LIT_FLOOR)])[0]
+
+
+def kind_cost(number: int, white: float, rim: float = float("nan"),
+              stripe: float = float("nan")) -> float:
+    """How badly a ball's white pattern fits ``number``'s kind. Solids and stripes are told
+    apart by the stripe evidence where it was measured (the sphere models: > 0 a stripe);
+    else by the rim's white share: a solid's number disc facing the camera whitens its middle,
+    never its rim; a stripe's caps always reach the rim. (The larger of the two shares called a
+    solid with its disc or a glare in the middle a stripe on real photos.) Without a rim, the
+    white share."""
 
     def above(v, lim, width):
         return max(0.0, (v - lim) / width) ** 2
 
     if number == 0:
         return above(CUE_WHITE, white, 0.04)
+    if np.isfinite(stripe):
+        rim_share = white if np.isnan(rim) else rim
+        if number <= 8:
+            return above(stripe, 0.0, STRIPE_SCALE) + above(rim_share, SOLID_WHITE, RIM_SCALE)
+        return (above(0.0, stripe, STRIPE_SCALE) + above(STRIPE_WHITE[0], rim_share, RIM_SCALE)
+                + above(white, STRIPE_WHITE[1], 0.03))
     stripe_evidence = white if np.isnan(rim) else rim
     if number <= 8:
         return above(stripe_evidence, SOLID_WHITE, 0.04)
@@ -193,7 +232,7 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
     for i, look in enumerate(looks):
         for n in range(16):
             base = n if n <= 8 else n - 8
-            c = kind_cost(n, look.white, look.rim)
+            c = kind_cost(n, look.white, look.rim, look.stripe)
             if n == 8:  # glossy black: highlights whiten it and it mirrors the cloth's tint,
                 # so its chromaticity is noise; it is told by being dark and nearly grey
                 c = above(look.white, EIGHT_WHITE, 0.06)

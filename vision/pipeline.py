@@ -26,6 +26,7 @@ from vision.identify import (
     english_set,
     identify,
     sample_balls,
+    stripe_evidences,
 )
 from vision.lens import Lens
 from vision.table import HINT_VISION, TableView, find_table
@@ -103,7 +104,8 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
         warnings.append(f"{16 + len(dropped)} ball-like shapes found on the table, at most 16 "
                         f"balls can be there: the {len(dropped)} least ball-like left out")
     offsets: list = []
-    looks = describe(sample_balls(image_bgr, fits, offsets), offsets)
+    looks = describe(sample_balls(image_bgr, fits, offsets), offsets,
+                     stripe_evidences(image_bgr, fits))
     numbers, conf, cost = identify(looks, archetypes)
     corners = view.corners
     if lens is not None:  # what is reported in pixels is in the photo as it came

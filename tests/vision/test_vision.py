@@ -251,6 +251,36 @@ def test_facing_number_disc_is_a_solid_rim_white_a_stripe():
     assert kind_cost(4, 0.42, 0.18) < kind_cost(12, 0.42, 0.18)
 
 
+def test_stripe_evidence_decides_the_kind_where_measured():
+    """The sphere models' stripe evidence (> 0: a stripe's caps fit better than a solid's
+    disc) tells a stripe seen from its pole (white middle, coloured rim) from a solid; the rim
+    still counts where the two disagree."""
+    from vision.identify import kind_cost
+
+    assert kind_cost(14, 0.45, 0.15, 0.15) < kind_cost(6, 0.45, 0.15, 0.15)
+    assert kind_cost(6, 0.2, 0.15, -0.15) < kind_cost(14, 0.2, 0.15, -0.15)
+    assert kind_cost(6, 0.2, 0.15, -0.15) == 0.0
+    # weak evidence for a stripe, a rim with no white at all (a dark solid's highlights)
+    assert kind_cost(8 - 1, 0.18, 0.05, 0.01) < kind_cost(15, 0.18, 0.05, 0.01)
+
+
+def test_a_straight_band_is_no_ball():
+    """Edges only on two opposite arcs, none at all across them: the two sides of a straight
+    band (a cue's shaft, a far cushion's top), not a ball's outline; one side hidden (a ball
+    in front) or a few rays lost is still a ball."""
+    from vision.balls import RAYS, _strip
+
+    angle = np.linspace(0, 2 * np.pi, RAYS, endpoint=False)
+    band = np.abs(np.sin(angle)) > 0.6  # the band runs along x: edges above and below only
+    assert _strip(band)
+    assert not _strip(np.ones(RAYS, bool))
+    one_side = np.cos(angle) < 0.3  # the right-hand side hidden
+    assert not _strip(one_side)
+    few = np.ones(RAYS, bool)
+    few[::5] = False
+    assert not _strip(few)
+
+
 def test_white_balance_under_a_coloured_light():
     """Under a violet light no ball's white looks white: the brightest ball pixels are taken as
     the white, so the cue ball is white again and a blue ball is not."""
