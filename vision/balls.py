@@ -422,9 +422,12 @@ def _edges(image_bgr, centre_px, u, r_pred):
     # an outline is a step between two colours, a cloth's texture is not: the strength is also
     # at most the difference of the mean colours just either side of the edge
     n = lab.shape[1]
-    ramp = np.arange(1, STEP_SAMPLES + 1)
-    before = np.clip(k[:, None] + 1 - ramp[None, :], 0, n - 1)
-    after = np.clip(k[:, None] + 1 + ramp[None, :], 0, n - 1)
-    side = np.linalg.norm(lab[rows[:, None], before].mean(axis=1)
-                          - lab[rows[:, None], after].mean(axis=1), axis=-1)
+    total = np.concatenate([np.zeros((len(k), 1, 3), np.float32), np.cumsum(lab, axis=1)], 1)
+
+    def mean(a, b):  # mean colour of samples [a, b) of each ray
+        a, b = np.clip(a, 0, n - 1), np.clip(b, 1, n)
+        return (total[rows, b] - total[rows, a]) / (b - a)[:, None]
+
+    side = np.linalg.norm(mean(k + 1 - STEP_SAMPLES, k + 1)
+                          - mean(k + 2, k + 2 + STEP_SAMPLES), axis=-1)
     return measured, np.minimum(g1, side)

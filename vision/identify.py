@@ -189,8 +189,16 @@ def stripe_evidences(image_bgr: np.ndarray, fits: list[BallFit]) -> np.ndarray:
         return np.zeros(0)
     centres = [f.pixel for f in fits]
     radii = [f.radius_px for f in fits]
-    lab = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    labs = [_disc(lab, c, SAMPLE_SHRINK * r) for c, r in zip(centres, radii, strict=True)]
+    labs = []  # each ball's LAB pixels (for finding the cue), converted from its own patch
+    h, w = image_bgr.shape[:2]
+    for c, r in zip(centres, radii, strict=True):
+        x0, y0 = max(0, int(c[0] - r) - 1), max(0, int(c[1] - r) - 1)
+        x1, y1 = min(w, int(c[0] + r) + 2), min(h, int(c[1] + r) + 2)
+        if x1 <= x0 or y1 <= y0:
+            labs.append(np.zeros((0, 3), np.float32))
+            continue
+        patch = cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2LAB).astype(np.float32)
+        labs.append(_disc(patch, np.asarray(c, float) - [x0, y0], SAMPLE_SHRINK * r))
     return ball_evidence(image_bgr, centres, radii, labs, [(MODEL_BLUR, LIT_FLOOR)])[0]
 
 

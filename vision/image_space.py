@@ -213,23 +213,30 @@ def assign_kinds(evidence) -> list[str]:
 def ball_evidence(image_bgr: np.ndarray, centres, radii, labs, settings) -> list[np.ndarray]:
     """Per (blur, lit floor) setting, each ball's :func:`stripe_evidence`, white-balanced
     against the cue ball (or, with no cue in view, the balls' brightest pixels)."""
-    img = image_bgr.astype(np.float32)
     cue = _cue(labs) if labs else None
     if cue is not None:
-        ref = _disc(img, centres[cue], SAMPLE_SHRINK * radii[cue])
+        ref = _disc(image_bgr, centres[cue], SAMPLE_SHRINK * radii[cue]).astype(np.float32)
         ref = ref[ref.sum(1) >= np.percentile(ref.sum(1), 50)]
     else:
-        ref = np.concatenate([_disc(img, p, SAMPLE_SHRINK * r)
+        ref = np.concatenate([_disc(image_bgr, p, SAMPLE_SHRINK * r).astype(np.float32)
                               for p, r in zip(centres, radii, strict=True)] or [np.ones((1, 3))])
         ref = ref[ref.sum(1) >= np.percentile(ref.sum(1), 99)]
     white = ref.mean(axis=0) + 1e-3
     gain, level = white.mean() / white, float(white.mean())
     grid, inside = _grid()
+    h, w = image_bgr.shape[:2]
     looks = []
     for p, r in zip(centres, radii, strict=True):
-        mx = (p[0] + grid[..., 0] * r).astype(np.float32)
-        my = (p[1] + grid[..., 1] * r).astype(np.float32)
-        px = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)[inside]
+        # each ball resampled from its own patch (as from the whole photo: the patch covers
+        # the grid, and is cut only where the photo ends)
+        x0, y0 = max(0, int(np.floor(p[0] - r)) - 2), max(0, int(np.floor(p[1] - r)) - 2)
+        x1, y1 = min(w, int(np.ceil(p[0] + r)) + 3), min(h, int(np.ceil(p[1] + r)) + 3)
+        if x1 <= x0 or y1 <= y0:
+            x0, y0, x1, y1 = 0, 0, w, h
+        patch = image_bgr[y0:y1, x0:x1].astype(np.float32)
+        mx = (p[0] + grid[..., 0] * r).astype(np.float32) - np.float32(x0)
+        my = (p[1] + grid[..., 1] * r).astype(np.float32) - np.float32(y0)
+        px = cv2.remap(patch, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)[inside]
         px = px * gain
         hi, lo = px.max(axis=1), px.min(axis=1)
         looks.append(((hi - lo) / (hi + 1e-3), hi / level))
