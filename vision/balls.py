@@ -69,6 +69,9 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
+SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of the prediction
+SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
+SIZE_BALLS = 3  # ... judged on this many balls at least
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 
@@ -84,6 +87,7 @@ class BallFit:
     outline: np.ndarray
     support: float
     depth: float
+    scale: float = 1.0  # the outline's size against the camera's prediction (fit_ball)
 
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
@@ -147,6 +151,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
+    failed = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
@@ -155,6 +160,18 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
             fit = _restart(image_bgr, cam, fit, params, min_edge)
         if fit is not None:
             fits.append(fit)
+        else:
+            failed.append(px)
+    if _size_is_off(image_bgr, cam, fits, params, min_edge):
+        # the balls are not the size the camera predicts (its pose is off: a hidden rail
+        # placed from three, an outline off by a cushion): the seeds that found no ball of
+        # the predicted size are fitted again with the size free
+        for px in failed:
+            if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
+                continue
+            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True)
+            if fit is not None and fit.support >= RESEED_SUPPORT:
+                fits.append(fit)
     kept = _dedupe(fits, R)
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
@@ -174,6 +191,22 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
+
+
+def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
+                 min_edge: float) -> bool:
+    """Whether the balls fitted look another size than the camera predicts: each refitted
+    with its size free (from where it was fitted), the median size factor is off by more than
+    ``SIZE_OFF`` (a photo's edges lie a few percent inside the outline: 0.93-1.03 where the
+    pose is right). Needs ``SIZE_BALLS`` balls at least."""
+    scales = []
+    for f in fits:
+        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True)
+        if free is not None:
+            scales.append(free.scale)
+    if len(scales) < SIZE_BALLS:
+        return False
+    return abs(math.log(float(np.median(scales)))) > math.log(1 + SIZE_OFF)
 
 
 def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
@@ -293,17 +326,22 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
 
 
 def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
-             min_edge: float = MIN_EDGE) -> BallFit | None:
-    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree."""
+             min_edge: float = MIN_EDGE, free_scale: bool = False) -> BallFit | None:
+    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree.
+
+    ``free_scale``: the silhouette's size is fitted too (a factor on the camera's prediction,
+    within ``SCALE_RANGE``), for a camera whose pose predicts the balls' size wrongly (a table
+    whose hidden rail was placed from the three in view, an outline off by a cushion)."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
     xy = np.asarray(xy0, float).copy()
     support = 0.0
+    scale = 1.0
     for it in range(FIT_ITERATIONS):
         if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
             return None
-        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
+        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)
@@ -314,16 +352,24 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
         support = float(inliers.mean())
         if wts.sum() < 6:
             return None
-        A = (u * wts[:, None]).T @ u
-        bvec = (u * wts[:, None]).T @ resid
+        # the size as a third unknown: the mean radius's change, px (as the centre's)
+        design = np.column_stack([u, r_pred / r_mean]) if free_scale else u
+        A = (design * wts[:, None]).T @ design
+        bvec = (design * wts[:, None]).T @ resid
         eig = np.linalg.eigvalsh(A)
-        if eig[0] <= 1e-3 * eig[1]:
+        if eig[0] <= 1e-3 * eig[-1]:
             return None
         if it >= len(TUKEY_SCHEDULE) and support < GIVE_UP_SUPPORT:
             return None  # not a ball: stop early
-        delta = np.linalg.solve(A, bvec)
+        step = np.linalg.solve(A, bvec)
+        delta = step[:2]
+        if free_scale:
+            grown = float(np.clip(scale * (1 + step[2] / r_mean), *SCALE_RANGE))
+            delta_r, scale = abs(grown - scale) * r_mean, grown
+        else:
+            delta_r = 0.0
         xy = _to_plane(H_inv, centre_px + delta)
-        if np.linalg.norm(delta) < 0.05 and c <= base:
+        if max(np.linalg.norm(delta), delta_r) < 0.05 and c <= base:
             break
     if support < MIN_SUPPORT:
         return None
@@ -335,24 +381,27 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
         return None
     clamped = np.clip(xy, [R, R], [L - R, W - R])
     if np.linalg.norm(clamped - xy) > CLAMP_CHECK and _support(
-            image_bgr, cam, clamped, R, min_edge) < MIN_SUPPORT:
+            image_bgr, cam, clamped, R, min_edge, scale) < MIN_SUPPORT:
         return None  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
     xy = clamped
     S = np.array([xy[0], xy[1], R])
-    outline = silhouette(cam, S, R)
     centre_px = cam.project(S)
+    outline = centre_px + scale * (silhouette(cam, S, R) - centre_px)
     return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
-                   outline, support, float(cam.depth(S)))
+                   outline, support, float(cam.depth(S)), scale)
 
 
-def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float):
+def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
+          scale: float = 1.0):
     """The sphere at ``xy`` against the photo: its centre (px), the rays' unit directions, the
-    predicted and the measured edge radius along each, and which rays found an edge."""
+    predicted (times ``scale``) and the measured edge radius along each, and which rays found
+    an edge."""
     S = np.array([xy[0], xy[1], R])
     centre_px = cam.project(S)
     rel = silhouette(cam, S, R) - centre_px
     r_pred = np.linalg.norm(rel, axis=1)
     u = rel / r_pred[:, None]
+    r_pred = r_pred * scale
     measured, strength = _edges(image_bgr, centre_px, u, r_pred)
     # the edge is measured as the change over two samples along the ray: for a small ball they
     # lie under a pixel apart, where a soft edge changes proportionally less
@@ -361,9 +410,10 @@ def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float):
     return centre_px, u, r_pred, measured, ok
 
 
-def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float) -> float:
+def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
+             scale: float = 1.0) -> float:
     """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
-    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
+    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
 

@@ -430,3 +430,22 @@ def test_a_cue_stick_across_the_cloth_does_not_cut_the_table(monkeypatch):
     monkeypatch.setattr(vision.table, "_rejoined", lambda regions, lab: [])
     mask, _ = vision.table._cloth_region(image)
     assert (mask[cloth] > 0).mean() < 0.7  # without: one half only
+
+
+def test_balls_of_another_size_than_the_pose_predicts_are_found(oblique):
+    """A camera whose pose predicts the balls 12 % too large (here: the ball radius configured
+    12 % too large, as a misplaced hidden rail does) still finds the balls: their size is
+    fitted freely once the balls fitted first show it is off."""
+    from vision.balls import _size_is_off, find_balls
+
+    truth, image, _ = oblique
+    wrong = PARAMS.with_values({"ball": {"radius": 1.12 * PARAMS.ball.radius}})
+    view = find_table(image, wrong)
+    fits = find_balls(image, view, wrong)
+    assert _size_is_off(image, view.camera, fits, wrong, 10.0)
+    assert not _size_is_off(image, view.camera, find_balls(image, view, PARAMS), PARAMS, 10.0)
+    present = truth[~np.isnan(truth[:, 0])]
+    found = np.array([f.xy for f in fits])
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert len(fits) == len(present) and nearest.max() < 0.02, nearest
+    assert all(0.85 < f.scale < 0.95 for f in fits if f.scale != 1.0)
