@@ -72,6 +72,7 @@ CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges
 SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of the prediction
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
+SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 
@@ -198,9 +199,10 @@ def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
     """Whether the balls fitted look another size than the camera predicts: each refitted
     with its size free (from where it was fitted), the median size factor is off by more than
     ``SIZE_OFF`` (a photo's edges lie a few percent inside the outline: 0.93-1.03 where the
-    pose is right). Needs ``SIZE_BALLS`` balls at least."""
+    pose is right). Needs ``SIZE_BALLS`` balls at least; judged on the ``SIZE_SAMPLE`` best
+    supported."""
     scales = []
-    for f in fits:
+    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
         free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True)
         if free is not None:
             scales.append(free.scale)
