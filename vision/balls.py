@@ -41,6 +41,7 @@ WORK_RADIUS = 13.0  # px, radius of the nearest ball in the working image
 RAYS = 64  # edge rays per ball
 SEARCH = (0.7, 1.35)  # edge search along a ray, fractions of the predicted radius
 STEPS = 28  # samples along each ray
+STEP_SAMPLES = 3  # samples either side of an edge whose mean colours must differ (a step)
 FIT_ITERATIONS = 8
 INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an inlier
 TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
@@ -68,6 +69,12 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
+SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of the prediction
+SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
+SIZE_BALLS = 3  # ... judged on this many balls at least
+SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
+STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
+# sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 
 
 @dataclass(frozen=True)
@@ -81,6 +88,7 @@ class BallFit:
     outline: np.ndarray
     support: float
     depth: float
+    scale: float = 1.0  # the outline's size against the camera's prediction (fit_ball)
 
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
@@ -144,6 +152,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
+    failed = []
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
@@ -152,6 +161,18 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
             fit = _restart(image_bgr, cam, fit, params, min_edge)
         if fit is not None:
             fits.append(fit)
+        else:
+            failed.append(px)
+    if _size_is_off(image_bgr, cam, fits, params, min_edge):
+        # the balls are not the size the camera predicts (its pose is off: a hidden rail
+        # placed from three, an outline off by a cushion): the seeds that found no ball of
+        # the predicted size are fitted again with the size free
+        for px in failed:
+            if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
+                continue
+            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True)
+            if fit is not None and fit.support >= RESEED_SUPPORT:
+                fits.append(fit)
     kept = _dedupe(fits, R)
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
@@ -171,6 +192,23 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
+
+
+def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
+                 min_edge: float) -> bool:
+    """Whether the balls fitted look another size than the camera predicts: each refitted
+    with its size free (from where it was fitted), the median size factor is off by more than
+    ``SIZE_OFF`` (a photo's edges lie a few percent inside the outline: 0.93-1.03 where the
+    pose is right). Needs ``SIZE_BALLS`` balls at least; judged on the ``SIZE_SAMPLE`` best
+    supported."""
+    scales = []
+    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
+        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True)
+        if free is not None:
+            scales.append(free.scale)
+    if len(scales) < SIZE_BALLS:
+        return False
+    return abs(math.log(float(np.median(scales)))) > math.log(1 + SIZE_OFF)
 
 
 def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
@@ -290,17 +328,22 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
 
 
 def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
-             min_edge: float = MIN_EDGE) -> BallFit | None:
-    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree."""
+             min_edge: float = MIN_EDGE, free_scale: bool = False) -> BallFit | None:
+    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree.
+
+    ``free_scale``: the silhouette's size is fitted too (a factor on the camera's prediction,
+    within ``SCALE_RANGE``), for a camera whose pose predicts the balls' size wrongly (a table
+    whose hidden rail was placed from the three in view, an outline off by a cushion)."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
     xy = np.asarray(xy0, float).copy()
     support = 0.0
+    scale = 1.0
     for it in range(FIT_ITERATIONS):
         if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
             return None
-        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
+        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
         resid = measured - r_pred
         r_mean = float(r_pred.mean())
         base = max(1.0, INLIER_BAND * r_mean)
@@ -311,45 +354,56 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
         support = float(inliers.mean())
         if wts.sum() < 6:
             return None
-        A = (u * wts[:, None]).T @ u
-        bvec = (u * wts[:, None]).T @ resid
+        # the size as a third unknown: the mean radius's change, px (as the centre's)
+        design = np.column_stack([u, r_pred / r_mean]) if free_scale else u
+        A = (design * wts[:, None]).T @ design
+        bvec = (design * wts[:, None]).T @ resid
         eig = np.linalg.eigvalsh(A)
-        if eig[0] <= 1e-3 * eig[1]:
+        if eig[0] <= 1e-3 * eig[-1]:
             return None
         if it >= len(TUKEY_SCHEDULE) and support < GIVE_UP_SUPPORT:
             return None  # not a ball: stop early
-        delta = np.linalg.solve(A, bvec)
+        step = np.linalg.solve(A, bvec)
+        delta = step[:2]
+        if free_scale:
+            grown = float(np.clip(scale * (1 + step[2] / r_mean), *SCALE_RANGE))
+            delta_r, scale = abs(grown - scale) * r_mean, grown
+        else:
+            delta_r = 0.0
         xy = _to_plane(H_inv, centre_px + delta)
-        if np.linalg.norm(delta) < 0.05 and c <= base:
+        if max(np.linalg.norm(delta), delta_r) < 0.05 and c <= base:
             break
     if support < MIN_SUPPORT:
         return None
     angles = np.arctan2(u[inliers, 1], u[inliers, 0])
-    if _max_gap(angles) > math.radians(200):
+    if _max_gap(angles) > math.radians(200) or _strip(ok):
         return None
     if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
             and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
         return None
     clamped = np.clip(xy, [R, R], [L - R, W - R])
     if np.linalg.norm(clamped - xy) > CLAMP_CHECK and _support(
-            image_bgr, cam, clamped, R, min_edge) < MIN_SUPPORT:
+            image_bgr, cam, clamped, R, min_edge, scale) < MIN_SUPPORT:
         return None  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
     xy = clamped
     S = np.array([xy[0], xy[1], R])
-    outline = silhouette(cam, S, R)
     centre_px = cam.project(S)
+    outline = centre_px + scale * (silhouette(cam, S, R) - centre_px)
     return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
-                   outline, support, float(cam.depth(S)))
+                   outline, support, float(cam.depth(S)), scale)
 
 
-def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float):
+def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
+          scale: float = 1.0):
     """The sphere at ``xy`` against the photo: its centre (px), the rays' unit directions, the
-    predicted and the measured edge radius along each, and which rays found an edge."""
+    predicted (times ``scale``) and the measured edge radius along each, and which rays found
+    an edge."""
     S = np.array([xy[0], xy[1], R])
     centre_px = cam.project(S)
     rel = silhouette(cam, S, R) - centre_px
     r_pred = np.linalg.norm(rel, axis=1)
     u = rel / r_pred[:, None]
+    r_pred = r_pred * scale
     measured, strength = _edges(image_bgr, centre_px, u, r_pred)
     # the edge is measured as the change over two samples along the ray: for a small ball they
     # lie under a pixel apart, where a soft edge changes proportionally less
@@ -358,11 +412,31 @@ def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float):
     return centre_px, u, r_pred, measured, ok
 
 
-def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float) -> float:
+def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
+             scale: float = 1.0) -> float:
     """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
-    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge)
+    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
+
+
+def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
+    """Whether the rays with an edge (``edge`` (RAYS,) in outline order) leave two opposite
+    sectors of ``2·half + 1`` rays with no edge at all: the circle was fitted between the two
+    sides of a straight band about a ball wide (a cushion's top seen far off, a cue's shaft, a
+    rail), which continues along the band where a ball would have an outline. A ball has an
+    edge all round — where it touches another ball or a cushion too (the dark crease, the
+    shadow); only rays hidden by a ball or a cue in front lose theirs, never on two opposite
+    sides at once."""
+    n = len(edge)
+    if n < 4 * half + 4:
+        return False
+    offsets = np.arange(-half, half + 1)
+    for k in range(n // 2):
+        sector = np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n])
+        if not edge[sector].any():
+            return True
+    return False
 
 
 def _max_gap(angles: np.ndarray) -> float:
@@ -397,4 +471,15 @@ def _edges(image_bgr, centre_px, u, r_pred):
     idx = k + 1 + frac  # index into t (central difference is centred at k + 1)
     step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
     measured = r_pred * (SEARCH[0] + idx * step)
-    return measured, g1
+    # an outline is a step between two colours, a cloth's texture is not: the strength is also
+    # at most the difference of the mean colours just either side of the edge
+    n = lab.shape[1]
+    total = np.concatenate([np.zeros((len(k), 1, 3), np.float32), np.cumsum(lab, axis=1)], 1)
+
+    def mean(a, b):  # mean colour of samples [a, b) of each ray
+        a, b = np.clip(a, 0, n - 1), np.clip(b, 1, n)
+        return (total[rows, b] - total[rows, a]) / (b - a)[:, None]
+
+    side = np.linalg.norm(mean(k + 1 - STEP_SAMPLES, k + 1)
+                          - mean(k + 2, k + 2 + STEP_SAMPLES), axis=-1)
+    return measured, np.minimum(g1, side)
