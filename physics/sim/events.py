@@ -46,9 +46,16 @@ def rail_in_mouth(k: Consts, line, s):
     return corner | side
 
 
+def _rows_dot(m, x):
+    """``m @ x`` for a few rows ``m`` (M, 2) and one vector ``x`` (2,), written out: batched, a
+    matrix–vector ``dot`` (the table's lines, or rows gathered per shot) is a library call on
+    the CPU, several times costlier per event than the element-wise sum."""
+    return m[:, 0] * x[0] + m[:, 1] * x[1]
+
+
 def in_mouth_region(k: Consts, r):
     """Whether a centre is on or past a cushion line: only then can it reach a jaw or facing."""
-    d0 = k.line_n @ r - k.line_o
+    d0 = _rows_dot(k.line_n, r) - k.line_o
     return jnp.any(d0 < LINE_TOL)
 
 
@@ -62,13 +69,13 @@ def facing_delays(k: Consts, r, v, a, facings, horizon):
     inside each facing, where the contact point lies on it: the one falling crossing of each
     line (a parabola crosses a line falling at most once), kept if it lands on the facing."""
     n, o = k.facing_n[facings], k.facing_o[facings]
-    d0 = n @ r - o
-    dv = n @ v
-    t = quadratic_first_crossing(d0, dv, n @ a, horizon, T_MIN)
+    d0 = _rows_dot(n, r) - o
+    dv = _rows_dot(n, v)
+    t = quadratic_first_crossing(d0, dv, _rows_dot(n, a), horizon, T_MIN)
     t = jnp.where((jnp.abs(d0) <= LINE_TOL) & (dv < 0), 0.0, t)  # on it and heading in
     tt = jnp.where(jnp.isfinite(t), t, 0.0)
     f = k.facing_dir[facings]
-    along = f @ r + (f @ v) * tt + 0.5 * (f @ a) * tt * tt
+    along = _rows_dot(f, r) + _rows_dot(f, v) * tt + 0.5 * _rows_dot(f, a) * tt * tt
     on_face = (along >= k.facing_lo[facings]) & (along <= k.facing_hi[facings])
     return jnp.where(on_face & in_mouth_region(k, r), t, INF)
 
@@ -84,9 +91,9 @@ def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
     # Lines: cushions (0-3) and pocket drop lines (4-9).
     n = jnp.concatenate([k.line_n, k.drop_n])
     o = jnp.concatenate([k.line_o, k.drop_o])
-    d0 = n @ r - o
-    dv = n @ v
-    da = n @ a
+    d0 = _rows_dot(n, r) - o
+    dv = _rows_dot(n, v)
+    da = _rows_dot(n, a)
     t_line = quadratic_first_crossing(d0, dv, da, horizon, T_MIN)
     # A centre on a cushion line heading out: a bounce now, unless it is entering a mouth.
     s0 = jnp.where(jnp.arange(4) % 2 == 0, r[0], r[1])
