@@ -11,20 +11,36 @@ Everything is written for one table and batched with ``vmap`` at the edge
 (``physics.simulator``). Importing these modules configures nothing: JAX is configured once by
 ``physics.jaxconfig`` (imported with ``physics``).
 
-Speed (measured 2026-12-15 on the 2-core CPU, 48 lanes per core): a step costs about 200 fused
-XLA ops on 48-element arrays, so their count matters more than their arithmetic. What cut it
-(same outcomes, bit for bit): an event computes and writes only its two balls (one scatter per
-state array); a finished shot writes nothing (dropped scatter rows) instead of a select per
-state field; a refresh's pair candidates are its two balls against all 16 (no gathers of pair
-members); each lane carries its next event. Together 1.17–1.22× (quiet machine, 16 balls:
-9,086 against 7,790 shots/s). Not kept: the 11 matrix-vector ``dot`` per event (lines and
-facings, each a library call) summed out by hand gave 1.24× but changed last bits, and a
-whole-game browser test then went another way and failed. What did not help: unrolling the
-Stronge root's Newton loop (about 1.35× slower: XLA recomputes its sines across fusions; with
-an optimization barrier per step 1.9× slower), 96 or 24 lanes instead of 48, ``EXACT_CONTACTS``
-1 or 3 instead of 2 (3: 2 % fewer events, slower). Events of a 16-ball shot: 58 % mode
-changes, 18 % cushions, 15 % pair collisions, 7 % rechecks of a pair's bound, 2 % jaws and
-drop lines.
+Speed (measured 2026-12-15 on the 2-core CPU, 48 lanes per core). Session 5: a step was taken
+to cost about 200 fused XLA ops on 48-element arrays, so that their count mattered more than
+their arithmetic. What cut it (same outcomes, bit for bit): an event computes and writes only
+its two balls (one scatter per state array); a finished shot writes nothing (dropped scatter
+rows) instead of a select per state field; a refresh's pair candidates are its two balls
+against all 16 (no gathers of pair members); each lane carries its next event. Together
+1.17–1.22× (quiet machine, 16 balls: 9,086 against 7,790 shots/s).
+
+Session 7 (profiled: ``XLA_FLAGS=--xla_cpu_enable_xprof_traceme=true``, ``jax.profiler.trace``,
+read with ``jax._src.lib._profile_data``). A step's time grows with its lanes in proportion
+(CPU time per iteration: 16 lanes 106 µs, 48 lanes 341 µs): the arithmetic per lane is what
+costs, and a few kernels hold most of it: the exact contact solves (``roots.quartic_first_contact``,
+two per lane, their Newton steps a long chain per element), Stronge's cushion response, the
+(value, index) reduction of ``argmin`` over the 120 pair times. Kept: the table's lines and
+facings summed out by hand, not matrix-vector ``dot`` (11 library calls per event; outcomes
+move by 5e-13 m at most); in the work queue (``queue.step_batch``) the cushion response only on
+the lanes whose event is a bounce (16 slots of 48, all lanes in the ~1 % of steps with more) and
+the exact contact solves only for the picks that are possible (40 slots of 96; 29 % of picks
+are: outcomes move by 1e-11 m at most); ``events.argmin`` (minimum, then least index: 3.4
+against 25 µs) for the state's event times. Not kept: that ``argmin`` where its input is
+computed in the same fusion (``wall_event``, ``_smallest``: no gain measured, and each of its two
+reductions may recompute the input), an optimization barrier before the quartic (no change),
+``--xla_cpu_use_thunk_runtime=false`` (no change). Figures of each step: the commits and the
+README (all measured under a load of 7–13 on the 2 cores: ratios, not absolute rates).
+
+What did not help before: unrolling the Stronge root's Newton loop (about 1.35× slower: XLA
+recomputes its sines across fusions; with an optimization barrier per step 1.9× slower), 96 or
+24 lanes instead of 48, ``EXACT_CONTACTS`` 1 or 3 instead of 2 (3: 2 % fewer events, slower).
+Events of a 16-ball shot: 58 % mode changes, 18 % cushions, 15 % pair collisions, 7 % rechecks
+of a pair's bound, 2 % jaws and drop lines.
 """
 
 from physics.sim.apply import apply_event

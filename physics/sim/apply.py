@@ -17,7 +17,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from physics.sim.collisions import MODELS
-from physics.sim.events import rail_in_mouth, refresh
+from physics.sim.events import rail_in_mouth, refresh_begin, refresh_end, solve_contacts
 from physics.sim.motion import mode_of, norm, settle, slip_after, spin, unit
 from physics.sim.state import (
     GONE,
@@ -159,13 +159,16 @@ class _Wall:
         )  # fmt: skip
 
 
-def _wall_contact(k: Consts, s: State, a, wall: _Wall):
+def _wall_contact(k: Consts, s: State, a, wall: _Wall, response=None):
     """Ball ``a`` at a cushion line (a bounce, or nothing in a mouth), a drop line (it sinks, or
     rattles back off the pocket's back), a jaw's nose or a facing (a bounce: one cushion
     response for all, with the event's normal): new ``(v, u, w_z)`` of the event's balls (both
-    ``a``)."""
+    ``a``). ``response``: the cushion response ``(v, w)`` when it was computed outside (see
+    ``cushion_inputs``)."""
     w = spin(s.v[a], s.u[a], s.w_z[a], k.R)
-    vb, wb = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal, wall.reach)
+    if response is None:
+        response = MODELS[k.model].ball_cushion(k, s.v[a], w, wall.normal, wall.reach)
+    vb, wb = response
     ub = slip_after(s.u[a], s.v[a], w, vb, wb, k.R)
     vb = jnp.where(wall.bounces, vb, jnp.where(wall.sinks, 0.0, s.v[a]))
     ub = jnp.where(wall.bounces, ub, jnp.where(wall.sinks, 0.0, s.u[a]))
@@ -173,25 +176,53 @@ def _wall_contact(k: Consts, s: State, a, wall: _Wall):
     return jnp.stack([vb, vb]), jnp.stack([ub, ub]), jnp.stack([wz, wz])
 
 
-def apply_event(k: Consts, s: State, kind, index, going=True) -> State:
-    """Apply the event ``(kind, index)`` at the current time; re-solve what it changed.
+def _event_balls(s: State, kind, index):
+    """The event's two balls ``(a, b)`` (a single-ball event names its ball twice) and whether
+    it is a recheck (a lower bound come due: nothing happens but re-solving)."""
+    a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
+    b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
+    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
+                        (kind == KIND_WALL) & s.wall_bound[a])  # fmt: skip
+    return a, b, recheck
+
+
+def cushion_inputs(k: Consts, s: State, kind, index):
+    """The arguments ``(v, w, n, reach)`` of the cushion response the event ``(kind, index)``
+    would call, and whether its result is used (a wall event that bounces). A batch computes
+    the response for the lanes that use it only (``physics.sim.queue.step_batch``) and passes
+    it to ``apply_event``: the same numbers, on a fifth of the lanes."""
+    a, _, recheck = _event_balls(s, kind, index)
+    wall = _Wall(k, s, a)
+    w = spin(s.v[a], s.u[a], s.w_z[a], k.R)
+    used = (kind == KIND_WALL) & ~recheck & wall.bounces
+    return (s.v[a], w, wall.normal, wall.reach), used
+
+
+def apply_event(k: Consts, s: State, kind, index, going=True, cushion=None) -> State:
+    """Apply the event ``(kind, index)`` at the current time; re-solve what it changed
+    (``apply_begin``, the exact contact solves, ``events.refresh_end``)."""
+    s, pair, r = apply_begin(k, s, kind, index, going, cushion)
+    return refresh_end(k, s, pair, r, solve_contacts(r.contacts.exact), going)
+
+
+def apply_begin(k: Consts, s: State, kind, index, going=True, cushion=None):
+    """``apply_event`` up to the exact contact solves of its re-solving: the state, the event's
+    balls (2,) and the ``events.Refresh`` for ``events.refresh_end``.
 
     Every kind is computed and the one that happened selected (the shot is traced once for all
     kinds), on the event's two balls only (a single-ball event names its ball twice): each
     state array is written once. A *recheck* (a lower bound come due) changes nothing but the
     re-solved times. ``going`` false: nothing is written, the state stays as it is (a shot
-    that is over, in a batch: cheaper than selecting the old state afterwards).
+    that is over, in a batch: cheaper than selecting the old state afterwards). ``cushion``:
+    the cushion response ``(v, w)`` of ``cushion_inputs``, computed outside (None: here).
     """
-    a = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_I)[index], index)
-    b = jnp.where(kind == KIND_PAIR, jnp.asarray(PAIR_J)[index], index)
+    a, b, recheck = _event_balls(s, kind, index)
     pair = jnp.stack([a, b])
-    recheck = jnp.where(kind == KIND_PAIR, s.pair_bound[index],
-                        (kind == KIND_WALL) & s.wall_bound[a])  # fmt: skip
 
     v_t, u_t = _transition(s, a)
     v_p, u_p, wz_p = _pair_contact(k, s, a, b)
     wall = _Wall(k, s, a)
-    v_w, u_w, wz_w = _wall_contact(k, s, a, wall)
+    v_w, u_w, wz_w = _wall_contact(k, s, a, wall, cushion)
 
     is_t, is_w, is_p = kind == KIND_TRANSITION, kind == KIND_WALL, kind == KIND_PAIR
     is_w, is_p = is_w & ~recheck, is_p & ~recheck
@@ -204,7 +235,8 @@ def apply_event(k: Consts, s: State, kind, index, going=True) -> State:
     # rewrites the mode-change and wall times of the event's balls).
     force_pair = jnp.where(recheck & (kind == KIND_PAIR), index, -1)
     force_jaws = recheck & (kind == KIND_WALL)
-    return refresh(k, s, pair, force_pair, force_jaws, going)
+    s, r = refresh_begin(k, s, pair, force_pair, force_jaws, going)
+    return s, pair, r
 
 
 def _record(s: State, pair, is_w, is_p, wall: _Wall, v, u, w_z, going=True) -> State:

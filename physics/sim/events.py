@@ -13,8 +13,11 @@ solved exactly, any other keeps a marked lower bound and is solved when that tim
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax
 import jax.numpy as jnp
+from jax import lax
 
 from physics.roots import INF, quadratic_first_crossing, quartic_first_contact
 from physics.sim.motion import accelerations, norm, transition_delay
@@ -59,9 +62,21 @@ def in_mouth_region(k: Consts, r):
     return jnp.any(d0 < LINE_TOL)
 
 
+def argmin(x):
+    """``jnp.argmin`` over the last axis (the first of equal minima; ``x`` without NaN), as two
+    plain reductions, the minimum, then the least index holding it: on the CPU XLA's
+    (value, index) reduction of ``argmin`` is several times slower (25 against 3.4 µs over
+    48 lanes × 120 pairs). For arrays already in memory (the state's event times): of a value
+    computed in the same fusion, the two reductions could each recompute it."""
+    m = jnp.min(x, axis=-1, keepdims=True)
+    n = x.shape[-1]
+    ids = lax.broadcasted_iota(int, x.shape, x.ndim - 1)
+    return jnp.minimum(jnp.min(jnp.where(x == m, ids, n), axis=-1), n - 1)
+
+
 def nearest_jaws(k: Consts, r):
     """Jaw indices (2,) of the pocket nearest to centre ``r``."""
-    return 2 * jnp.argmin(norm(k.pockets - r)) + jnp.arange(2)
+    return 2 * argmin(norm(k.pockets - r)) + jnp.arange(2)
 
 
 def facing_delays(k: Consts, r, v, a, facings, horizon):
@@ -162,7 +177,25 @@ def _smallest(x, count: int):
     return jnp.stack(picks)
 
 
+class Candidates(NamedTuple):
+    """The contacts ``contact_delays`` screened: which are possible, their lower bounds, the
+    ``EXACT_CONTACTS`` picked to solve exactly (``exact``: the quartics' arguments) and which of
+    those are possible (the others' exact times are not used)."""
+
+    possible: jax.Array  # (36,)
+    t_lb: jax.Array  # (36,)
+    pick: jax.Array  # (EXACT_CONTACTS,)
+    exact: tuple  # (p0, p1, p2, dist, horizon) of the picks
+    solve: jax.Array  # (EXACT_CONTACTS,) bool
+
+
 def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force):
+    """``contact_times`` of the ``contact_candidates``, solved here."""
+    c = contact_candidates(k, s, a_v, balls, keep_pair, keep_ball, force)
+    return contact_times(c, solve_contacts(c.exact))
+
+
+def contact_candidates(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force):
     """Delays of the contacts of ``balls`` (2,) with every ball (2 × 16 candidates, ``keep_pair``
     (32,) says which are pairs to solve) and with the jaws of their nearest pockets.
 
@@ -172,7 +205,8 @@ def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force)
     A pair's relative motion is taken from ball ``balls[m]`` to the other ball (the reverse of
     the pair's own ``i → j`` when the other ball is ``i``: the screen and the contact time do not
     depend on the sign, exactly), so the arrays of all 16 balls are read whole, not gathered.
-    Returns ``(t_pairs (2, 16), bound_pairs (2, 16), t_jaws (2, 2), bound_jaws (2, 2))``.
+    Returns the ``Candidates``; ``contact_times`` makes of them and the exact times
+    ``(t_pairs (2, 16), bound_pairs (2, 16), t_jaws (2, 2), bound_jaws (2, 2))``.
     """
     moving = (s.mode == ROLLING) | (s.mode == SLIDING)
     mine, mine_moving = s.mode[balls] != GONE, moving[balls]
@@ -200,9 +234,19 @@ def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force)
     # A candidate whose bound has come due (``force``) is solved now, whatever the others' bounds:
     # among equal bounds it might lose again and again.
     pick = _smallest(jnp.where(possible, jnp.where(force, -1.0, t_lb), INF), EXACT_CONTACTS)
-    t_exact = quartic_first_contact(
-        p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick], TOUCH_TOL
-    )
+    exact = (p0[pick], p1[pick], p2[pick], dist[pick], horizon[pick])
+    return Candidates(possible, t_lb, pick, exact, possible[pick])
+
+
+def solve_contacts(exact):
+    """The exact contact times of ``Candidates.exact`` (``EXACT_CONTACTS`` of them)."""
+    return quartic_first_contact(*exact, TOUCH_TOL)
+
+
+def contact_times(c: Candidates, t_exact):
+    """``contact_delays``'s result from its candidates and their exact times ``t_exact``."""
+    possible, t_lb, pick = c.possible, c.t_lb, c.pick
+    m = 2 * N_BALLS
     chosen = jnp.zeros(possible.shape, bool).at[pick].set(possible[pick])
     t = jnp.where(possible, t_lb, INF).at[pick].set(jnp.where(possible[pick], t_exact, INF))
     bound = possible & ~chosen
@@ -211,12 +255,33 @@ def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force)
     )
 
 
+class Refresh(NamedTuple):
+    """What ``refresh_begin`` leaves to ``refresh_end``."""
+
+    a_v: jax.Array
+    pidx: jax.Array
+    keep_pair: jax.Array
+    keep_ball: jax.Array
+    contacts: Candidates
+
+
 def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=True) -> State:
     """Re-solve every event of ``balls`` (indices (2,)): mode change, walls, their pairs.
 
     ``force_pair`` (a pair index) or ``force_jaws`` (the jaws of ``balls[0]``): a lower bound that
     has come due, to be solved exactly in this refresh. ``going`` false: nothing is written (a
-    shot that is over; cheaper in a batch than selecting the old state afterwards)."""
+    shot that is over; cheaper in a batch than selecting the old state afterwards).
+
+    In two halves around the exact contact solves (``refresh_begin``, ``solve_contacts``,
+    ``refresh_end``), so that a batch solves only the contacts it uses
+    (``physics.sim.queue.step_batch``)."""
+    s, r = refresh_begin(k, s, balls, force_pair, force_jaws, going)
+    return refresh_end(k, s, balls, r, solve_contacts(r.contacts.exact), going)
+
+
+def refresh_begin(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=True):
+    """``refresh`` up to the exact contact solves: the state with its new mode-change times, and
+    the ``Refresh`` for ``refresh_end``."""
     a_v, _ = accelerations(k, s.v, s.u, s.mode)
     t_trans = s.t_trans.at[jnp.where(going, balls, N_BALLS)].set(
         s.t + transition_delay(k, s.v[balls], s.u[balls], s.mode[balls]), mode="drop"
@@ -234,9 +299,15 @@ def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=T
     keep_ball = jnp.stack([jnp.array(True), ~dup])
     force = jnp.concatenate([(pidx == force_pair) & keep_pair,
                              jnp.stack([force_jaws, force_jaws]), jnp.zeros(2, bool)])
-    t_pairs, bound_pairs, t_jaws, bound_jaws = contact_delays(
-        k, s, a_v, balls, keep_pair, keep_ball, force
-    )
+    contacts = contact_candidates(k, s, a_v, balls, keep_pair, keep_ball, force)
+    return s, Refresh(a_v, pidx, keep_pair, keep_ball, contacts)
+
+
+def refresh_end(k: Consts, s: State, balls, r: Refresh, t_exact, going=True) -> State:
+    """``refresh`` from ``refresh_begin``'s state and ``Refresh`` and the exact contact times
+    ``t_exact`` of ``r.contacts`` (those not ``r.contacts.solve`` are not read)."""
+    a_v, pidx, keep_pair, keep_ball = r.a_v, r.pidx, r.keep_pair, r.keep_ball
+    t_pairs, bound_pairs, t_jaws, bound_jaws = contact_times(r.contacts, t_exact)
     t_pairs, bound_pairs = t_pairs.reshape(-1), bound_pairs.reshape(-1)
     horizon = s.t_trans[balls] - s.t
     delay, code, wall_bound = jax.vmap(
@@ -256,8 +327,8 @@ def refresh(k: Consts, s: State, balls, force_pair=-1, force_jaws=False, going=T
 def next_event(s: State):
     """``(time, kind, index)`` of the earliest pending event."""
     cands = jnp.stack([jnp.min(s.t_trans), jnp.min(s.t_wall), jnp.min(s.t_pair)])
-    kind = jnp.argmin(cands)
-    index = jnp.stack([jnp.argmin(s.t_trans), jnp.argmin(s.t_wall), jnp.argmin(s.t_pair)])[kind]
+    kind = argmin(cands)
+    index = jnp.stack([argmin(s.t_trans), argmin(s.t_wall), argmin(s.t_pair)])[kind]
     return cands[kind], kind, index
 
 

@@ -17,8 +17,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from physics.roots import INF
-from physics.sim.apply import apply_event
-from physics.sim.events import next_event, refresh
+from physics.sim.apply import apply_begin, apply_event, cushion_inputs
+from physics.sim.collisions import MODELS
+from physics.sim.events import next_event, refresh, refresh_end, solve_contacts
 from physics.sim.motion import advance, mode_of, positions_at
 from physics.sim.state import GONE, N_BALLS, PAIR_I, Consts, State
 
@@ -99,6 +100,58 @@ def step(k: Consts, s: State, nxt, max_events: int):
     return s2, next_event(s2)
 
 
+# Lanes given the cushion response per step, at most: a fifth of the events are wall events, so
+# 48 lanes hold more than 16 of them in about 1 % of the steps (those compute it on every lane).
+CUSHION_SLOTS = 16
+# Exact contact solves per step, at most: a lane picks two, under a third of them possible
+# (28 of 96 on average on the bench's 16-ball shots), the others not solved.
+CONTACT_SLOTS = 40
+
+
+def compacted(fn, used, args, slots: int):
+    """``fn`` (batched over the leading axis) of ``args``, computed only on the lanes where
+    ``used``: the first ``slots`` of them gathered, ``fn`` on those, the results put back (other
+    lanes get zeros); on every lane when more than ``slots`` are used. The lanes used get
+    exactly ``fn``'s result either way."""
+
+    def few(args):
+        rows = jnp.nonzero(used, size=slots, fill_value=0)[0]
+        out = fn(*jax.tree.map(lambda x: x[rows], args))
+        return jax.tree.map(lambda o: jnp.zeros((used.shape[0],) + o.shape[1:], o.dtype)
+                            .at[rows].set(o), out)  # fmt: skip
+
+    return lax.cond(jnp.sum(used) <= slots, few, lambda args: fn(*args), args)
+
+
+def step_batch(k: Consts, s: State, nxt, max_events: int, slots: int = CUSHION_SLOTS):
+    """``step`` of a batch of shots (every array with a leading lane axis, ``k`` shared), the
+    same numbers: the cushion response (the realistic one is a fifth of a step) is computed on
+    the lanes whose event is a bounce only (``compacted``)."""
+    t_next, kind, index = nxt
+    going = jax.vmap(lambda s, t: pending(k, s, t, max_events))(s, t_next)
+    s = jax.vmap(lambda s, t: advance(k, s, t))(s, jnp.where(going, t_next, s.t))
+    args, used = jax.vmap(lambda s, kd, i: cushion_inputs(k, s, kd, i))(s, kind, index)
+    response = compacted(jax.vmap(lambda v, w, n, r: MODELS[k.model].ball_cushion(k, v, w, n, r)),
+                         used & going, args, slots)  # fmt: skip
+
+    s, pair, r = jax.vmap(lambda s, kd, i, g, resp: apply_begin(k, s, kd, i, g, resp))(
+        s, kind, index, going, response
+    )
+    # The exact contact solves the lanes use (under a third of them): two per lane.
+    lanes, n = r.contacts.solve.shape
+    flat = jax.tree.map(lambda x: x.reshape((lanes * n,) + x.shape[2:]), r.contacts.exact)
+    used = (r.contacts.solve & going[:, None]).reshape(-1)
+    solve = jax.vmap(lambda *a: solve_contacts(a))
+    t_exact = compacted(solve, used, flat, CONTACT_SLOTS).reshape(lanes, n)
+
+    def finish(s, pair, r, t_ex, g, t):
+        s2 = refresh_end(k, s, pair, r, t_ex, g)
+        return s2._replace(rest_time=jnp.where(g, t, s2.rest_time))
+
+    s2 = jax.vmap(finish)(s, pair, r, t_exact, going, t_next)
+    return s2, jax.vmap(next_event)(s2)
+
+
 class Outcome(NamedTuple):
     final: jax.Array  # (Q, 16, 2)
     pocket: jax.Array  # (Q, 16)
@@ -121,7 +174,7 @@ def run_queue(k: Consts, tables, table_of, angles, speeds, n, lanes: int, max_ev
     q = angles.shape[0]
     # Each lane carries its next event (``next_event``), found once per iteration, at the end of
     # its step: the loop's test, the refill and the next step read it.
-    step_all = jax.vmap(lambda s, nxt: step(k, s, nxt, max_events))
+    step_all = lambda s, nxt: step_batch(k, s, nxt, max_events)  # noqa: E731
     init = jax.vmap(lambda t, a, v: initial_state(k, tables[t], a, v))
     nexts = jax.vmap(next_event)
     going = jax.vmap(lambda s, t: pending(k, s, t, max_events))
