@@ -33,8 +33,10 @@ are: outcomes move by 1e-11 m at most); ``events.argmin`` (minimum, then least i
 against 25 µs) for the state's event times. Not kept: that ``argmin`` where its input is
 computed in the same fusion (``wall_event``, ``_smallest``: no gain measured, and each of its two
 reductions may recompute the input), an optimization barrier before the quartic (no change),
-``--xla_cpu_use_thunk_runtime=false`` (no change). Figures of each step: the commits and the
-README (all measured under a load of 7–13 on the 2 cores: ratios, not absolute rates).
+``--xla_cpu_use_thunk_runtime=false`` (no change), ``EXACT_CONTACTS = 3`` with 56 slots (0.87×
+of the kept code). Together 1.21× on the bench's two queues (A/B in one process against the code
+before, 8 rounds; per CPU second 1.225×), the compile 1.23× longer; measured under a load of 9–10
+on the 2 cores: ratios, not absolute rates (README).
 
 What did not help before: unrolling the Stronge root's Newton loop (about 1.35× slower: XLA
 recomputes its sines across fusions; with an optimization barrier per step 1.9× slower), 96 or
@@ -47,7 +49,15 @@ from physics.sim.apply import apply_event
 from physics.sim.collisions import MODELS
 from physics.sim.events import next_event, refresh
 from physics.sim.motion import accelerations, advance, slip, spin
-from physics.sim.queue import Outcome, initial_state, pending, run, run_queue, step
+from physics.sim.queue import (
+    Outcome,
+    initial_state,
+    pending,
+    run,
+    run_queue,
+    step,
+    step_batch,
+)
 from physics.sim.state import (
     GONE,
     KIND_PAIR,
@@ -72,5 +82,5 @@ __all__ = [
     "GONE", "KIND_PAIR", "KIND_TRANSITION", "KIND_WALL", "MODELS", "N_BALLS", "N_DROPS",
     "N_FACINGS", "N_JAWS", "N_LINES", "PAIR_I", "PAIR_J", "ROLLING", "SLIDING", "STILL", "Consts",
     "Outcome", "State", "accelerations", "advance", "apply_event", "initial_state", "make_consts",
-    "next_event", "pending", "refresh", "run", "run_queue", "slip", "spin", "step",
+    "next_event", "pending", "refresh", "run", "run_queue", "slip", "spin", "step", "step_batch",
 ]  # fmt: skip

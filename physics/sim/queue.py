@@ -5,7 +5,10 @@ names the table state it starts from (one of a stack), so that the noisy samples
 table states are one batch.
 
 One iteration finds the earliest event of the shot (``events.next_event``), advances every ball
-to it analytically (``motion.advance``) and applies it (``apply.apply_event``).
+to it analytically (``motion.advance``) and applies it (``apply.apply_event``). The work queue
+steps its lanes with ``step_batch``: the same numbers, with the two costliest parts of an
+event, the cushion response and the exact contact solves, computed only on the lanes that use
+them (``compacted``).
 """
 
 from __future__ import annotations
@@ -115,10 +118,13 @@ def compacted(fn, used, args, slots: int):
     exactly ``fn``'s result either way."""
 
     def few(args):
-        rows = jnp.nonzero(used, size=slots, fill_value=0)[0]
-        out = fn(*jax.tree.map(lambda x: x[rows], args))
-        return jax.tree.map(lambda o: jnp.zeros((used.shape[0],) + o.shape[1:], o.dtype)
-                            .at[rows].set(o), out)  # fmt: skip
+        # Unused slots name no lane (row n: its gather is clamped, its result dropped), so no
+        # lane is written twice, by copies that might differ in their last bits.
+        n = used.shape[0]
+        rows = jnp.nonzero(used, size=slots, fill_value=n)[0]
+        out = fn(*jax.tree.map(lambda x: x[jnp.minimum(rows, n - 1)], args))
+        return jax.tree.map(lambda o: jnp.zeros((n,) + o.shape[1:], o.dtype)
+                            .at[rows].set(o, mode="drop"), out)  # fmt: skip
 
     return lax.cond(jnp.sum(used) <= slots, few, lambda args: fn(*args), args)
 
