@@ -20,23 +20,24 @@ against all 16 (no gathers of pair members); each lane carries its next event. T
 1.17–1.22× (quiet machine, 16 balls: 9,086 against 7,790 shots/s).
 
 Session 7 (profiled: ``XLA_FLAGS=--xla_cpu_enable_xprof_traceme=true``, ``jax.profiler.trace``,
-read with ``jax._src.lib._profile_data``). A step's time grows with its lanes in proportion
-(CPU time per iteration: 16 lanes 106 µs, 48 lanes 341 µs): the arithmetic per lane is what
-costs, and a few kernels hold most of it: the exact contact solves (``roots.quartic_first_contact``,
-two per lane, their Newton steps a long chain per element), Stronge's cushion response, the
-(value, index) reduction of ``argmin`` over the 120 pair times. Kept: the table's lines and
-facings summed out by hand, not matrix-vector ``dot`` (11 library calls per event; outcomes
-move by 5e-13 m at most); in the work queue (``queue.step_batch``) the cushion response only on
-the lanes whose event is a bounce (16 slots of 48, all lanes in the ~1 % of steps with more) and
-the exact contact solves only for the picks that are possible (40 slots of 96; 29 % of picks
-are: outcomes move by 1e-11 m at most); ``events.argmin`` (minimum, then least index: 3.4
-against 25 µs) for the state's event times. Not kept: that ``argmin`` where its input is
-computed in the same fusion (``wall_event``, ``_smallest``: no gain measured, and each of its two
-reductions may recompute the input), an optimization barrier before the quartic (no change),
-``--xla_cpu_use_thunk_runtime=false`` (no change), ``EXACT_CONTACTS = 3`` with 56 slots (0.87×
-of the kept code). Together 1.21× on the bench's two queues (A/B in one process against the code
-before, 8 rounds; per CPU second 1.225×), the compile 1.23× longer; measured under a load of 9–10
-on the 2 cores: ratios, not absolute rates (README).
+read with ``jax._src.lib._profile_data``). A step's time grows with its lanes in proportion (CPU
+time per iteration: 16 lanes 106 µs, 48 lanes 341 µs): the arithmetic per lane is what costs, not
+the count of ops, and a few kernels hold most of it: the exact contact solves
+(``roots.quartic_first_contact``, two per lane, their Newton steps a long chain per element),
+Stronge's cushion response, the (value, index) reduction of ``argmin`` over the 120 pair times.
+Kept: the table's lines and facings summed out by hand, not matrix-vector ``dot`` (11 library calls
+per event; outcomes move by 5e-13 m at most); in the work queue (``queue.step_batch``) the cushion
+response only on the lanes whose event is a bounce (16 lanes of 48 at a time, a second round in the
+~1 % of steps with more) and the exact contact solves only for the picks that are possible (40 of
+96 at a time; 29 % of picks are; outcomes move by 1e-11 m at most; ``queue.compacted``);
+``events.argmin`` (the minimum, then the least index: 3.4 against 25 µs) for the state's event
+times. Not kept: that ``argmin`` where its input is computed in the same fusion (``wall_event``,
+``_smallest``: no gain measured, and each of its two reductions may recompute the input), an
+optimization barrier before the quartic (no change), ``--xla_cpu_use_thunk_runtime=false`` (no
+change), ``EXACT_CONTACTS = 3`` with 56 slots (0.87× of the kept code), the compacted solves with a
+fallback to every lane (``lax.cond``: each solve compiled twice, the compile 1.29× longer).
+Together RATIO on the bench's two queues (A/B in one process against the code before, 8 rounds,
+load LOAD on the 2 cores: ratios, not absolute rates; README), the compile COMP.
 
 What did not help before: unrolling the Stronge root's Newton loop (about 1.35× slower: XLA
 recomputes its sines across fusions; with an optimization barrier per step 1.9× slower), 96 or

@@ -103,30 +103,36 @@ def step(k: Consts, s: State, nxt, max_events: int):
     return s2, next_event(s2)
 
 
-# Lanes given the cushion response per step, at most: a fifth of the events are wall events, so
-# 48 lanes hold more than 16 of them in about 1 % of the steps (those compute it on every lane).
+# Lanes given the cushion response at a time: a fifth of the events are wall events, so 48 lanes
+# hold more than 16 of them in about 1 % of the steps (those take a second round).
 CUSHION_SLOTS = 16
-# Exact contact solves per step, at most: a lane picks two, under a third of them possible
-# (28 of 96 on average on the bench's 16-ball shots), the others not solved.
+# Exact contact solves at a time: a lane picks two, under a third of them possible (28 of 96 on
+# average on the bench's 16-ball shots; more than 40 in ~2 % of the steps), the others not solved.
 CONTACT_SLOTS = 40
 
 
 def compacted(fn, used, args, slots: int):
     """``fn`` (batched over the leading axis) of ``args``, computed only on the lanes where
-    ``used``: the first ``slots`` of them gathered, ``fn`` on those, the results put back (other
-    lanes get zeros); on every lane when more than ``slots`` are used. The lanes used get
-    exactly ``fn``'s result either way."""
+    ``used``: ``slots`` of them at a time (gathered, ``fn`` on those, the results put back),
+    as many times as it takes (once but in a few steps in a hundred); other lanes get zeros.
+    One copy of ``fn`` in the program, so its compile is paid once."""
+    n = used.shape[0]
+    rank = jnp.cumsum(used) - 1  # among the lanes used
+    shapes = jax.eval_shape(fn, *jax.tree.map(lambda x: x[:slots], args))
+    out0 = jax.tree.map(lambda o: jnp.zeros((n,) + o.shape[1:], o.dtype), shapes)
 
-    def few(args):
+    def chunk(carry):
+        first, out = carry
+        take = used & (rank >= first) & (rank < first + slots)
         # Unused slots name no lane (row n: its gather is clamped, its result dropped), so no
         # lane is written twice, by copies that might differ in their last bits.
-        n = used.shape[0]
-        rows = jnp.nonzero(used, size=slots, fill_value=n)[0]
-        out = fn(*jax.tree.map(lambda x: x[jnp.minimum(rows, n - 1)], args))
-        return jax.tree.map(lambda o: jnp.zeros((n,) + o.shape[1:], o.dtype)
-                            .at[rows].set(o, mode="drop"), out)  # fmt: skip
+        rows = jnp.nonzero(take, size=slots, fill_value=n)[0]
+        res = fn(*jax.tree.map(lambda x: x[jnp.minimum(rows, n - 1)], args))
+        out = jax.tree.map(lambda o, r: o.at[rows].set(r, mode="drop"), out, res)
+        return first + slots, out
 
-    return lax.cond(jnp.sum(used) <= slots, few, lambda args: fn(*args), args)
+    _, out = lax.while_loop(lambda c: c[0] < jnp.sum(used), chunk, (jnp.zeros((), int), out0))
+    return out
 
 
 def step_batch(k: Consts, s: State, nxt, max_events: int, slots: int = CUSHION_SLOTS):
