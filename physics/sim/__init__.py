@@ -29,15 +29,16 @@ Kept: the table's lines and facings summed out by hand, not matrix-vector ``dot`
 per event; outcomes move by 5e-13 m at most); in the work queue (``queue.step_batch``) the cushion
 response only on the lanes whose event is a bounce (16 lanes of 48 at a time, a second round in the
 ~1 % of steps with more) and the exact contact solves only for the picks that are possible (40 of
-96 at a time; 29 % of picks are; outcomes move by 1e-11 m at most; ``queue.compacted``);
-``events.argmin`` (the minimum, then the least index: 3.4 against 25 µs) for the state's event
-times. Not kept: that ``argmin`` where its input is computed in the same fusion (``wall_event``,
-``_smallest``: no gain measured, and each of its two reductions may recompute the input), an
-optimization barrier before the quartic (no change), ``--xla_cpu_use_thunk_runtime=false`` (no
-change), ``EXACT_CONTACTS = 3`` with 56 slots (0.87× of the kept code), the compacted solves with a
-fallback to every lane (``lax.cond``: each solve compiled twice, the compile 1.29× longer).
-Together RATIO on the bench's two queues (A/B in one process against the code before, 8 rounds,
-load LOAD on the 2 cores: ratios, not absolute rates; README), the compile COMP.
+96 at a time; 29 % of picks are; ``queue.compacted``); ``events.argmin`` (the minimum, then the
+least index: 3.4 against 25 µs) for the state's event times. Not kept: that ``argmin`` where its
+input is computed in the same fusion (``wall_event``, ``_smallest``: no gain measured, and each of
+its two reductions may recompute the input), an optimization barrier before the quartic (no
+change), ``--xla_cpu_use_thunk_runtime=false`` (no change), ``EXACT_CONTACTS = 3`` with 56 slots
+(0.87× of the kept code), the compacted solves with a fallback to every lane (``lax.cond``: each
+solve compiled twice, the compile 1.29× longer). Together 1.26–1.35× on the bench's two queues (A/B
+in one process against the code before, interleaved, two runs of 8 rounds, load 5–8 on the 2 cores:
+ratios, not absolute rates; README), the compile 1.05–1.10× longer; the outcomes move by 5e-13 m at
+most on the bench's shots.
 
 What did not help before: unrolling the Stronge root's Newton loop (about 1.35× slower: XLA
 recomputes its sines across fusions; with an optimization barrier per step 1.9× slower), 96 or
