@@ -38,7 +38,8 @@ change), ``--xla_cpu_use_thunk_runtime=false`` (no change), ``EXACT_CONTACTS = 3
 solve compiled twice, the compile 1.29× longer). Together 1.26–1.35× on the bench's two queues (A/B
 in one process against the code before, interleaved, two runs of 8 rounds, load 5–8 on the 2 cores:
 ratios, not absolute rates; README), the compile 1.05–1.10× longer; the outcomes move by 5e-13 m at
-most on the bench's shots.
+most on the bench's shots. The slots in proportion to a queue's lanes: the small queue (16 lanes)
+1.22× (with 48 lanes' slots 1.00×).
 
 What did not help before: unrolling the Stronge root's Newton loop (about 1.35× slower: XLA
 recomputes its sines across fusions; with an optimization barrier per step 1.9× slower), 96 or

@@ -103,11 +103,13 @@ def step(k: Consts, s: State, nxt, max_events: int):
     return s2, next_event(s2)
 
 
-# Lanes given the cushion response at a time: a fifth of the events are wall events, so 48 lanes
-# hold more than 16 of them in about 1 % of the steps (those take a second round).
+# Lanes given the cushion response at a time, per 48 lanes (in proportion to a queue's lanes, at
+# least 4): a fifth of the events are wall events, so 48 lanes hold more than 16 of them in about
+# 1 % of the steps (those take a second round).
 CUSHION_SLOTS = 16
-# Exact contact solves at a time: a lane picks two, under a third of them possible (28 of 96 on
-# average on the bench's 16-ball shots; more than 40 in ~2 % of the steps), the others not solved.
+# Exact contact solves at a time, per 48 lanes (in proportion, at least 8): a lane picks two, under
+# a third of them possible (28 of 96 on average on the bench's 16-ball shots; more than 40 in ~2 %
+# of the steps), the others not solved.
 CONTACT_SLOTS = 40
 
 
@@ -143,8 +145,9 @@ def step_batch(k: Consts, s: State, nxt, max_events: int, slots: int = CUSHION_S
     going = jax.vmap(lambda s, t: pending(k, s, t, max_events))(s, t_next)
     s = jax.vmap(lambda s, t: advance(k, s, t))(s, jnp.where(going, t_next, s.t))
     args, used = jax.vmap(lambda s, kd, i: cushion_inputs(k, s, kd, i))(s, kind, index)
+    lanes = going.shape[0]
     response = compacted(jax.vmap(lambda v, w, n, r: MODELS[k.model].ball_cushion(k, v, w, n, r)),
-                         used & going, args, slots)  # fmt: skip
+                         used & going, args, max(4, slots * lanes // 48))  # fmt: skip
 
     s, pair, r = jax.vmap(lambda s, kd, i, g, resp: apply_begin(k, s, kd, i, g, resp))(
         s, kind, index, going, response
@@ -154,7 +157,7 @@ def step_batch(k: Consts, s: State, nxt, max_events: int, slots: int = CUSHION_S
     flat = jax.tree.map(lambda x: x.reshape((lanes * n,) + x.shape[2:]), r.contacts.exact)
     used = (r.contacts.solve & going[:, None]).reshape(-1)
     solve = jax.vmap(lambda *a: solve_contacts(a))
-    t_exact = compacted(solve, used, flat, CONTACT_SLOTS).reshape(lanes, n)
+    t_exact = compacted(solve, used, flat, max(8, CONTACT_SLOTS * lanes // 48)).reshape(lanes, n)
 
     def finish(s, pair, r, t_ex, g, t):
         s2 = refresh_end(k, s, pair, r, t_ex, g)
