@@ -5,7 +5,10 @@ names the table state it starts from (one of a stack), so that the noisy samples
 table states are one batch.
 
 One iteration finds the earliest event of the shot (``events.next_event``), advances every ball
-to it analytically (``motion.advance``) and applies it (``apply.apply_event``).
+to it analytically (``motion.advance``) and applies it (``apply.apply_event``). The work queue
+steps its lanes with ``step_batch``: the same numbers, with the two costliest parts of an
+event, the cushion response and the exact contact solves, computed only on the lanes that use
+them (``compacted``).
 """
 
 from __future__ import annotations
@@ -17,8 +20,9 @@ import jax.numpy as jnp
 from jax import lax
 
 from physics.roots import INF
-from physics.sim.apply import apply_event
-from physics.sim.events import next_event, refresh
+from physics.sim.apply import apply_begin, apply_event, cushion_inputs
+from physics.sim.collisions import MODELS
+from physics.sim.events import next_event, refresh, refresh_end, solve_contacts
 from physics.sim.motion import advance, mode_of, positions_at
 from physics.sim.state import GONE, N_BALLS, PAIR_I, Consts, State
 
@@ -99,6 +103,70 @@ def step(k: Consts, s: State, nxt, max_events: int):
     return s2, next_event(s2)
 
 
+# Lanes given the cushion response at a time, per 48 lanes (in proportion to a queue's lanes, at
+# least 4): a fifth of the events are wall events, so 48 lanes hold more than 16 of them in about
+# 1 % of the steps (those take a second round).
+CUSHION_SLOTS = 16
+# Exact contact solves at a time, per 48 lanes (in proportion, at least 8): a lane picks two, under
+# a third of them possible (28 of 96 on average on the bench's 16-ball shots; more than 40 in ~2 %
+# of the steps), the others not solved.
+CONTACT_SLOTS = 40
+
+
+def compacted(fn, used, args, slots: int):
+    """``fn`` (batched over the leading axis) of ``args``, computed only on the lanes where
+    ``used``: ``slots`` of them at a time (gathered, ``fn`` on those, the results put back),
+    as many times as it takes (once but in a few steps in a hundred); other lanes get zeros.
+    One copy of ``fn`` in the program, so its compile is paid once."""
+    n = used.shape[0]
+    rank = jnp.cumsum(used) - 1  # among the lanes used
+    shapes = jax.eval_shape(fn, *jax.tree.map(lambda x: x[:slots], args))
+    out0 = jax.tree.map(lambda o: jnp.zeros((n,) + o.shape[1:], o.dtype), shapes)
+
+    def chunk(carry):
+        first, out = carry
+        take = used & (rank >= first) & (rank < first + slots)
+        # Unused slots name no lane (row n: its gather is clamped, its result dropped), so no
+        # lane is written twice, by copies that might differ in their last bits.
+        rows = jnp.nonzero(take, size=slots, fill_value=n)[0]
+        res = fn(*jax.tree.map(lambda x: x[jnp.minimum(rows, n - 1)], args))
+        out = jax.tree.map(lambda o, r: o.at[rows].set(r, mode="drop"), out, res)
+        return first + slots, out
+
+    _, out = lax.while_loop(lambda c: c[0] < jnp.sum(used), chunk, (jnp.zeros((), int), out0))
+    return out
+
+
+def step_batch(k: Consts, s: State, nxt, max_events: int, slots: int = CUSHION_SLOTS):
+    """``step`` of a batch of shots (every array with a leading lane axis, ``k`` shared), the
+    same numbers: the cushion response (the realistic one is a fifth of a step) is computed on
+    the lanes whose event is a bounce only (``compacted``)."""
+    t_next, kind, index = nxt
+    going = jax.vmap(lambda s, t: pending(k, s, t, max_events))(s, t_next)
+    s = jax.vmap(lambda s, t: advance(k, s, t))(s, jnp.where(going, t_next, s.t))
+    args, used = jax.vmap(lambda s, kd, i: cushion_inputs(k, s, kd, i))(s, kind, index)
+    lanes = going.shape[0]
+    response = compacted(jax.vmap(lambda v, w, n, r: MODELS[k.model].ball_cushion(k, v, w, n, r)),
+                         used & going, args, max(4, slots * lanes // 48))  # fmt: skip
+
+    s, pair, r = jax.vmap(lambda s, kd, i, g, resp: apply_begin(k, s, kd, i, g, resp))(
+        s, kind, index, going, response
+    )
+    # The exact contact solves the lanes use (under a third of them): two per lane.
+    lanes, n = r.contacts.solve.shape
+    flat = jax.tree.map(lambda x: x.reshape((lanes * n,) + x.shape[2:]), r.contacts.exact)
+    used = (r.contacts.solve & going[:, None]).reshape(-1)
+    solve = jax.vmap(lambda *a: solve_contacts(a))
+    t_exact = compacted(solve, used, flat, max(8, CONTACT_SLOTS * lanes // 48)).reshape(lanes, n)
+
+    def finish(s, pair, r, t_ex, g, t):
+        s2 = refresh_end(k, s, pair, r, t_ex, g)
+        return s2._replace(rest_time=jnp.where(g, t, s2.rest_time))
+
+    s2 = jax.vmap(finish)(s, pair, r, t_exact, going, t_next)
+    return s2, jax.vmap(next_event)(s2)
+
+
 class Outcome(NamedTuple):
     final: jax.Array  # (Q, 16, 2)
     pocket: jax.Array  # (Q, 16)
@@ -121,7 +189,7 @@ def run_queue(k: Consts, tables, table_of, angles, speeds, n, lanes: int, max_ev
     q = angles.shape[0]
     # Each lane carries its next event (``next_event``), found once per iteration, at the end of
     # its step: the loop's test, the refill and the next step read it.
-    step_all = jax.vmap(lambda s, nxt: step(k, s, nxt, max_events))
+    step_all = lambda s, nxt: step_batch(k, s, nxt, max_events)  # noqa: E731
     init = jax.vmap(lambda t, a, v: initial_state(k, tables[t], a, v))
     nexts = jax.vmap(next_event)
     going = jax.vmap(lambda s, t: pending(k, s, t, max_events))
