@@ -12,12 +12,19 @@ JSON object ``{"error", "detail", "hint"}`` on standard output, still with exit 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import json
 import sys
 
 from app.version import version
 from physics.errors import BadInput
+
+# Commands that finish in seconds: they run without Python's cyclic garbage collector. JAX's and
+# the planner's imports make millions of objects, and the collector's passes over them were about
+# 0.2 s of a 2 s warm `poolbot plan` (measured 2026-12-15); what such a command leaves in cycles is
+# freed when it exits. The server, self-play and the benchmarks keep the collector.
+ONE_SHOT = frozenset({"plan", "simulate", "detect", "render"})
 
 COMMANDS = ["serve", "plan", "detect", "render", "simulate", "firmware", "bench", "selfplay"]
 
@@ -88,9 +95,15 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    collecting = gc.isenabled()
+    if args.command in ONE_SHOT:
+        gc.disable()
     try:
         return int(args.func(args) or 0)
     except BadInput as exc:
         return report(exc, args.command, as_json or getattr(args, "json", False))
     except KeyboardInterrupt:
         return 130
+    finally:
+        if collecting:  # called in-process (tests, a script): the caller's collector back on
+            gc.enable()

@@ -79,3 +79,13 @@ def test_bench_layouts_and_agreement():
     assert agree["shots"] == 2 and agree["pooltool_errors"] == 1
     assert agree["first_contact_agree"] == 1.0
     assert agree["pocketed_agree"] == 0.5
+
+
+def test_a_one_shot_command_called_in_process_leaves_the_collector_as_it_found_it(tmp_path):
+    """`poolbot plan` runs without the cyclic garbage collector (a start-up cost), but a caller
+    in the same process (a script, these tests) gets its collector back, even after an error."""
+    import gc
+
+    assert gc.isenabled()
+    assert main(["plan", str(tmp_path / "missing.json")]) == 2
+    assert gc.isenabled()
