@@ -167,7 +167,7 @@ def _simulate_tables(tables, angles: np.ndarray, speeds: np.ndarray,
     out: dict[str, np.ndarray] = {}
     groups: dict[int, list[int]] = {}
     for t, model in enumerate(models):
-        same = next((g for g in groups if models[g] is model or models[g] == model), t)
+        same = next((g for g in groups if models[g] == model), t)
         groups.setdefault(same, []).append(t)
     for first, members in groups.items():
         for c in range(0, len(members), TABLES):

@@ -186,8 +186,7 @@ def simulate(
             pending.append(fn(k, tables[0], a, v, sample_times))
         outs = [jax.device_get(o) for o, _ in pending]
         path_arr = np.concatenate([jax.device_get(p) for _, p in pending])[: len(angles)]
-        cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
-        return _result(cat, path_arr, dt)
+        return _result(_joined(outs, len(angles)), path_arr, dt)
     stack = np.concatenate([tables, np.repeat(tables[:1], TABLES - len(tables), axis=0)])
     devices = split_devices()
     if devices > 1 and SPLIT_MIN <= len(angles) <= devices * QUEUES[-1][0]:
@@ -211,9 +210,12 @@ def simulate(
     for start, count, cap, lanes in _queues(len(angles)):
         t, a, v = _padded(cap, *(x[start : start + count] for x in (table_of, angles, speeds)))
         pending.append(_compiled_queue(lanes, max_events)(k, stack, t, a, v, count))
-    outs = [jax.device_get(o) for o in pending]
-    cat = [np.concatenate([np.asarray(o[i]) for o in outs])[: len(angles)] for i in range(7)]
-    return _result(cat, None, dt)
+    return _result(_joined([jax.device_get(o) for o in pending], len(angles)), None, dt)
+
+
+def _joined(outs, n: int) -> list:
+    """The outcome fields of consecutive batches ``outs``, joined, their first ``n`` shots."""
+    return [np.concatenate([np.asarray(o[i]) for o in outs])[:n] for i in range(7)]
 
 
 def _result(cat, path_arr, dt) -> SimResult:

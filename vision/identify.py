@@ -183,22 +183,17 @@ def stripe_evidences(image_bgr: np.ndarray, fits: list[BallFit]) -> np.ndarray:
     > 0 where a stripe's two white caps explain its white pixels better than a solid's number
     disc), read on a disc of the ball's outline radius, white-balanced on the cue ball (or the
     balls' brightest pixels)."""
-    from vision.image_space import LIT_FLOOR, SAMPLE_SHRINK, _disc, ball_evidence
+    from vision.image_space import LIT_FLOOR, SAMPLE_SHRINK, _disc, ball_evidence, ball_patch
 
     if not fits:
         return np.zeros(0)
     centres = [f.pixel for f in fits]
     radii = [f.radius_px for f in fits]
     labs = []  # each ball's LAB pixels (for finding the cue), converted from its own patch
-    h, w = image_bgr.shape[:2]
     for c, r in zip(centres, radii, strict=True):
-        x0, y0 = max(0, int(c[0] - r) - 1), max(0, int(c[1] - r) - 1)
-        x1, y1 = min(w, int(c[0] + r) + 2), min(h, int(c[1] + r) + 2)
-        if x1 <= x0 or y1 <= y0:
-            labs.append(np.zeros((0, 3), np.float32))
-            continue
-        patch = cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2LAB).astype(np.float32)
-        labs.append(_disc(patch, np.asarray(c, float) - [x0, y0], SAMPLE_SHRINK * r))
+        patch, origin = ball_patch(image_bgr, c, r)
+        lab = cv2.cvtColor(patch, cv2.COLOR_BGR2LAB).astype(np.float32)
+        labs.append(_disc(lab, np.asarray(c, float) - origin, SAMPLE_SHRINK * r))
     return ball_evidence(image_bgr, centres, radii, labs, [(MODEL_BLUR, LIT_FLOOR)])[0]
 
 
@@ -210,10 +205,6 @@ def kind_cost(number: int, white: float, rim: float = float("nan"),
     never its rim; a stripe's caps always reach the rim. (The larger of the two shares called a
     solid with its disc or a glare in the middle a stripe on real photos.) Without a rim, the
     white share."""
-
-    def above(v, lim, width):
-        return max(0.0, (v - lim) / width) ** 2
-
     if number == 0:
         return above(CUE_WHITE, white, 0.04)
     if np.isfinite(stripe):

@@ -224,16 +224,12 @@ def ball_evidence(image_bgr: np.ndarray, centres, radii, labs, settings) -> list
     white = ref.mean(axis=0) + 1e-3
     gain, level = white.mean() / white, float(white.mean())
     grid, inside = _grid()
-    h, w = image_bgr.shape[:2]
     looks = []
     for p, r in zip(centres, radii, strict=True):
         # each ball resampled from its own patch (as from the whole photo: the patch covers
         # the grid, and is cut only where the photo ends)
-        x0, y0 = max(0, int(np.floor(p[0] - r)) - 2), max(0, int(np.floor(p[1] - r)) - 2)
-        x1, y1 = min(w, int(np.ceil(p[0] + r)) + 3), min(h, int(np.ceil(p[1] + r)) + 3)
-        if x1 <= x0 or y1 <= y0:
-            x0, y0, x1, y1 = 0, 0, w, h
-        patch = image_bgr[y0:y1, x0:x1].astype(np.float32)
+        patch, (x0, y0) = ball_patch(image_bgr, p, r)
+        patch = patch.astype(np.float32)
         mx = (p[0] + grid[..., 0] * r).astype(np.float32) - np.float32(x0)
         my = (p[1] + grid[..., 1] * r).astype(np.float32) - np.float32(y0)
         px = cv2.remap(patch, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)[inside]
@@ -365,6 +361,19 @@ def _typical_radius(mask: np.ndarray) -> float | None:
         if area >= 30 and 0.7 <= w / h <= 1.4 and area >= 0.6 * w * h:
             radii.append(0.5 * (w + h) / 2)
     return float(np.median(radii)) if radii else None
+
+
+def ball_patch(image, centre, r):
+    """The part of ``image`` around a ball of radius ``r`` px at ``centre`` (with 2 px to spare,
+    cut where the photo ends; the whole photo for a ball outside it) and its top-left corner
+    ``(x0, y0)``: a ball's pixels read from it, not from the whole photo (a 12 MP photo's
+    conversions cost 0.6 s)."""
+    h, w = image.shape[:2]
+    x0, y0 = max(0, int(np.floor(centre[0] - r)) - 2), max(0, int(np.floor(centre[1] - r)) - 2)
+    x1, y1 = min(w, int(np.ceil(centre[0] + r)) + 3), min(h, int(np.ceil(centre[1] + r)) + 3)
+    if x1 <= x0 or y1 <= y0:
+        x0, y0, x1, y1 = 0, 0, w, h
+    return image[y0:y1, x0:x1], (x0, y0)
 
 
 def _disc(image, centre, r) -> np.ndarray:

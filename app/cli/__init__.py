@@ -21,8 +21,8 @@ from app.version import version
 from physics.errors import BadInput
 
 # Commands that finish in seconds: they run without Python's cyclic garbage collector. JAX's and
-# the planner's imports make millions of objects, and the collector's passes over them were about
-# 0.2 s of a 2 s warm `poolbot plan` (measured 2026-12-15); what such a command leaves in cycles is
+# the planner's imports make millions of objects, and the collector's passes over them were
+# 0.3-0.45 s of a warm `poolbot plan` (A/B, 2026-12-15); what such a command leaves in cycles is
 # freed when it exits. The server, self-play and the benchmarks keep the collector.
 ONE_SHOT = frozenset({"plan", "simulate", "detect", "render"})
 

@@ -99,8 +99,8 @@ def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
     """Next cushion-line, drop-line, jaw or facing event of one ball: ``(delay, code, bound)``.
 
     ``t_jaw`` (2,): contact delays with the jaws of the nearest pocket, solved with the pairs
-    (``contact_delays``); ``jaw_bound`` (2,) marks a delay that is only a lower bound. The
-    facings of the same pocket are solved here, in closed form.
+    (``contact_candidates``, ``contact_times``); ``jaw_bound`` (2,) marks a delay that is only
+    a lower bound. The facings of the same pocket are solved here, in closed form.
     """
     moving = (mode == ROLLING) | (mode == SLIDING)
     # Lines: cushions (0-3) and pocket drop lines (4-9).
@@ -178,7 +178,7 @@ def _smallest(x, count: int):
 
 
 class Candidates(NamedTuple):
-    """The contacts ``contact_delays`` screened: which are possible, their lower bounds, the
+    """The contacts ``contact_candidates`` screened: which are possible, their lower bounds, the
     ``EXACT_CONTACTS`` picked to solve exactly (``exact``: the quartics' arguments) and which of
     those are possible (the others' exact times are not used)."""
 
@@ -187,12 +187,6 @@ class Candidates(NamedTuple):
     pick: jax.Array  # (EXACT_CONTACTS,)
     exact: tuple  # (p0, p1, p2, dist, horizon) of the picks
     solve: jax.Array  # (EXACT_CONTACTS,) bool
-
-
-def contact_delays(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force):
-    """``contact_times`` of the ``contact_candidates``, solved here."""
-    c = contact_candidates(k, s, a_v, balls, keep_pair, keep_ball, force)
-    return contact_times(c, solve_contacts(c.exact))
 
 
 def contact_candidates(k: Consts, s: State, a_v, balls, keep_pair, keep_ball, force):
@@ -244,7 +238,7 @@ def solve_contacts(exact):
 
 
 def contact_times(c: Candidates, t_exact):
-    """``contact_delays``'s result from its candidates and their exact times ``t_exact``."""
+    """The contact delays from the candidates and their exact times ``t_exact``."""
     possible, t_lb, pick = c.possible, c.t_lb, c.pick
     m = 2 * N_BALLS
     chosen = jnp.zeros(possible.shape, bool).at[pick].set(possible[pick])
