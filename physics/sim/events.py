@@ -103,30 +103,30 @@ def wall_event(k: Consts, r, v, a, mode, horizon, t_jaw, jaw_bound):
     a lower bound. The facings of the same pocket are solved here, in closed form.
     """
     moving = (mode == ROLLING) | (mode == SLIDING)
-    # Lines: cushions (0-3) and pocket drop lines (4-9).
-    n = jnp.concatenate([k.line_n, k.drop_n])
-    o = jnp.concatenate([k.line_o, k.drop_o])
+    # Lines: the cushions (0-3) and the drop line of the nearest pocket only (a deep throat's
+    # line, drawn on, could cross the throat of the pocket beside it; the other five are not
+    # solved at all).
+    jaws = nearest_jaws(k, r)
+    pocket = jaws[0] // 2
+    n = jnp.concatenate([k.line_n, k.drop_n[pocket][None]])
+    o = jnp.concatenate([k.line_o, k.drop_o[pocket][None]])
     d0 = _rows_dot(n, r) - o
     dv = _rows_dot(n, v)
     da = _rows_dot(n, a)
     t_line = quadratic_first_crossing(d0, dv, da, horizon, T_MIN)
-    # A centre on a cushion line heading out: a bounce now, unless it is entering a mouth.
+    # A centre on a line heading out: a bounce now, unless it is entering a mouth; on the drop
+    # line, the drop now.
     s0 = jnp.where(jnp.arange(4) % 2 == 0, r[0], r[1])
-    on_line = (jnp.abs(d0[:4]) <= LINE_TOL) & (dv[:4] < 0)
-    bounce_now = on_line & ~rail_in_mouth(k, jnp.arange(4), s0)
-    t_line = t_line.at[:4].set(jnp.where(bounce_now, 0.0, t_line[:4]))
-    on_drop = (jnp.abs(d0[4:]) <= LINE_TOL) & (dv[4:] < 0)
-    t_line = t_line.at[4:].set(jnp.where(on_drop, 0.0, t_line[4:]))
-    # Only the nearest pocket's drop line: a deep throat's line, drawn on, could cross the
-    # throat of the pocket beside it.
-    jaws = nearest_jaws(k, r)
-    nearest = jnp.arange(N_DROPS) == jaws[0] // 2
-    t_line = t_line.at[4:].set(jnp.where(k.drop_on & nearest, t_line[4:], INF))
+    on_line = (jnp.abs(d0) <= LINE_TOL) & (dv < 0)
+    now = on_line & jnp.concatenate([~rail_in_mouth(k, jnp.arange(4), s0), jnp.ones(1, bool)])
+    t_line = jnp.where(now, 0.0, t_line)
+    t_line = t_line.at[4].set(jnp.where(k.drop_on[pocket], t_line[4], INF))
     t_face = facing_delays(k, r, v, a, jaws, horizon)
     times = jnp.concatenate([t_line, t_jaw, t_face])
     first_jaw = N_LINES + N_DROPS
-    codes = jnp.concatenate([jnp.arange(first_jaw), first_jaw + jaws, first_jaw + N_JAWS + jaws])
-    bound = jnp.concatenate([jnp.zeros(first_jaw, bool), jaw_bound, jnp.zeros(2, bool)])
+    codes = jnp.concatenate([jnp.arange(N_LINES), N_LINES + pocket[None], first_jaw + jaws,
+                             first_jaw + N_JAWS + jaws])  # fmt: skip
+    bound = jnp.concatenate([jnp.zeros(N_LINES + 1, bool), jaw_bound, jnp.zeros(2, bool)])
     best = jnp.argmin(times)
     delay = jnp.where(moving, times[best], INF)
     return delay, codes[best], bound[best]
