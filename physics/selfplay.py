@@ -296,6 +296,10 @@ class Side:
     won: int = 0
     broke: int = 0
     won_breaking: int = 0
+    attempts: int = 0  # shots (not the break) that, as aimed, pot an own ball or win
+    attempt_successes: int = 0  # ... that succeeded (a legal pot: the visit goes on)
+    predicted: float = 0.0  # the sum of the planner's success probabilities of its attempts
+    safeties: int = 0  # shots that pot nothing as aimed (a safety, or the baseline's contact)
 
     def add(self, other: Side) -> None:
         """Add ``other``'s counts (one game's) to these."""
@@ -315,11 +319,18 @@ class Side:
                 "left_where_it_lies_pot_rate": (self.lie_pots / self.lie_shots
                                                 if self.lie_shots else None),
                 "no_shot": self.no_shot, "won": self.won, "broke": self.broke,
-                "won_breaking": self.won_breaking}  # fmt: skip
+                "won_breaking": self.won_breaking, "attempts": self.attempts,
+                "pot_success": self.attempt_successes / max(self.attempts, 1),
+                "predicted_pot_success": (self.predicted / self.attempts
+                                          if self.attempts and self.player == "planner"
+                                          else None),
+                "safeties": self.safeties, "safety_share": self.safeties / n,
+                "scratches_per_shot": self.scratches / n}  # fmt: skip
 
 
 def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match, placing: bool):
-    """The shot of ``player`` on the table it sees: ``(angle, power, place or None)`` or None."""
+    """The shot of ``player`` on the table it sees: ``(angle, power, place or None, intent,
+    predicted success or None)`` or None."""
     from physics.planner import plan
 
     if player == "planner":
@@ -327,7 +338,8 @@ def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match,
                  kitchen=placing and match.kitchen)  # fmt: skip
         if p.shot is None:
             return None
-        return p.shot.angle, p.shot.power, None if p.place is None else np.array(p.place)
+        return (p.shot.angle, p.shot.power, None if p.place is None else np.array(p.place),
+                p.intent, p.success_probability)  # fmt: skip
     if placing:  # the baseline leaves the cue ball where it lies (the head spot if pocketed)
         spot = seen[0] if not np.isnan(seen[0, 0]) else layouts.head_spot(params)
         if match.kitchen and spot[0] > params.table.length / 4:
@@ -336,9 +348,9 @@ def _game_shot(player: str, seen: np.ndarray, group: str, params: Params, match,
         seen = seen.copy()
         seen[0] = spot
         shot = baseline_shot(seen, group, params)
-        return None if shot is None else (shot[0], shot[1], spot)
+        return None if shot is None else (shot[0], shot[1], spot, shot[2], None)
     shot = baseline_shot(seen, group, params)
-    return None if shot is None else (shot[0], shot[1], None)
+    return None if shot is None else (shot[0], shot[1], None, shot[2], None)
 
 
 def _lie_pots(seen: np.ndarray, balls: np.ndarray, group: str, params: Params,
@@ -412,7 +424,11 @@ def play_game(players: dict, breaker: str, params: Params, rng: np.random.Genera
                 match.ball_in_hand_to(other_player(shooter))
                 new_visit = True
                 continue
-            angle, power, place = choice
+            angle, power, place, intent, predicted = choice
+            side.attempts += intent == "pot"
+            side.safeties += intent != "pot"
+            if intent == "pot" and predicted is not None:
+                side.predicted += predicted
             if place is not None:
                 balls = balls.copy()
                 balls[0] = place
@@ -425,6 +441,8 @@ def play_game(players: dict, breaker: str, params: Params, rng: np.random.Genera
         side.scratches += int(turn["scratch"])
         if k and new_visit and placing:
             side.in_hand_pots += int(turn["success"])
+        if k and intent == "pot":
+            side.attempt_successes += int(turn["success"])
         side.balls += turn.get("own_pots", 0)
         if log:
             log(shooter, out, turn, match)

@@ -187,9 +187,13 @@ def _run_games(args, params) -> int:
     print(f"games won by the robot: {figures['won_games']} of {played} "
           f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
           f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
-    rows = [("shots", "shots", "{:d}"), ("visits", "visits", "{:d}"),
+    rows = [("shots", "shots", "{:d}"), ("pot attempts", "attempts", "{:d}"),
+            ("pot success (of attempts)", "pot_success", "{:.1%}"),
+            ("  predicted by the planner", "predicted_pot_success", "{:.1%}"),
+            ("safeties", "safety_share", "{:.1%}"), ("visits", "visits", "{:d}"),
             ("balls per visit", "balls_per_visit", "{:.2f}"), ("fouls", "fouls", "{:d}"),
             ("fouls per shot", "fouls_per_shot", "{:.1%}"), ("scratches", "scratches", "{:d}"),
+            ("scratches per shot", "scratches_per_shot", "{:.1%}"),
             ("visits with ball in hand", "ball_in_hand", "{:d}"),
             ("  first shot potted", "ball_in_hand_pot_rate", "{:.0%}"),
             ("  left where it lay: potted", "left_where_it_lies_pot_rate", "{:.0%}"),
