@@ -22,6 +22,7 @@ from physics.errors import BadInput
 TARGET_POT_SUCCESS = 0.85
 TARGET_SCRATCH = 0.02
 TARGET_BALLS_RATIO = 2.0
+TARGET_PREDICTION_POINTS = 5.0  # the planner's mean predicted success within this of the real
 
 
 def register(sub) -> None:
@@ -66,7 +67,7 @@ def run(args) -> int:
     played = stats[players[0]].racks
     figures = {name: s.to_json() for name, s in stats.items()}
     world_errors = len(getattr(world, "errors", []))
-    checks = _targets(figures)
+    checks = _targets(figures["planner"], figures.get("baseline"))
     if args.json:
         print(json.dumps({"racks": played, "asked": args.racks, "seed": args.seed,
                           "world": args.world,
@@ -111,8 +112,9 @@ def run(args) -> int:
     return 0
 
 
-def _targets(figures: dict) -> dict:
-    p = figures["planner"]
+def _targets(p: dict, b: dict | None = None) -> dict:
+    """The issue's self-play targets on the planner's figures ``p`` (racks or whole games) and,
+    with ``b``, the straight-in baseline's on the same racks or games."""
     out = {
         "pot_success": f"target pot success >= {TARGET_POT_SUCCESS:.0%}: "
         f"{p['pot_success']:.1%} {'met' if p['pot_success'] >= TARGET_POT_SUCCESS else 'NOT met'}",
@@ -120,8 +122,13 @@ def _targets(figures: dict) -> dict:
         f"{p['scratches_per_shot']:.1%} "
         f"{'met' if p['scratches_per_shot'] <= TARGET_SCRATCH else 'NOT met'}",
     }
-    if "baseline" in figures:
-        b = figures["baseline"]["balls_per_visit"]
+    if p.get("predicted_pot_success") is not None and p.get("pot_attempts", p.get("attempts")):
+        gap = 100 * abs(p["predicted_pot_success"] - p["pot_success"])
+        out["prediction"] = (f"target prediction within {TARGET_PREDICTION_POINTS:.0f} points of "
+                             f"the pot success: {gap:.1f} points "
+                             f"{'met' if gap <= TARGET_PREDICTION_POINTS else 'NOT met'}")
+    if b is not None:
+        b = b["balls_per_visit"]
         ratio = p["balls_per_visit"] / b if b > 0 else float("inf")
         out["balls_per_visit"] = (
             f"target balls per visit >= {TARGET_BALLS_RATIO:.0f}x baseline: {ratio:.2f}x "
@@ -173,6 +180,9 @@ def _run_games(args, params) -> int:
         met = figures["won"] >= TARGET_WON_VS_BASELINE
         figures["target"] = (f"target won >= {TARGET_WON_VS_BASELINE:.0%} against the baseline: "
                              f"{figures['won']:.0%} {'met' if met else 'NOT met'}")
+        # The game-mode targets of self-play, in whole games: the robot's safeties are played
+        # against the opponent, not (as in racks with --game) left for the robot's next visit.
+        figures["targets"] = _targets(figures["robot"], figures["opponent_side"])
     if args.json:
         print(json.dumps(figures))
         return 0
@@ -206,6 +216,8 @@ def _run_games(args, params) -> int:
     print(f"wall time, s: {figures['seconds']:.0f}")
     if "target" in figures:
         print(figures["target"])
+    for line in figures.get("targets", {}).values():
+        print(line)
     return 0
 
 

@@ -137,3 +137,21 @@ def test_sigterm_stops_a_long_run_like_ctrl_c():
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(5)  # the signal arrives first
     assert signal.getsignal(signal.SIGTERM) is previous
+
+
+def test_self_play_targets_judge_the_figures_given():
+    """The printed targets follow the figures: pot success, scratches, the prediction's gap
+    (5 points) and balls per visit against the baseline's (2x), for racks and whole games."""
+    from app.cli.selfplay import _targets
+
+    good = {"pot_success": 0.90, "predicted_pot_success": 0.92, "scratches_per_shot": 0.01,
+            "balls_per_visit": 1.0, "attempts": 100}  # fmt: skip
+    checks = _targets(good, {"balls_per_visit": 0.45})
+    assert set(checks) == {"pot_success", "scratch", "prediction", "balls_per_visit"}
+    assert all(line.endswith(" met") for line in checks.values()), checks
+    bad = dict(good, pot_success=0.80, predicted_pot_success=0.90, scratches_per_shot=0.03)
+    checks = _targets(bad, {"balls_per_visit": 0.55})
+    assert all(line.endswith("NOT met") for line in checks.values()), checks
+    assert "10.0 points" in checks["prediction"]
+    alone = _targets(dict(good, predicted_pot_success=None))  # no baseline, no prediction
+    assert set(alone) == {"pot_success", "scratch"}
