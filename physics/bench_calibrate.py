@@ -141,24 +141,27 @@ def compare(result, truth: Params) -> list[dict]:
     mu_r_true = value(truth, "physics.rolling_friction")
     rows = []
 
-    def row(name, true, fitted, observed=True, sigma=math.nan):
+    def row(name, true, fitted, c=None, sigma=math.nan):
         err = (fitted - true) / true if true else fitted - true
         rows.append({"name": name, "true": true, "fitted": fitted, "error": err,
-                     "observed": observed, "sigma_rel": sigma})  # fmt: skip
+                     "observed": True if c is None else c["observed"],
+                     "to_target": True if c is None else c.get("to_target", c["observed"]),
+                     "profile_rise": None if c is None else c.get("profile_rise"),
+                     "sigma_rel": sigma})  # fmt: skip
 
     for path, c in consts.items():
         true = value(truth, path)
         if not anchored and path == "physics.sliding_friction":
-            row("sliding/rolling friction", true / mu_r_true, c["value"] / mu_r_fit, c["observed"])
+            row("sliding/rolling friction", true / mu_r_true, c["value"] / mu_r_fit, c)
         elif anchored or path != "physics.rolling_friction":
-            row(path, true, c["value"], c["observed"], c["sigma"] / abs(c["value"]))
+            row(path, true, c["value"], c, c["sigma"] / abs(c["value"]))
     for p, c in enumerate(result.powers, start=1):
         true = truth.power_speed(p)
         if anchored:
-            row(f"power {p} speed", true, c["value"], c["observed"], c["sigma"] / c["value"])
+            row(f"power {p} speed", true, c["value"], c, c["sigma"] / c["value"])
         else:
             row(f"power {p} speed/√rolling", true / math.sqrt(mu_r_true),
-                c["value"] / math.sqrt(mu_r_fit), c["observed"])
+                c["value"] / math.sqrt(mu_r_fit), c)
     row("noise.angle_deg", truth.noise.angle_deg, result.noise["angle_deg"]["value"])
     row("noise.speed_rel", truth.noise.speed_rel, result.noise["speed_rel"]["value"])
     return rows
@@ -211,27 +214,40 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
     rows = compare(result, truth)
     # The fit's own 1 σ beside each error: an error of several σ is the fit claiming more than
     # the records hold.
-    say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}   {'fit ±1σ':>8s}")
+    # The profile test's rises (physics.calibrate.observe): the objective with the figure
+    # TARGET_REL down and up, 3.84 needed for the records to exclude that at 95 %.
+    say(f"{'figure':34s} {'true':>9s} {'fitted':>9s} {'error':>8s}   {'fit ±1σ':>8s}   "
+        f"{'rise ∓' + f'{100 * TARGET_REL:.0f}' + ' %':>13s}")  # fmt: skip
     for r in rows:
         flag = "" if r["observed"] else "  (unobserved: start kept)"
+        if r["observed"] and not r["to_target"]:
+            flag = f"  (not observed to ±{100 * TARGET_REL:.0f} % by these records)"
         sig = "" if math.isnan(r["sigma_rel"]) else f"   ±{100 * r['sigma_rel']:5.2f} %"
+        rise = "" if r["profile_rise"] is None else "   " + " / ".join(
+            f"{x:5.1f}" for x in r["profile_rise"])  # fmt: skip
         say(f"{r['name']:34s} {r['true']:9.4g} {r['fitted']:9.4g} {100 * r['error']:7.2f} %"
-            f"{sig}{flag}")  # fmt: skip
+            f"{sig}{rise}{flag}")  # fmt: skip
     say(f"{'noise.model_rel':34s} {0.0:9.4g} {result.noise['model_rel']['value']:9.4g}")
     for path, h in result.held.items():
         say(f"{path:34s} {value(truth, path):9.4g} {h['value']:9.4g}  held (not fitted)")
+    # Observable: what these records observe to the target (physics.calibrate.observe: the
+    # fit's 95 % interval within it, and a value that far off excluded by the objective).
+    figures = [r for r in rows if r["observed"] and not r["name"].startswith("noise.")]
+    worst = max((abs(r["error"]) for r in figures if r["to_target"]), default=math.nan)
+    loose = [r for r in figures if not r["to_target"]]
     # The noise σ's are spreads of N fitted offsets: their own statistical σ is σ / √(2N) (7 %
     # at 100 records), so they are compared with that, not with the constants' 3 %.
-    worst = max((abs(r["error"]) for r in rows if r["observed"]
-                 and not r["name"].startswith("noise.")), default=math.nan)  # fmt: skip
     spread = 1 / math.sqrt(2 * len(records))
     noise_z = max(abs(r["error"]) / spread for r in rows if r["name"].startswith("noise."))
     say(f"fit {result.seconds:.1f} s for {len(records)} records ({result.simulated_shots} shots "
         f"simulated), load average {load[0]:.2f} before / {load_after[0]:.2f} after, "
         f"{os.cpu_count()} CPUs; CPU time {cpu:.1f} s (an idle machine's wall time is at most "
         "this)")  # fmt: skip
+    loose_text = ", ".join(f"{r['name']} {100 * r['error']:+.1f} %" for r in loose) or "none"
     say(f"target: every observable constant within {100 * TARGET_REL:.0f} %: "
-        f"{'met' if worst <= TARGET_REL else 'not met'} (worst {100 * worst:.2f} %; the noise "
+        f"{'met' if worst <= TARGET_REL else 'not met'} (worst {100 * worst:.2f} % of the "
+        f"{len(figures) - len(loose)} observed to ±{100 * TARGET_REL:.0f} % at 95 %; not "
+        f"observed to it by these records: {loose_text}; the noise "
         f"σ's within {noise_z:.1f} of their statistical σ, ±{100 * spread:.1f} %); fit ≤ "
         f"{TARGET_SECONDS:.0f} s for 100 records: "
         f"{'met' if result.seconds <= TARGET_SECONDS else 'not met'} (under load)")  # fmt: skip
@@ -256,6 +272,7 @@ def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
                    "fit_seconds": result.seconds, "fit_cpu_seconds": cpu,
                    "simulated_shots": result.simulated_shots,
                    "load_average": [load[0], load_after[0]], "worst_error": worst,
+                   "not_to_target": [r["name"] for r in loose],
                    "messages": result.messages, "world": args.world, "racks": racks},
                   sys.stdout)  # fmt: skip
         print()

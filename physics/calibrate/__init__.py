@@ -9,7 +9,10 @@ rounds anneal the position scale), each record's aim and speed two nuisance unkn
 noise model as their prior (``problem``), a global coordinate search and zoom grids of each
 record's shot (``search``), finite-difference derivatives and the nuisances projected out
 (``jacobian``), Levenberg–Marquardt rounds and a profile step of the constants known worst
-(``solve``), uncertainties from the curvature and the model error (``result``), the residual
+(``solve``), uncertainties from the curvature and the model error (``result``), whether the
+records observe each figure to the target precision (``observe``: its 95 % interval by the
+curvature within ±3 %, and the objective's rise with it 3 % off past the 95 % likelihood-ratio
+threshold, 3.84; else "not observed to ±3 % by these records", still fitted), the residual
 table and report (``report``), the command (``command``). Every simulation step is one batch
 of all records × all candidates (``batch``): the informative features only (``features``: where
 the cue ball and the first object ball stop, first contact, balls dropped).

@@ -11,11 +11,13 @@ import numpy as np
 from physics.calibrate.batch import TABLE_BUCKETS, simulate_many
 from physics.calibrate.constants import POWERS
 from physics.calibrate.features import features, nominal_speed, prepare, table_pockets
+from physics.calibrate.observe import TARGET_REL
 from physics.params import Params
 from physics.records import ShotRecord
 
 if TYPE_CHECKING:
     from physics.calibrate.result import FitResult
+
 
 
 def residual_table(records: list[ShotRecord], params: Params, offsets=None) -> dict:
@@ -63,11 +65,15 @@ def report(result: FitResult) -> str:
     lines = [f"{'constant':34s} {'start':>9s} {'fitted':>9s} {'± 1σ':>9s}"]
     for path, c in result.constants.items():
         note = "" if c["observed"] else "  not observed by these shots: start kept"
+        if c["observed"] and not c.get("to_target", True):
+            note = f"  not observed to ±{100 * TARGET_REL:.0f} % by these records (see note)"
         lines.append(f"{path:34s} {c['start']:9.4g} {c['value']:9.4g} {c['sigma']:9.2g}{note}")
     for path, h in result.held.items():
         lines.append(f"{path:34s} {h['value']:9.4g} {h['value']:9.4g} {'held':>9s}  (see note)")
     for p, c in zip(POWERS, result.powers, strict=True):
         note = f"  ({c['records']} records)" + ("" if c["observed"] else " unobserved: kept")
+        if c["observed"] and not c.get("to_target", True):
+            note += f" not observed to ±{100 * TARGET_REL:.0f} % by these records (see note)"
         lines.append(f"{f'powers.speeds[{p - 1}] (m/s)':34s} {c['start']:9.4g} "
                      f"{c['value']:9.4g} {c['sigma']:9.2g}{note}")  # fmt: skip
     for key, c in result.noise.items():

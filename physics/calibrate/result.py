@@ -4,8 +4,9 @@ Uncertainties come from the curvature: the inverse of the reduced Gauss–Newton
 the fit (the nuisances projected out, so it is the uncertainty marginal over them), or the robust
 sandwich ``A⁻¹ B A⁻¹`` (``B`` the scatter of the records' gradients) where that is larger; the
 noise σ's as ``σ / √(2N)``. A constant whose uncertainty stays above ``OBSERVED`` × its prior
-width is reported unobserved, with how many more shots of the kind that observes it would bring
-it to ``TARGET_REL``.
+width is reported unobserved (kept at its start); a figure fitted but not observed to
+``TARGET_REL`` by these records (physics.calibrate.observe: its 95 % interval, the objective's
+rise) is reported so, with how many more shots of the kind that observes it would.
 
 The model error, ``noise.model_rel``: the relative change of the constants that explains the
 residual spread left after the fit beyond the spread the table-state noise alone gives
@@ -24,12 +25,12 @@ import numpy as np
 from physics.calibrate.batch import simulate_many
 from physics.calibrate.constants import POWERS, held, value, with_constants, with_speeds
 from physics.calibrate.features import features, nominal_speed
+from physics.calibrate.observe import RISE_95, TARGET_REL, Z95, curvature_ok, relative_sigmas
 from physics.calibrate.problem import CAUCHY, Problem
 from physics.calibrate.report import residual_table
 from physics.params import Params
 
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
-TARGET_REL = 0.03  # the precision the "record more" message aims for, relative
 VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
 
 
@@ -99,7 +100,10 @@ def sandwich_sigmas(A, grads) -> np.ndarray:
     return np.sqrt(np.maximum(np.diag(cov), 0.0))
 
 
-def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -> FitResult:
+def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
+                 precise=None) -> FitResult:  # fmt: skip
+    """The result (``precise``: :func:`physics.calibrate.observe.to_target`'s answer; without
+    it, the curvature's alone)."""
     u, lam, delta, logv = prob.split(z)
     k = prob.k
     vals = prob.values(u)
@@ -107,29 +111,44 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
     constants = {}
     # How many shots observe each constant so far: those whose residuals it moves.
     moves = (np.abs(jac) * prob.ps[None, None, :]).max(axis=1) > 0.2 * prob.sig_pos
+    if precise is None:
+        rel_all = relative_sigmas(prob, z, sd)
+        ok_all = curvature_ok(rel_all, TARGET_REL)
+        rises: dict = {}
+    else:
+        ok_all, rel_all, rises = precise
     for j, c in enumerate(prob.consts):
-        rel = sd[j] * c.prior_sigma / max(abs(vals[j]), c.prior_sigma)
         observed = bool(prob.active[j])
+        ok = bool(observed and ok_all[j])
         constants[c.path] = {"value": float(vals[j]), "sigma": float(sd[j] * c.prior_sigma),
                              "start": float(prob.c0[j]), "observed": observed,
-                             "prior_sigma": c.prior_sigma}  # fmt: skip
+                             "prior_sigma": c.prior_sigma, "to_target": ok,
+                             "profile_rise": list(rises[j]) if j in rises else None}  # fmt: skip
         n_obs = int(moves[:, j].sum())
         if not observed:
             messages.append(f"{c.path} is not observed by these shots (kept at {prob.c0[j]:.4g}): "
                             f"record ≥ "
                             f"{_more(n_obs, None)} {c.observed_by}")  # fmt: skip
-        elif rel > TARGET_REL:
-            messages.append(f"{c.path} is known to ±{100 * rel:.1f} %: about "
-                            f"{_more(n_obs, rel)} more {c.observed_by} would bring it to "
-                            f"±{100 * TARGET_REL:.0f} %")  # fmt: skip
+        elif not ok:
+            messages.append(f"{c.path} is not observed to ±{100 * TARGET_REL:.0f} % by these "
+                            f"records ({_why(rel_all[j], rises.get(j))}): about "
+                            f"{_more(n_obs, rel_all[j], rises.get(j))} more {c.observed_by} "
+                            "would observe it to that")  # fmt: skip
     powers = []
     for p in POWERS:
         n_p = int(((prob.power_of == p) & np.isnan(prob.anchor)).sum())
         v = float(math.exp(lam[p - 1]))
         observed = n_p >= MIN_PER_POWER
         start_v = float(params.powers.speeds[p - 1])
+        ok = bool(observed and ok_all[k + p - 1])
         powers.append({"value": v if observed else start_v, "sigma": float(v * sd[k + p - 1]),
-                       "start": start_v, "records": n_p, "observed": observed})  # fmt: skip
+                       "start": start_v, "records": n_p, "observed": observed, "to_target": ok,
+                       "profile_rise": list(rises[k + p - 1]) if k + p - 1 in rises else None})
+        if observed and not ok:
+            messages.append(f"power {p} speed is not observed to ±{100 * TARGET_REL:.0f} % by "
+                            f"these records ({_why(rel_all[k + p - 1], rises.get(k + p - 1))}): "
+                            f"about {_more(n_p, rel_all[k + p - 1], rises.get(k + p - 1))} more "
+                            f"shots of power {p} would observe it to that")  # fmt: skip
         if not observed:
             messages.append(f"power {p} speed is unobserved ({n_p} records): record ≥ "
                             f"{MIN_PER_POWER - n_p} more shots of power {p}")  # fmt: skip
@@ -170,11 +189,24 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0) -
     )  # fmt: skip
 
 
-def _more(n_obs: int, rel: float | None) -> int:
-    """Shots of the observing kind to reach ``TARGET_REL`` (uncertainty ∝ 1/√shots)."""
+def _why(rel: float, rises) -> str:
+    """Which condition of physics.calibrate.observe a figure failed, in words."""
+    if Z95 * rel > TARGET_REL:
+        return f"±{100 * rel:.1f} % at 1 σ, ±{100 * Z95 * rel:.1f} % at 95 %"
+    return (f"the objective rises only {min(rises):.1f} with it {100 * TARGET_REL:.0f} % off, "
+            f"{RISE_95:.2f} needed at 95 %")  # fmt: skip
+
+
+def _more(n_obs: int, rel: float | None, rises=None) -> int:
+    """Shots of the observing kind to observe a figure to ``TARGET_REL`` at 95 % (its
+    uncertainty ∝ 1/√shots, the objective's rise ∝ shots), or to observe it at all (``rel``
+    None)."""
     if rel is None or n_obs == 0:
         return 10
-    return max(1, math.ceil(n_obs * ((rel / TARGET_REL) ** 2 - 1)))
+    need = (Z95 * rel / TARGET_REL) ** 2
+    if rises is not None and Z95 * rel <= TARGET_REL:
+        need = RISE_95 / min(rises) if min(rises) > 0 else 4.0  # no rise: at least 4 × as many
+    return max(1, math.ceil(n_obs * (need - 1)))
 
 
 def _noisy(balls, sigma: float, rng, params: Params):

@@ -8,7 +8,8 @@ of every record's aim and speed.
 - :func:`scan`: every record's start aim offset and log speed, the best of a grid of aim offsets
   (the noise model's, and round the aim the first object ball's path implies) × speeds.
 - :func:`refine`: every record's aim and speed improved by grids shrinking round the current
-  ones (``ZOOM``), the current point the grid's centre, so a stage never makes a record worse.
+  ones (``ZOOM``), the current point the grid's centre, so a stage never makes a record worse;
+  :func:`rescan`: first a wide grid over the noise model's range (``WIDE``), for another basin.
 
 Each is one batch of every record's shots a step (physics.calibrate.batch).
 """
@@ -29,6 +30,15 @@ SCAN_IMPLIED = np.radians([-0.05, -0.02, 0.0, 0.02, 0.05])  # round the implied 
 # Zoom grids of each record's aim and speed: (half-width in σ_θ, half-width in log speed).
 ZOOM = ((0.4, 0.06), (0.1, 0.015), (0.025, 0.004))
 ZOOM_POINTS = (5, 7)  # aim × speed points of a zoom grid
+# The wide grid of each record's shot (:func:`rescan`): ± this many σ_θ and σ_v round the aim
+# sent and its power's speed (the noise model's range), these points each way. A record's cost
+# over its aim and speed has many basins (every contact and cushion a path meets is an edge),
+# and the zoom grids only look round the one a record's shot is in: at the true constants, with
+# every record's shot searched from where the fit had left it, 18 of seed 1's 100 records were
+# more than 1 worse than from their executed shots (20 in all, speeds 3–6 % off), and the one
+# power 3 record that told its speed best sat 6.9 % below it, pulling the power's speed.
+WIDE = (2.5, 2.5)
+WIDE_POINTS = (9, 9)
 SEARCH_SIGMA_POS = 0.05  # m: position scale of the global search
 SEARCH_RECORDS = 16  # records the global search uses
 SEARCH_STEPS = (1.0, 0.5, 0.25)  # its sweeps' steps, in prior σ
@@ -60,6 +70,41 @@ def scan(prob: Problem, u) -> tuple[np.ndarray, np.ndarray]:
         j = int(np.argmin(cost))
         delta[i], logv[i] = grid_a[j], nominal[i] + grid_l[j]
     return delta, logv
+
+
+def rescan(prob: Problem, z) -> np.ndarray:
+    """``z`` with every record's aim offset and log speed the best of its current ones and the
+    wide grid (:data:`WIDE`: the noise model's range, round the aim sent and the speed its
+    power's or its known one), then the zoom grids round it (from the widest for a record that
+    moved, from the second for one that kept its shot)."""
+    z = z.copy()
+    k, n = prob.k, prob.n
+    u, lam, _, _ = prob.split(z)
+    centre = prob.centres(lam)
+    delta = z[k + 3 : k + 3 + n]  # views: updated in place
+    logv = z[k + 3 + n :]
+    ga = np.linspace(-1.0, 1.0, WIDE_POINTS[0]) * WIDE[0] * prob.sig_a
+    gl = np.linspace(-1.0, 1.0, WIDE_POINTS[1]) * WIDE[1]
+    ga, gl = np.repeat(ga, len(gl)), np.tile(gl, len(ga))
+    # Each record's grid, its current shot last (so a record never gets worse).
+    a_of = [np.append(ga, delta[i]) for i in range(n)]
+    l_of = [np.append(centre[i] + gl * prob.sig_l[i], logv[i]) for i in range(n)]
+    runs = prob.run(prob.params_at(u), lambda i: prob.obs[i].angle + a_of[i],
+                    lambda i: np.exp(l_of[i]))  # fmt: skip
+    moved = []
+    for i, (res, _) in enumerate(runs):
+        sq = (res**2).sum(1) / prob.sig_pos**2
+        cost = (prob.rho(sq)[0] + (a_of[i] / prob.sig_a) ** 2
+                + ((l_of[i] - centre[i]) / prob.sig_l[i]) ** 2)  # fmt: skip
+        j = int(np.argmin(cost))
+        if j < len(ga):
+            moved.append(i)
+        delta[i], logv[i] = a_of[i][j], l_of[i][j]
+    # A record that moved to a grid point is searched round it from the widest zoom grid on; the
+    # others as every round's search does, from the second.
+    if moved:
+        z = refine(prob, z, ZOOM[:1], only=moved)
+    return refine(prob, z, ZOOM[1:])
 
 
 def refine(prob: Problem, z, stages=ZOOM, only=None) -> np.ndarray:

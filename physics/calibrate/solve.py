@@ -13,7 +13,11 @@ outcome's edge: a ball now dropping, a contact missed) has that record's shot se
 the first rounds, Cauchy, anneal σ_pos from 20 mm while far records still pull; the later ones
 leave the records the model cannot explain out of the balance. Before the last round
 (:func:`profile_step`) the two constants known worst are tried a step up and down with every
-record's shot searched again, which a step on the curvature does not do.
+record's shot searched again, which a step on the curvature does not do. From the bounded
+rounds on, each round's search of every record's shot starts with the wide grid over the noise
+model's range (physics.calibrate.search.rescan), for a shot stuck in another basin. After the
+last round: which figures these records observe to the target precision
+(physics.calibrate.observe).
 """
 
 from __future__ import annotations
@@ -26,8 +30,15 @@ import numpy as np
 from physics.calibrate.constants import available
 from physics.calibrate.features import prepare
 from physics.calibrate.jacobian import constant_jacobian, evaluate, record_system, reduced_system
+from physics.calibrate.observe import to_target
 from physics.calibrate.problem import START_SIGMA_POS, Problem
-from physics.calibrate.result import FitResult, build_result, sandwich_sigmas, sigmas
+from physics.calibrate.result import (
+    TARGET_REL,
+    FitResult,
+    build_result,
+    sandwich_sigmas,
+    sigmas,
+)
 from physics.calibrate.search import (
     SCAN_ANGLES,
     SCAN_IMPLIED,
@@ -37,6 +48,7 @@ from physics.calibrate.search import (
     ZOOM,
     global_search,
     refine,
+    rescan,
     scan,
 )
 from physics.errors import BadInput
@@ -228,7 +240,12 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     delta, logv = scan(prob, u0)
     z = np.concatenate([u0, prob.power_logs(logv), delta, logv])
     for r, iterations in enumerate(rounds):
-        z = polish(prob, refine(prob, z, ZOOM if r == 0 else ZOOM[1:]))[0]
+        # From the bounded rounds on (the constants near), every record's shot is also looked
+        # for over the noise model's whole range (search.rescan), not only round its basin.
+        shots = prob.shots
+        z = polish(prob, rescan(prob, z) if r >= BOUNDED_FROM else
+                   refine(prob, z, ZOOM if r == 0 else ZOOM[1:]))[0]  # fmt: skip
+        searched = prob.shots - shots
         if r == 0:  # the power speeds from the refined shots, not the coarse grid's
             z[prob.k : prob.k + 3] = prob.power_logs(prob.split(z)[3])
         u, _, delta, logv = prob.split(z)
@@ -237,7 +254,8 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
         prob.table_noise(prob.params_at(u), delta, logv)
         say(f"  round {r + 1}: σ_aim {math.degrees(prob.sig_a):.3f}°, σ_speed "
             f"{100 * prob.sig_v:.2f} %, σ_pos {1e3 * prob.sig_pos:.1f} mm, "
-            f"{int(prob.active.sum())} constants")  # fmt: skip
+            f"{int(prob.active.sum())} constants; every record's shot searched: {searched} "
+            "shots")  # fmt: skip
         z, data, jac, A = solve(prob, z, iterations)
         # The aim and speed spreads stay the noise model's until the constants are fitted:
         # estimated from offsets a wrong model inflates, they would widen the priors that tie
@@ -255,7 +273,12 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     jac = constant_jacobian(prob, z, data, keys, dl)
     A, _, _ = reduced_system(prob, z, data, da, dl, jac)
     sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
-    return build_result(prob, z, data, jac, sd, records, params, t0)
+    # Which figures these records observe to the target precision (physics.calibrate.observe).
+    say(f"  observed to ±{100 * TARGET_REL:.0f} %? (95 %: the curvature, then the profile)")
+    shots = prob.shots
+    precise = to_target(prob, z, sd, TARGET_REL, JUMP_COST)
+    say(f"    ({prob.shots - shots} shots)")
+    return build_result(prob, z, data, jac, sd, records, params, t0, precise)
 
 
 def profile_step(prob: Problem, z, A):

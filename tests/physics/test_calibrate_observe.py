@@ -1,0 +1,95 @@
+"""Whether the records observe a fitted figure to the target precision (physics.calibrate.observe):
+the fit's 95 % interval within it, and the objective's rise a target away (likelihood ratio)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from physics import simulate
+from physics.calibrate import observe
+from physics.calibrate.observe import RISE_95, Z95, curvature_ok, to_target
+from physics.calibrate.result import TARGET_REL
+from physics.params import Params
+from physics.records import ShotRecord
+
+BOUNDARY_EPS = 1e-9  # relative: just inside / outside the 95 % interval
+NO_RISE_TOL = 1e-9  # objective: a constant no record acts on moves only its own prior
+
+
+def test_the_curvature_condition_is_the_95_interval_within_the_target():
+    """A 1 σ of TARGET_REL / 1.96 is just observed to the target; a hair more is not; the
+    likelihood-ratio test's threshold is the 95 % χ² of one degree of freedom."""
+    at = TARGET_REL / Z95
+    ok = curvature_ok([at * (1 - BOUNDARY_EPS), at * (1 + BOUNDARY_EPS), 0.0], TARGET_REL)
+    assert ok.tolist() == [True, False, True]
+    assert math.isclose(RISE_95, 3.8415, rel_tol=1e-4)
+
+
+def test_a_figure_is_observed_to_the_target_only_when_both_conditions_hold(monkeypatch):
+    """The curvature's interval and the profile's rise on both sides are each necessary: a
+    figure too uncertain by its curvature is not profiled, one whose objective rises too little
+    on one side fails, a constant left out of the fit or a power with no records is never
+    observed to the target."""
+    k = 4
+    c0 = np.array([1.0, 1.0, 1.0, 1.0])
+    prob = SimpleNamespace(
+        k=k, c0=c0, ps=np.full(k, 0.1), active=np.array([True, True, True, False]),
+        values=lambda u: c0 + 0.1 * u, power_of=np.array([1, 1, 2]),
+        anchor=np.full(3, np.nan), say=lambda *a: None,
+    )  # fmt: skip
+    # 1 σ (relative): 1 % (fine), 2 % (too wide: 3.9 % at 95 %), 1 %, 1 %; powers 1 % each.
+    sd = np.array([0.1, 0.2, 0.1, 0.1, 0.01, 0.01, 0.01])
+    profiled = []
+
+    def rises(_prob, _z, figures, target, jump):
+        profiled.extend(int(j) for j in figures)
+        return {int(j): ((10.0, 2.0) if j == 2 else (10.0, 10.0)) for j in figures}
+
+    monkeypatch.setattr(observe, "profile_rises", rises)
+    ok, rel, got = to_target(prob, np.zeros(k + 3 + 6), sd, TARGET_REL, 2.0)
+    np.testing.assert_allclose(rel, [0.01, 0.02, 0.01, 0.01, 0.01, 0.01, 0.01])
+    assert profiled == [0, 2, 4, 5]  # not 1 (curvature), 3 (left out), 6 (power 3: no records)
+    assert ok.tolist() == [True, False, False, False, True, True, False]
+    assert got[2] == (10.0, 2.0)
+
+
+def _rolls(n: int, params: Params):
+    """``n`` records of the cue ball alone rolled down the table at soft known speeds."""
+    records = []
+    for i in range(n):
+        before = np.full((16, 2), np.nan)
+        before[0] = (0.4, 0.3 + 0.05 * i)
+        speed = 0.45 + 0.01 * i
+        after = simulate(before, [0.0], [speed], params).final[0]
+        records.append(ShotRecord(before=before, angle=0.0, power=None, after=after,
+                                  speed=speed))  # fmt: skip
+    return records
+
+
+def test_the_profile_rises_for_what_the_records_see_and_not_for_what_they_do_not():
+    """Lone cue balls rolled at known speeds: rolling friction a target away is excluded (each
+    record's speed, fitted again, pays for it through its known speed's prior), while the ball
+    restitution, which no record's shot reaches, moves only its own prior (far below the
+    test's 3.84: these records do not observe it)."""
+    from physics.calibrate.constants import available
+    from physics.calibrate.features import prepare
+    from physics.calibrate.problem import Problem
+    from physics.calibrate.solve import JUMP_COST
+
+    params = Params()
+    records = _rolls(8, params)
+    prob = Problem(prepare(records), params, available(params), lambda *a: None)
+    prob.sig_pos = 0.002
+    paths = [c.path for c in prob.consts]
+    roll, e_ball = paths.index("physics.rolling_friction"), paths.index("physics.restitution_ball")
+    n = prob.n
+    z = np.concatenate([np.zeros(prob.k), np.log(params.powers.speeds), np.zeros(n),
+                        np.log([r.speed for r in records])])  # fmt: skip
+    rises = observe.profile_rises(prob, z, [roll, e_ball], TARGET_REL, JUMP_COST)
+    assert min(rises[roll]) >= RISE_95, rises
+    prior = (TARGET_REL * prob.c0[e_ball] / prob.ps[e_ball]) ** 2
+    np.testing.assert_allclose(rises[e_ball], prior, atol=NO_RISE_TOL)
+    assert prior < RISE_95
