@@ -9,7 +9,10 @@ every ball before and after) — and fits them from the defaults with :func:`phy
 ``--known-speed K``: K of the records carry their launch speed, which fixes the scale that rest
 positions cannot tell (see physics/calibrate/__init__.py); with 0 the scale-free combinations
 (``μ_s/μ_r``, ``v_p/√μ_r``) are compared instead. Prints recovered against true for every
-constant, its error, and the fit time with the machine's load.
+constant, its error, the fit's 1 σ and the profile test's rises (physics.calibrate.observe), and
+the fit time with the machine's load. The target (every observable constant within 3 %) is
+counted over the figures these records observe to ±3 % at 95 % (both of observe's conditions);
+the others are named with their errors, "not observed to ±3 % by these records".
 
 ``--world pooltool``: the recorded shots are played by pooltool (physics.worlds.PooltoolWorld,
 ``--pooltool PYTHON``, default :data:`POOLTOOL_PYTHON`) on a table with the drawn constants —

@@ -131,7 +131,8 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
                             f"{_more(n_obs, None)} {c.observed_by}")  # fmt: skip
         elif not ok:
             messages.append(f"{c.path} is not observed to ±{100 * TARGET_REL:.0f} % by these "
-                            f"records ({_why(rel_all[j], rises.get(j))}): about "
+                            f"records ({_why(rel_all[j], rises.get(j))}): "
+                            f"{_about(rel_all[j], rises.get(j))} "
                             f"{_more(n_obs, rel_all[j], rises.get(j))} more {c.observed_by} "
                             "would observe it to that")  # fmt: skip
     powers = []
@@ -147,7 +148,8 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
         if observed and not ok:
             messages.append(f"power {p} speed is not observed to ±{100 * TARGET_REL:.0f} % by "
                             f"these records ({_why(rel_all[k + p - 1], rises.get(k + p - 1))}): "
-                            f"about {_more(n_p, rel_all[k + p - 1], rises.get(k + p - 1))} more "
+                            f"{_about(rel_all[k + p - 1], rises.get(k + p - 1))} "
+                            f"{_more(n_p, rel_all[k + p - 1], rises.get(k + p - 1))} more "
                             f"shots of power {p} would observe it to that")  # fmt: skip
         if not observed:
             messages.append(f"power {p} speed is unobserved ({n_p} records): record ≥ "
@@ -193,8 +195,17 @@ def _why(rel: float, rises) -> str:
     """Which condition of physics.calibrate.observe a figure failed, in words."""
     if Z95 * rel > TARGET_REL:
         return f"±{100 * rel:.1f} % at 1 σ, ±{100 * Z95 * rel:.1f} % at 95 %"
-    return (f"the objective rises only {min(rises):.1f} with it {100 * TARGET_REL:.0f} % off, "
-            f"{RISE_95:.2f} needed at 95 %")  # fmt: skip
+    low = min(rises)
+    moved = (f"rises only {low:.1f}" if low > 0 else
+             f"does not rise ({low:+.1f}: the fit is no minimum along it)")  # fmt: skip
+    return (f"the objective {moved} with it {100 * TARGET_REL:.0f} % off, {RISE_95:.2f} needed "
+            "at 95 %")  # fmt: skip
+
+
+def _about(rel: float, rises) -> str:
+    """"about", or "at least" where the objective did not rise (the count is then a floor)."""
+    flat = rises is not None and Z95 * rel <= TARGET_REL and min(rises) <= 0
+    return "at least" if flat else "about"
 
 
 def _more(n_obs: int, rel: float | None, rises=None) -> int:
@@ -205,7 +216,7 @@ def _more(n_obs: int, rel: float | None, rises=None) -> int:
         return 10
     need = (Z95 * rel / TARGET_REL) ** 2
     if rises is not None and Z95 * rel <= TARGET_REL:
-        need = RISE_95 / min(rises) if min(rises) > 0 else 4.0  # no rise: at least 4 × as many
+        need = RISE_95 / min(rises) if min(rises) > 0 else 4.0  # no rise: a floor, 4 × as many
     return max(1, math.ceil(n_obs * (need - 1)))
 
 

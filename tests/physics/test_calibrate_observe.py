@@ -93,3 +93,18 @@ def test_the_profile_rises_for_what_the_records_see_and_not_for_what_they_do_not
     prior = (TARGET_REL * prob.c0[e_ball] / prob.ps[e_ball]) ** 2
     np.testing.assert_allclose(rises[e_ball], prior, atol=NO_RISE_TOL)
     assert prior < RISE_95
+
+
+def test_the_record_more_message_says_which_condition_failed_and_how_many_shots_would_do():
+    """A figure too uncertain by its curvature: the shots that bring its 95 % interval to the
+    target (uncertainty ∝ 1/√shots); one whose objective rose too little: the shots that bring
+    the rise to 3.84 (rise ∝ shots); one whose objective fell: a floor ("at least")."""
+    from physics.calibrate.result import _about, _more, _why
+
+    wide = 2 * TARGET_REL / Z95  # twice the 95 % half-width: 4 × the shots, 3 × more
+    assert "at 95 %" in _why(wide, None) and _about(wide, None) == "about"
+    assert _more(10, wide) == 30
+    fine = 0.5 * TARGET_REL / Z95
+    assert _more(10, fine, (RISE_95 / 2, 10.0)) == 10  # half the rise needed: twice the shots
+    assert "rises only" in _why(fine, (1.0, 10.0))
+    assert "does not rise" in _why(fine, (-2.0, 10.0)) and _about(fine, (-2.0, 10.0)) == "at least"
