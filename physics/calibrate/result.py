@@ -38,8 +38,10 @@ VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
 class FitResult:
     """Fitted values with their uncertainties, starting values, residuals and messages."""
 
-    constants: dict  # path -> {"value", "sigma", "start", "observed", "prior_sigma"}
-    powers: list  # per power: {"value", "sigma", "start", "records", "observed"}
+    # path -> {"value", "sigma", "start", "observed", "prior_sigma", "to_target" (observed to
+    # TARGET_REL at 95 %: physics.calibrate.observe), "profile_rise" ([down, up] or None)}
+    constants: dict
+    powers: list  # per power: {"value", "sigma", "start", "records", "observed", "to_target", ...}
     noise: dict  # angle_deg, speed_rel, model_rel: {"value", "sigma", "start"}
     sigma_pos: float  # m, the residual position scale at the fit
     residuals_before: dict
