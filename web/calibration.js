@@ -55,6 +55,13 @@ function rowOf(cell, texts) {
 
 let shown = -1; // the version of the status on the card: an older answer never overwrites it
 
+// A fitted figure's spread: its 1 σ, "unobserved" where the records do not see it, and a mark
+// where they see it but not to the target (physics.calibrate.observe: ±3 % at 95 %).
+function spread(c) {
+  if (!c.observed) return "unobserved";
+  return num(c.sigma, 2) + (c.to_target === false ? " (not to ±3 %)" : "");
+}
+
 function show(s) {
   if (s.version < shown) return;
   shown = s.version;
@@ -76,13 +83,19 @@ function show(s) {
   const fit = s.fit;
   if (fit) {
     for (const [path, c] of Object.entries(fit.constants)) {
-      const tr = rowOf("td", [path.split(".")[1], num(c.start), num(c.value),
-        c.observed ? num(c.sigma, 2) : "unobserved"]);
+      const tr = rowOf("td", [path.split(".")[1], num(c.start), num(c.value), spread(c)]);
       tr.dataset.key = path;
+      tr.dataset.toTarget = c.observed && c.to_target !== false ? "1" : "0";
+      body.appendChild(tr);
+    }
+    for (const [path, h] of Object.entries(fit.held || {})) {
+      const tr = rowOf("td", [path.split(".")[1], num(h.value), num(h.value), "held"]);
+      tr.dataset.key = path;
+      tr.title = h.why;
       body.appendChild(tr);
     }
     fit.powers.forEach((c, i) => body.appendChild(rowOf("td", [`power ${i + 1} speed (m/s)`,
-      num(c.start), num(c.value), c.observed ? num(c.sigma, 2) : "unobserved"])));
+      num(c.start), num(c.value), spread(c)])));
     for (const [key, c] of Object.entries(fit.noise)) {
       body.appendChild(rowOf("td", [`noise ${key}`, num(c.start), num(c.value),
         num(c.sigma, 2)]));

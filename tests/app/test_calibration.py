@@ -33,6 +33,28 @@ def _wait(predicate, what):
         time.sleep(0.05)
 
 
+def record_shots(cal, params, shots: int, rng) -> None:
+    """``shots`` shots played as the virtual robot plays them (its noise model, its physics) on
+    small random layouts, through the server's shot-record path: a photo, the shot sent, the
+    next photo; each record waited for."""
+    from physics import noise
+    from physics.bench_calibrate import random_aim
+    from physics.layouts import random_layout
+
+    first = cal.records + cal.left_out_count
+    for k in range(shots):
+        before = random_layout(params, rng, 3)
+        power = k % 3 + 1
+        shot = {"x": 0.0, "y": 0.0, "angle": random_aim(before, rng, params), "power": power}
+        angle, speed = noise.executed(shot["angle"], params.power_speed(power), params.noise,
+                                      rng)  # fmt: skip
+        after = simulate(before, [float(angle)], [float(speed)], params).final[0]
+        cal.seen(before, f"{2 * k:04d}-mcu")
+        cal.sent(shot, f"{2 * k:04d}-mcu")
+        cal.seen(after, f"{2 * k + 1:04d}-mcu")
+        _wait(lambda k=k: cal.records + cal.left_out_count == first + k + 1, "no record written")
+
+
 def test_a_record_is_written_at_the_next_photo_and_a_moved_ball_left_out(services_factory):
     services = services_factory()
     cal = services.pipeline.calibration
@@ -108,28 +130,13 @@ def test_records_the_server_writes_are_read_and_fitted_by_poolbot_calibrate(serv
     ``poolbot calibrate`` on the run's ``shots.jsonl``: every record read and kept, a fit, a
     parameters file that loads."""
     from app.cli import main as cli_main
-    from physics import noise
-    from physics.bench_calibrate import random_aim
     from physics.calibrate import MIN_RECORDS
-    from physics.layouts import random_layout
     from physics.params import Params
 
     services = services_factory()
     cal = services.pipeline.calibration
-    params = services.planner.params
-    rng = np.random.default_rng(11)
     shots = MIN_RECORDS + 2
-    for k in range(shots):
-        before = random_layout(params, rng, 3)
-        power = k % 3 + 1
-        shot = {"x": 0.0, "y": 0.0, "angle": random_aim(before, rng, params), "power": power}
-        angle, speed = noise.executed(shot["angle"], params.power_speed(power), params.noise,
-                                      rng)  # fmt: skip
-        after = simulate(before, [float(angle)], [float(speed)], params).final[0]
-        cal.seen(before, f"{2 * k:04d}-mcu")
-        cal.sent(shot, f"{2 * k:04d}-mcu")
-        cal.seen(after, f"{2 * k + 1:04d}-mcu")
-        _wait(lambda k=k: cal.records + cal.left_out_count == k + 1, "no record written")
+    record_shots(cal, services.planner.params, shots, np.random.default_rng(11))
     assert cal.records == shots, cal.left_out
     out = tmp_path / "fitted.toml"
     assert cli_main(["calibrate", str(cal.records_path), "-o", str(out), "--json"]) == 0

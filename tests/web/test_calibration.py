@@ -1,10 +1,15 @@
 """The dashboard's calibration card in headless Chromium against the real server and virtual
 robot: a shot record (a receipted shot's, at the next photo) shown live as it is written;
-calibrate now with too few records says how many more to record."""
+calibrate now with too few records says how many more to record; with enough, the fitted
+values, their uncertainty (marked where the records do not observe them to ±3 %), the constants
+held at their start and the residuals before and after."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from physics import simulate
+from tests.app.test_calibration import record_shots
 from tests.web.test_dashboard import PAGE_WAIT_MS, PIPELINE_WAIT_MS, open_dashboard, sparse_table
 
 
@@ -48,4 +53,40 @@ def test_calibration_card_counts_records_and_explains_too_few(live_server, brows
     text = page.locator("#cal-state").inner_text()
     assert f"only {cal.records} usable" in text and "record ≥" in text, text
     assert not page.locator("#cal-fit").is_disabled()
+    assert errors == []
+
+
+def test_calibrate_now_shows_the_fit(live_server, browser_factory):
+    from physics.calibrate import MIN_RECORDS
+
+    base, services = live_server()
+    cal = services.pipeline.calibration
+    record_shots(cal, services.planner.params, MIN_RECORDS + 2, np.random.default_rng(11))
+    page, errors = open_dashboard(browser_factory(), base)
+    page.wait_for_selector("#calibration-card[data-ready='1']", timeout=PAGE_WAIT_MS)
+    page.click("#cal-fit")
+    try:
+        page.wait_for_selector("#cal-state[data-state='done']", timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        raise AssertionError(f"calibration: {cal.status()}; card: "
+                             f"{page.locator('#cal-state').inner_text()}") from exc
+    fit = cal.status()["fit"]
+    # The table read at one moment (each calibration event redraws it).
+    table = page.evaluate("() => Object.fromEntries([...document.querySelectorAll("
+                          "'#cal-values-body tr[data-key]')].map((tr) => [tr.dataset.key, "
+                          "[...tr.cells].map((td) => td.textContent)]))")  # fmt: skip
+    assert set(fit["constants"]) | set(fit["held"]) == set(table), table
+    for path, c in fit["constants"].items():
+        spread = table[path][3]
+        if not c["observed"]:
+            assert spread == "unobserved", (path, spread)
+        else:  # its 1 sigma, and the mark where the records do not see it to the target
+            assert ("not to ±3 %" in spread) == (c["to_target"] is False), (path, spread, c)
+    for path in fit["held"]:
+        assert table[path][3] == "held", (path, table[path])
+    powers = page.locator("#cal-values-body").inner_text()
+    assert all(f"power {i} speed" in powers for i in (1, 2, 3))
+    assert not page.locator("#cal-residuals").is_hidden()
+    assert page.locator("#cal-residuals-body tr").count() > 0
+    assert "calibrated in" in page.locator("#cal-state").inner_text()
     assert errors == []
