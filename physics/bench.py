@@ -46,6 +46,12 @@ LAYOUT_SIZES = (16, 8, 2)
 TARGET_SHOTS_PER_S = 10_000  # 16 balls, the issue's target on the 2-core CPU
 TARGET_COMPILE_S = 20.0
 SINGLE_SHOTS = 15  # shots timed one at a time for the per-shot median
+# The host's parallel throughput, probed before the timings: a fixed pure-Python loop (about
+# 0.5 s) in one process, then in two at once. Two real cores finish both in the time of one
+# (2x); two hyperthreads of one core, or a host that lends only one core's time, near 1x. The
+# bench's queues run one per core, so its rate moves with this factor.
+SCALING_LOOP = "import time\nt=time.perf_counter()\ns=0\nfor i in range(10_000_000): s+=i*i\n" \
+    "print(time.perf_counter()-t)"
 REF_DRIVER = Path(__file__).with_name("pooltool_ref.py")
 FEW_COLLISIONS = 3  # cue-ball resting places are compared on shots with at most this many
 # pooltool 0.6.0's default pocket table (objects/table/collection.py, "7 Ft Showood") in
@@ -187,6 +193,19 @@ def cue_rest_distance(ours_cue, ref: dict, ok) -> dict:
     }
 
 
+def core_scaling(processes: int = 2) -> float:
+    """How many times one process's work ``processes`` processes do in the same time on this
+    machine now (``SCALING_LOOP``): about 2 on two free cores."""
+    def run(n: int) -> list[float]:
+        procs = [subprocess.Popen([sys.executable, "-c", SCALING_LOOP], stdout=subprocess.PIPE,
+                                  text=True) for _ in range(n)]  # fmt: skip
+        return [float(p.communicate()[0]) for p in procs]
+
+    one = min(run(1)[0], run(1)[0])
+    together = max(run(processes))
+    return processes * one / together
+
+
 def main(args) -> int:
     import physics
     from physics.jaxconfig import disable_compilation_cache
@@ -211,7 +230,11 @@ def main(args) -> int:
         f"{getattr(params.physics, 'model', 'seed')!r}"
         + (f"; pooltool models {args.pooltool_models!r}, pockets {args.pooltool_pockets!r}"
            if args.pooltool else ""))  # fmt: skip
-    report: dict = {"shots": len(angles), "seed": args.seed, "devices": devices, "layouts": {}}
+    scaling = core_scaling(devices) if devices > 1 else 1.0
+    say(f"  this machine now: {devices} processes do {scaling:.2f}x the work of one (two free "
+        "cores: about 2x; the queues' rate scales with it)")  # fmt: skip
+    report: dict = {"shots": len(angles), "seed": args.seed, "devices": devices, "layouts": {},
+                    "core_scaling": scaling}  # fmt: skip
     compile_s = None
     layouts = {n: random_layout(params, rng, n) for n in LAYOUT_SIZES}
     for n, balls in layouts.items():

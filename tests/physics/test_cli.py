@@ -89,3 +89,12 @@ def test_a_one_shot_command_called_in_process_leaves_the_collector_as_it_found_i
     assert gc.isenabled()
     assert main(["plan", str(tmp_path / "missing.json")]) == 2
     assert gc.isenabled()
+
+
+def test_the_core_scaling_probe_measures_parallel_throughput():
+    """The bench's host probe: two processes at once do between about one (a host lending one
+    core's time) and two (two free cores) times one process's work; never more."""
+    from physics import bench
+
+    factor = bench.core_scaling(2)
+    assert 0.5 < factor < 2.0 * 1.25  # timing noise: a run's own spread is well under 25 %
