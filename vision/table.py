@@ -59,6 +59,7 @@ CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (ra
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
 RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
+CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
@@ -435,7 +436,7 @@ def _hue_region(hsv: np.ndarray, hue: float, region: np.ndarray, quad: np.ndarra
     """A coloured cloth: (mask, quadrilateral) of the pixels of its hue joined to the grown
     ``region`` (the cushions are the cloth's hue at any lightness), where that stays the table
     whose quadrilateral is ``quad`` (not a room of that hue); else ``region``, ``quad``."""
-    like = cv2.morphologyEx(_hue_near(hsv, hue).astype(np.uint8), cv2.MORPH_OPEN,
+    like = cv2.morphologyEx(_cloth_hued(hsv, hue, region > 0).astype(np.uint8), cv2.MORPH_OPEN,
                             np.ones((3, 3), np.uint8))
     n, labels = cv2.connectedComponents(like, connectivity=8)
     ids, counts = np.unique(labels[(region > 0) & (like > 0)], return_counts=True)
@@ -502,6 +503,19 @@ def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinho
             f"({params.table.length:.3f} × {params.table.width:.3f} m) is {configured:.2f}:1 "
             "(cloth outline): set table.length and table.width (or a size preset, "
             "vision.table_sizes) to your table's playing area"]
+
+
+def _cloth_hued(hsv: np.ndarray, hue: float, where: np.ndarray) -> np.ndarray:
+    """Pixels of the cloth's ``hue`` that are also nearly as saturated as the cloth ``where``
+    (its grown region): a cushion keeps the cloth's saturation at any lightness (HSV saturation
+    is a ratio), a rail tinted by a coloured light or the cloth's reflection takes its hue but
+    little of its saturation."""
+    near = _hue_near(hsv, hue)
+    s = hsv[..., 1]
+    inside = s[near & where]
+    if len(inside) == 0:
+        return near
+    return near & (s >= CLOTH_SATURATION * float(np.median(inside)))
 
 
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
