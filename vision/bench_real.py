@@ -49,8 +49,6 @@ def default_photos() -> Path:
 
 def score_photo(label, image, params) -> dict:
     """One photo: what :func:`vision.pipeline.detect` found, scored against ``label``."""
-    from scipy.optimize import linear_sum_assignment
-
     from physics.errors import BadInput
     from vision.pipeline import IdentificationRefused, detect
     from vision.real_labels import kind_of, outline_homography, pixels_to_table
@@ -86,10 +84,7 @@ def score_photo(label, image, params) -> dict:
         return out
     lab_px = np.array([b.px for b in balls])
     lab_r = np.array([b.r for b in balls])
-    D = np.linalg.norm(lab_px[:, None] - found[None], axis=-1)
-    rows, cols = linear_sum_assignment(D)
-    good = D[rows, cols] <= np.maximum(MATCH_RADII * lab_r[rows], 2.0)
-    rows, cols = rows[good], cols[good]
+    rows, cols = match(lab_px, lab_r, found)
     out["matched"] = int(len(rows))
     out["matched_required"] = int(need[rows].sum())
     if label.corners is not None and len(rows):
@@ -112,6 +107,21 @@ def score_photo(label, image, params) -> dict:
             out["number"][1] += 1
             out["number"][0] += int(n == truth.id)
     return out
+
+
+def match(lab_px: np.ndarray, lab_r: np.ndarray, found: np.ndarray):
+    """(label rows, detection columns) matched one-to-one, each pair within ``MATCH_RADII`` of
+    the labelled radius: the most pairs, then the least total distance (pairs past that reach
+    cost more than any within it, so a far pairing never takes a near one's place)."""
+    from scipy.optimize import linear_sum_assignment
+
+    D = np.linalg.norm(lab_px[:, None] - found[None], axis=-1)
+    reach = np.maximum(MATCH_RADII * lab_r, 2.0)[:, None]
+    within = D <= reach
+    cost = np.where(within, D, D.max(initial=0.0) * len(D) + 1e3)
+    rows, cols = linear_sum_assignment(cost)
+    good = within[rows, cols]
+    return rows[good], cols[good]
 
 
 def _table_found(label, corners) -> bool:

@@ -14,9 +14,10 @@ import pytest
 from physics.errors import BadInput
 from physics.params import Params
 from vision import real_labels
-from vision.bench_real import CORNER_TOLERANCE, default_photos, score_photo, totals
+from vision.bench_real import CORNER_TOLERANCE, default_photos, match, score_photo, totals
 from vision.identify import BallLook, english_set
 from vision.pipeline import IdentificationRefused, decode_image, detect
+from vision.table import find_table
 from vision.table_sizes import PRESETS, with_preset
 
 PHOTOS = default_photos()
@@ -90,6 +91,29 @@ def test_detect_finds_the_table_of_real_photos(name):
     row = score_photo(label, image, Params())
     assert row["table_found"] and not row["refused"] and not row["crashed"]
     assert row["matched"] >= 0.5 * row["labelled"]
+
+
+@needs_photos
+def test_a_rail_tinted_like_the_cloth_is_not_the_cloth():
+    """``dhz_teal_oblique``: a strong teal cast tints the black rails the cloth's hue (HSV
+    saturation ~70 against the cloth's ~175): the outline keeps to the cushions, not to the
+    rail's outer edge (before: the left side on the floor, 5.4 % of the diagonal off)."""
+    name = "dhz_teal_oblique.jpg"
+    label = LABELS[name]
+    view = find_table(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    assert _corner_error(view.corners, label) <= CORNER_TOLERANCE
+
+
+def test_bench_matching_takes_the_near_pair():
+    """A far pairing of least total distance never takes a near pair's place: label 0 has a
+    detection 4 px off (within reach), label 1 none; an assignment of least total distance
+    alone would pair 0 with the far one and match nothing."""
+    labels = np.array([[0.0, 0.0], [20.0, 0.0]])
+    found = np.array([[4.0, 0.0], [-30.0, 0.0]])
+    rows, cols = match(labels, np.array([10.0, 10.0]), found)
+    assert rows.tolist() == [0] and cols.tolist() == [0]
+    rows, cols = match(labels, np.array([10.0, 10.0]), found[:0])
+    assert len(rows) == 0
 
 
 @needs_photos
@@ -204,3 +228,20 @@ def test_totals_of_the_real_bench_rows():
     assert t["table_found"] == 0.5 and t["recall"] == pytest.approx(4 / 6)
     assert t["precision"] == 1.0 and t["eight"] == 0.0 and t["number"] == 0.5
     assert t["median_mm"] == 2.5 and t["refused"] == 1
+
+
+def test_cushions_keep_the_cloths_saturation_a_tinted_rail_does_not():
+    """The hue region joined to the cloth (vision.table): a shaded cushion (the cloth's hue and
+    saturation, darker) is the cloth's, a rail tinted the cloth's hue under a coloured light
+    (its saturation 0.4 of the cloth's) is not."""
+    from vision.table import CLOTH_SATURATION, _cloth_hued
+
+    hsv = np.zeros((3, 10, 3), np.uint8)
+    hsv[0] = (80, 175, 200)  # the cloth
+    hsv[1] = (80, 170, 90)  # a cushion in shadow
+    hsv[2] = (82, 70, 110)  # the tinted rail
+    assert 70 < CLOTH_SATURATION * 175 < 170
+    where = np.zeros((3, 10), bool)
+    where[0] = True
+    got = _cloth_hued(hsv, 80.0, where)
+    assert got[0].all() and got[1].all() and not got[2].any()
