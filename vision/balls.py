@@ -69,7 +69,9 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
-SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of the prediction
+SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of where it starts
+SIZE_ROUNDS = 2  # rounds of the photo's size measurement (each from the last one's median)
+SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and the size is unclear
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
@@ -116,7 +118,55 @@ def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.
 
 
 def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[BallFit]:
-    """Every ball on the cloth, fitted; unordered, not yet identified."""
+    """Every ball on the cloth, fitted; unordered, not yet identified.
+
+    Where the balls fitted first are another size than the camera predicts (its pose is off: a
+    hidden rail placed from the three in view, an outline off by a cushion), the photo's size
+    factor is measured on them (:func:`_photo_size`) and the whole search is run again with the
+    predicted outlines that much larger or smaller."""
+    fits = _find_at(image_bgr, view, params, 1.0)
+    size = _photo_size(image_bgr, view.camera, fits, params, MIN_EDGE)
+    if size is None and view.cut_sides:
+        size = _size_from_ladder(image_bgr, view, params, fits)
+    if size is not None:
+        fits = _find_at(image_bgr, view, params, size)
+    return fits
+
+
+def _completeness(fits: list[BallFit]) -> float:
+    """How completely the fits' outlines are explained by edges: the sum of each fit's support
+    to the fourth power (whole outlines count, scattered partial ones little)."""
+    return float(sum(f.support**4 for f in fits))
+
+
+def _size_from_ladder(image_bgr, view: TableView, params: Params,
+                      fits: list[BallFit]) -> float | None:
+    """Where the table is cut by the photo's edge (its pose rests on fewer rails) and the balls
+    fitted at the predicted size are too wrong to measure theirs (each free fit stays stuck on
+    a wrong outline: a number disc, two balls at once), the size of ``SIZE_LADDER`` at which
+    the whole search's outlines are the most complete (:func:`_completeness`), refined by the
+    free fits of its best balls; None where the prediction is best."""
+    best = (_completeness(fits), 1.0, fits)
+    for size in SIZE_LADDER:
+        found = _find_at(image_bgr, view, params, size)
+        score = _completeness(found)
+        if score > best[0]:
+            best = (score, size, found)
+    if best[1] == 1.0:
+        return None
+    size = best[1]
+    scales = []
+    for f in sorted(best[2], key=lambda f: -f.support)[:SIZE_SAMPLE]:
+        free = fit_ball(image_bgr, view.camera, f.xy, params, MIN_EDGE, True, size)
+        if free is not None:
+            scales.append(free.scale)
+    return float(np.median(scales)) if len(scales) >= SIZE_BALLS else size
+
+
+def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
+             size: float) -> list[BallFit]:
+    """One search, the camera's predicted outlines times ``size`` (1: as predicted); where
+    ``size`` is not 1, the seeds that found no ball are fitted again with the size free."""
     cam = view.camera
     R = params.ball.radius
     L, W = params.table.length, params.table.width
@@ -124,7 +174,7 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     H_inv = np.linalg.inv(H_centre)
     # expected radius over the table
     grid = np.array([[x, y, R] for x in np.linspace(R, L - R, 5) for y in np.linspace(R, W - R, 3)])
-    radii = cam.f * R / cam.depth(grid)
+    radii = size * cam.f * R / cam.depth(grid)
     r_min, r_max = float(radii.min()), float(radii.max())
     region = view.corners
     x0, y0 = np.floor(region.min(axis=0) - 2 * r_max).astype(int)
@@ -156,24 +206,25 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     for px in starts:
         if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
             continue  # this ball is already fitted
-        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge)
+        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, scale=size)
         if fit is not None and fit.support < RESTART_BELOW:
-            fit = _restart(image_bgr, cam, fit, params, min_edge)
+            fit = _restart(image_bgr, cam, fit, params, min_edge, size)
         if fit is not None:
             fits.append(fit)
         else:
             failed.append(px)
-    if _size_is_off(image_bgr, cam, fits, params, min_edge):
-        # the balls are not the size the camera predicts (its pose is off: a hidden rail
-        # placed from three, an outline off by a cushion): the seeds that found no ball of
-        # the predicted size are fitted again with the size free
+    if size != 1.0:
+        # the balls are not the size the camera predicts: the seeds that found no ball of the
+        # size measured on the others are fitted again with their own size free
         for px in failed:
             if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
                 continue
-            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True)
+            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True, size)
             if fit is not None and fit.support >= RESEED_SUPPORT:
                 fits.append(fit)
-    kept = _dedupe(fits, R)
+    # in the plane of the ball centres a ball is 2R·size across: touching balls are that far
+    apart = 2 * R * size - OVERLAP_SLACK
+    kept = _dedupe(fits, apart)
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
@@ -181,14 +232,14 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
     for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
         best = None
-        for start in _starts_around(xy, R):
-            fit = fit_ball(image_bgr, cam, start, params, min_edge)
+        for start in _starts_around(xy, R * size):
+            fit = fit_ball(image_bgr, cam, start, params, min_edge, scale=size)
             if fit is not None and (best is None or fit.support > best.support):
                 best = fit
             if best is not None and best.support >= RESTART_BELOW:
                 break
         if best is not None and best.support >= RESEED_SUPPORT and all(
-                np.linalg.norm(best.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
+                np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
@@ -196,19 +247,37 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
 
 def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
                  min_edge: float) -> bool:
-    """Whether the balls fitted look another size than the camera predicts: each refitted
-    with its size free (from where it was fitted), the median size factor is off by more than
-    ``SIZE_OFF`` (a photo's edges lie a few percent inside the outline: 0.93-1.03 where the
-    pose is right). Needs ``SIZE_BALLS`` balls at least; judged on the ``SIZE_SAMPLE`` best
-    supported."""
-    scales = []
-    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
-        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True)
-        if free is not None:
-            scales.append(free.scale)
-    if len(scales) < SIZE_BALLS:
-        return False
-    return abs(math.log(float(np.median(scales)))) > math.log(1 + SIZE_OFF)
+    """Whether the balls fitted look another size than the camera predicts (below)."""
+    return _photo_size(image_bgr, cam, fits, params, min_edge) is not None
+
+
+def _photo_size(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
+                min_edge: float) -> float | None:
+    """The balls' size against the camera's prediction where they look another size, else
+    None: each of the ``SIZE_SAMPLE`` best supported fits refitted with its size free (from
+    where it was fitted); their median size factor off by more than ``SIZE_OFF`` (a photo's
+    edges lie a few percent inside the outline: 0.93-1.03 where the pose is right) is off.
+    A free fit reaches ``SCALE_RANGE`` of where it starts: where the median lies at that
+    range's end they are refitted once more from it (a pose predicting the balls 1.5× their
+    size). Needs ``SIZE_BALLS`` balls at least."""
+    sample = sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]
+    size = 1.0
+    for _ in range(SIZE_ROUNDS):
+        scales = []
+        for f in sample:
+            free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True, size)
+            if free is not None:
+                scales.append(free.scale)
+        if len(scales) < SIZE_BALLS:
+            break
+        found = float(np.median(scales))
+        edge = min(abs(math.log(found / (size * r))) for r in SCALE_RANGE)
+        size = found
+        if edge > 0.5 * math.log(1 + SIZE_OFF):
+            break  # well inside the range a free fit reaches: measured
+    if abs(math.log(size)) <= math.log(1 + SIZE_OFF):
+        return None
+    return size
 
 
 def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
@@ -230,11 +299,12 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
     return float(np.percentile(far, 75)) >= STANDS_OUT
 
 
-def _dedupe(fits: list[BallFit], R: float) -> list[BallFit]:
-    """Fits closer than a ball's diameter are one ball: the best supported is kept."""
+def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:
+    """Fits closer than ``apart`` (m: a ball's diameter) are one ball: the best supported is
+    kept."""
     kept: list[BallFit] = []
     for f in sorted(fits, key=lambda f: -f.support):
-        if all(np.linalg.norm(f.xy - g.xy) > 2 * R - OVERLAP_SLACK for g in kept):
+        if all(np.linalg.norm(f.xy - g.xy) > apart for g in kept):
             kept.append(f)
     return kept
 
@@ -288,13 +358,13 @@ def _thin(seeds: list, spacing: float) -> list:
 
 
 def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params,
-             min_edge: float = MIN_EDGE) -> BallFit:
+             min_edge: float = MIN_EDGE, size: float = 1.0) -> BallFit:
     """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
-    R = params.ball.radius
+    R = params.ball.radius * size
     best = fit
     for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
         start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
-        other = fit_ball(image_bgr, cam, start, params, min_edge)
+        other = fit_ball(image_bgr, cam, start, params, min_edge, scale=size)
         if other is not None and other.support > best.support:
             best = other
     return best
@@ -328,18 +398,20 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
 
 
 def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
-             min_edge: float = MIN_EDGE, free_scale: bool = False) -> BallFit | None:
+             min_edge: float = MIN_EDGE, free_scale: bool = False,
+             scale: float = 1.0) -> BallFit | None:
     """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree.
 
-    ``free_scale``: the silhouette's size is fitted too (a factor on the camera's prediction,
-    within ``SCALE_RANGE``), for a camera whose pose predicts the balls' size wrongly (a table
-    whose hidden rail was placed from the three in view, an outline off by a cushion)."""
+    ``scale``: the silhouette's size, a factor on the camera's prediction; ``free_scale``: that
+    size is fitted too (within ``SCALE_RANGE`` of ``scale``), for a camera whose pose predicts
+    the balls' size wrongly (a table whose hidden rail was placed from the three in view, an
+    outline off by a cushion)."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
     xy = np.asarray(xy0, float).copy()
     support = 0.0
-    scale = 1.0
+    bounds = (scale * SCALE_RANGE[0], scale * SCALE_RANGE[1])
     for it in range(FIT_ITERATIONS):
         if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
             return None
@@ -366,7 +438,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
         step = np.linalg.solve(A, bvec)
         delta = step[:2]
         if free_scale:
-            grown = float(np.clip(scale * (1 + step[2] / r_mean), *SCALE_RANGE))
+            grown = float(np.clip(scale * (1 + step[2] / r_mean), *bounds))
             delta_r, scale = abs(grown - scale) * r_mean, grown
         else:
             delta_r = 0.0

@@ -81,6 +81,7 @@ class TableView:
     calibrated: bool
     warnings: tuple[str, ...] = ()
     lens: Lens | None = None  # the radial distortion the rails show (vision.lens), if any
+    cut_sides: int = 0  # sides of the outline that are the photo's border (the pose is weaker)
 
 
 def outline_points(params: Params) -> np.ndarray:
@@ -98,6 +99,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
                        interpolation=cv2.INTER_AREA)
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     lens = None
+    cut_sides = 0
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
@@ -117,6 +119,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
             quad[(i + 1) % 4] - quad[i])) for i in range(4)]
         coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
         _check_outline(coarse, small.shape[1], small.shape[0])
+        cut_sides = len(frame_sides(coarse, small.shape[1], small.shape[0]))
         # the lens: edge points on wider profiles (a bowed rail strays from its chord)
         rails = [np.array(_edge_points(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                                        coarse.mean(axis=0), scale, cloth, hue, LENS_REACH)[0])
@@ -147,7 +150,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         )
     warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
-                     tuple(warnings), lens)
+                     tuple(warnings), lens, cut_sides)
 
 
 def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,

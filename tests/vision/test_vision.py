@@ -449,3 +449,50 @@ def test_balls_of_another_size_than_the_pose_predicts_are_found(oblique):
     nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
     assert len(fits) == len(present) and nearest.max() < 0.02, nearest
     assert all(0.85 < f.scale < 0.95 for f in fits if f.scale != 1.0)
+
+
+SIZE_MEASURED = 0.06  # the photo's size factor measured within this of the truth
+SIZE_CENTRES = 0.02  # m: balls found within this where the configured radius is 25 % off
+
+
+@pytest.mark.parametrize("wrong", [1.25])
+def test_a_size_at_the_free_fits_reach_is_measured_and_the_balls_found(oblique, wrong):
+    """A pose predicting the balls 1.25× their size (the configured radius; the ball's height
+    allows no more): a free fit reaches 0.8 of where it starts, so the first round ends at its
+    range's end and a second round from there measures it; the whole search is run again at
+    that size and finds every ball."""
+    from vision.balls import _find_at, _photo_size, find_balls
+
+    truth, image, _ = oblique
+    params = PARAMS.with_values({"ball": {"radius": wrong * PARAMS.ball.radius}})
+    view = find_table(image, params)
+    first = _find_at(image, view, params, 1.0)
+    size = _photo_size(image, view.camera, first, params, 10.0)
+    assert size is not None and abs(size - 1 / wrong) < SIZE_MEASURED, size
+    fits = find_balls(image, view, params)
+    present = truth[~np.isnan(truth[:, 0])]
+    found = np.array([f.xy for f in fits])
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert len(fits) == len(present) and nearest.max() < SIZE_CENTRES, (len(fits), nearest)
+
+
+def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
+    """A cut table whose balls are too wrong at the predicted size to measure theirs: the size
+    of the ladder whose search's outlines are the most complete is taken (many partial fits
+    count less than a few whole ones); none where the prediction is the best."""
+    from vision import balls
+
+    def fits(*supports):
+        return [balls.BallFit(np.zeros(2), np.zeros(2), 10.0, np.zeros((4, 2)), s, 1.0)
+                for s in supports]
+
+    found = {0.6: fits(*[0.45] * 12), 0.77: fits(0.6, 0.6), 1.3: fits(0.97, 0.95, 0.9),
+             1.7: fits(0.5)}
+    monkeypatch.setattr(balls, "_find_at", lambda image, view, params, size: found[size])
+    monkeypatch.setattr(balls, "fit_ball", lambda *a, **k: None)
+    assert set(found) == set(balls.SIZE_LADDER)
+    from types import SimpleNamespace
+
+    view = SimpleNamespace(camera=None)
+    assert balls._size_from_ladder(None, view, PARAMS, fits(0.5, 0.5, 0.5)) == 1.3
+    assert balls._size_from_ladder(None, view, PARAMS, fits(1.0, 1.0, 1.0)) is None
