@@ -75,6 +75,10 @@ SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and th
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
+WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this ...
+CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
+AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its contact shadow)
+AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 
@@ -241,8 +245,35 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
-    return [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
+    kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
+    return [f for f in kept if f.support >= WEAK_SUPPORT
+            or _cloth_around(image_bgr, f, kept, view.cloth_lab) >= CLOTH_AROUND]
+
+
+def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
+                  cloth_lab: np.ndarray) -> float:
+    """Share of a ring just outside ``fit`` (``AROUND`` radii), less the parts inside the other
+    ``fits`` (balls it touches), that is the cloth's colour (within ``AROUND_COLOUR``,
+    lightness counted half: shading). A ball partly hidden (a hand, a cue) or against a cushion
+    keeps the cloth around the rest of its edge; a weak fit on a hand's knuckles, in a pocket's
+    hole or on a cushion beside it has little."""
+    r = fit.radius_px
+    ang = np.linspace(0, 2 * math.pi, 48, endpoint=False)
+    pts = (fit.pixel + (np.asarray(AROUND)[:, None, None] * r)
+           * np.stack([np.cos(ang), np.sin(ang)], -1)).reshape(-1, 2)
+    free = np.ones(len(pts), bool)
+    for g in fits:
+        if g is not fit:
+            free &= np.linalg.norm(pts - g.pixel, axis=1) >= 1.1 * g.radius_px
+    if not free.any():
+        return 1.0  # all round other balls (a rack): nothing to judge by
+    maps = pts[free].astype(np.float32).reshape(1, -1, 2)
+    prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
+    d = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32) - cloth_lab
+    d[:, 0] *= 0.5
+    return float((np.linalg.norm(d, axis=1) < AROUND_COLOUR).mean())
 
 
 def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,

@@ -496,3 +496,27 @@ def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
     view = SimpleNamespace(camera=None)
     assert balls._size_from_ladder(None, view, PARAMS, fits(0.5, 0.5, 0.5)) == 1.3
     assert balls._size_from_ladder(None, view, PARAMS, fits(1.0, 1.0, 1.0)) is None
+
+
+def test_a_weak_fit_needs_the_cloth_around_it():
+    """``balls._cloth_around``: a ball on the cloth has the cloth all round (less the ball it
+    touches); a circle on a hand (skin around it) has little; all round other balls (a rack)
+    there is nothing to judge by."""
+    from vision import balls
+
+    cloth_bgr = (40, 140, 30)
+    image = np.zeros((200, 300, 3), np.uint8)
+    image[:] = cloth_bgr
+    cloth_lab = cv2.cvtColor(np.uint8([[cloth_bgr]]), cv2.COLOR_BGR2LAB)[0, 0].astype(np.float32)
+
+    def fit(x, y, r=10.0):
+        return balls.BallFit(np.zeros(2), np.array([x, y], float), r, np.zeros((4, 2)), 0.4, 1.0)
+
+    on_cloth, touching = fit(60, 100), fit(80, 100)
+    cv2.circle(image, (60, 100), 10, (200, 200, 200), -1)
+    assert balls._cloth_around(image, on_cloth, [on_cloth, touching], cloth_lab) == 1.0
+    image[:, 150:] = (150, 170, 230)  # a hand
+    on_hand = fit(225, 100)
+    assert balls._cloth_around(image, on_hand, [on_hand], cloth_lab) < balls.CLOTH_AROUND
+    ring = [fit(225 + 20 * np.cos(a), 100 + 20 * np.sin(a)) for a in np.linspace(0, 6.28, 12)]
+    assert balls._cloth_around(image, on_hand, [on_hand, *ring], cloth_lab) == 1.0
