@@ -236,11 +236,16 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
     for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
         best = None
-        for start in _starts_around(xy, R * size):
-            fit = fit_ball(image_bgr, cam, start, params, min_edge, scale=size)
-            if fit is not None and (best is None or fit.support > best.support):
-                best = fit
-            if best is not None and best.support >= RESTART_BELOW:
+        # a ball of another size than the rest (an English set's smaller cue ball) fits no
+        # outline of theirs: where none fits, its size is fitted too
+        for free in (False, True):
+            for start in _starts_around(xy, R * size):
+                fit = fit_ball(image_bgr, cam, start, params, min_edge, free, size)
+                if fit is not None and (best is None or fit.support > best.support):
+                    best = fit
+                if best is not None and best.support >= RESTART_BELOW:
+                    break
+            if best is not None and best.support >= RESEED_SUPPORT:
                 break
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):

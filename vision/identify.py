@@ -45,7 +45,8 @@ CUE_WHITE = 0.88  # white share of the cue ball, at least
 SOLID_WHITE = 0.27  # stripe evidence (rim white share, else the white share) of a solid, at most
 STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share at most
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
-CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
+CHROMA_SCALE = 0.05  # (r, g) chromaticity difference that costs 1
+AB_SCALE = 20.0  # LAB (a, b) difference from an archetype's that costs 1 (hue and chroma)
 LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
 EIGHT_WHITE = 0.45  # the eight's white share (its number disc and highlights), at most
 EIGHT_LIGHTNESS = 25.0  # LAB L above the black archetype's that costs the eight 1
@@ -238,9 +239,14 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
                 c += max(0.0, (look.lab[0] - arch[8][0]) / EIGHT_LIGHTNESS) ** 2
                 c += float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2) / EIGHT_CHROMA**2
             elif n != 0:
+                # the colour by its (r, g) chromaticity (unchanged by shading) and by its LAB
+                # hue and chroma: the chromaticity of one hue and chroma changes with the
+                # lightness (real reds, lighter than the renderer's, read as its darker maroon)
                 ref = np.asarray(arch[base], float)
                 d_rg = look.rg - refs_rg[base]
                 c += float(d_rg @ d_rg) / CHROMA_SCALE**2
+                d_ab = look.lab[1:] - ref[1:]
+                c += float(d_ab @ d_ab) / AB_SCALE**2
                 c += float((look.lab[0] - ref[0]) / LIGHTNESS_SCALE) ** 2
             else:  # the cue's few non-white pixels are grey shading, not a colour
                 chroma2 = float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2)

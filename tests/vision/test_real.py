@@ -245,3 +245,20 @@ def test_cushions_keep_the_cloths_saturation_a_tinted_rail_does_not():
     where[0] = True
     got = _cloth_hued(hsv, 80.0, where)
     assert got[0].all() and got[1].all() and not got[2].any()
+
+
+@needs_photos
+def test_a_ball_of_another_size_than_the_rest_is_found():
+    """``gg_lightblue_uk_overhead``: the English set's cue ball is smaller than its object
+    balls (its edges lie 2-5 px inside the predicted 25 px outline): the blob no fitted ball
+    explains is fitted again with its size free."""
+    from vision.bench_real import MATCH_RADII
+
+    name = "gg_lightblue_uk_overhead.png"
+    label = LABELS[name]
+    image = decode_image((PHOTOS / name).read_bytes())
+    with pytest.raises(IdentificationRefused) as exc:
+        detect(image, label.params(Params()))
+    cue = next(b for b in label.balls if b.kind == "cue")
+    found = exc.value.located.pixels()
+    assert np.linalg.norm(found - cue.px, axis=1).min() <= MATCH_RADII * cue.r

@@ -520,3 +520,18 @@ def test_a_weak_fit_needs_the_cloth_around_it():
     assert balls._cloth_around(image, on_hand, [on_hand], cloth_lab) < balls.CLOTH_AROUND
     ring = [fit(225 + 20 * np.cos(a), 100 + 20 * np.sin(a)) for a in np.linspace(0, 6.28, 12)]
     assert balls._cloth_around(image, on_hand, [on_hand, *ring], cloth_lab) == 1.0
+
+
+def test_real_reds_lighter_than_the_renderers_are_told_apart():
+    """A phone's red, orange and maroon solids (as measured on the kento table: LAB and (r, g)
+    chromaticity of their purest pixels) are lighter than the renderer's, which moves their
+    chromaticity towards the darker maroon's; their LAB hue and chroma still tell them apart
+    (before: the red called maroon, the maroon orange)."""
+    from vision.identify import BallLook, identify
+
+    measured = {3: ([118, 184.6, 162.0], [0.62, 0.18]), 7: ([95, 165.7, 146.4], [0.55, 0.21]),
+                5: ([127, 178.4, 176.6], [0.65, 0.23])}
+    looks = [BallLook(0.0, np.array(lab, float), 500, np.array(rg), 0.0, -0.2)
+             for lab, rg in measured.values()]
+    numbers, _, _ = identify(looks)
+    assert [int(n) for n in numbers] == list(measured)
