@@ -36,6 +36,9 @@ MAX_SAMPLES = 1500  # pixels per ball
 RIM_FROM = 0.7  # the rim: sampled pixels at least this share of the sampled radius out
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
 VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
+BLACK_PERCENTILE = 1.0  # percent: the darkest ball pixels, the photo's black level ...
+VEIL_FLOOR = 50.0  # ... which in a clear photo lies under this (8-bit, each channel: 0-48 in
+# the tuned photos and the renders, the cloth's reflection included)
 WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
 CAST_BRIGHTEST = 10  # percent: the brightest ball pixels, white parts under any light ...
 CAST_GREYISH = 0.3  # ... of which fewer greyish than this share: a coloured light (a cast)
@@ -145,14 +148,20 @@ def describe(samples: list[np.ndarray], offsets: list | None = None,
     ``evidence`` (from :func:`stripe_evidences`), each ball's stripe evidence."""
     allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
     # white balance and exposure at once: the balls' white parts become WHITE_TARGET grey
-    gain = WHITE_TARGET / white_reference(allpix)
+    # a veil (haze, soft focus, glare on the lens, a strong cast) lifts every pixel: where the
+    # darkest ball pixels (the eight, the creases between balls) lie above where they lie in a
+    # clear photo, the excess is the veil's level, taken off before the balance
+    black = np.percentile(allpix.astype(float), BLACK_PERCENTILE, axis=0)
+    black = np.maximum(black - VEIL_FLOOR, 0.0)
+    allpix = np.clip(allpix.astype(float) - black, 0, 255)
+    gain = WHITE_TARGET / white_reference(allpix.astype(np.uint8))
     white_ref = WHITE_TARGET
     looks = []
     for k, s in enumerate(samples):
         if len(s) == 0:
             looks.append(BallLook(0.0, np.array([0.0, 128, 128]), 0))
             continue
-        bal = np.clip(s.astype(float) * gain, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
+        bal = np.clip((s.astype(float) - black) * gain, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
         hsv_b = cv2.cvtColor(bal, cv2.COLOR_BGR2HSV).reshape(-1, 3).astype(float)
         lab = cv2.cvtColor(bal, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float)
         white = (hsv_b[:, 1] < WHITE_SATURATION) & (hsv_b[:, 2] > WHITE_LEVEL * white_ref)

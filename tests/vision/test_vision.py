@@ -535,3 +535,28 @@ def test_real_reds_lighter_than_the_renderers_are_told_apart():
              for lab, rg in measured.values()]
     numbers, _, _ = identify(looks)
     assert [int(n) for n in numbers] == list(measured)
+
+
+VEIL_LAB = 12.0  # LAB units: a ball's colour read through a veil within this of without one
+
+
+def test_a_veiled_photos_colours_are_read_from_its_black_level():
+    """A veil (haze, soft focus, glare on the lens) lifts every pixel by the same amount: the
+    darkest ball pixels above a clear photo's black level give its level, taken off before the
+    white balance, so a red ball reads about as red through it as without it (before: washed
+    out towards pink)."""
+    from vision.identify import describe
+
+    rng = np.random.default_rng(3)
+
+    def ball(bgr, veil):
+        px = np.clip(np.array(bgr, float) + veil + rng.normal(0, 2, (400, 3)), 0, 255)
+        return px.astype(np.uint8)
+
+    from vision.identify import VEIL_FLOOR
+
+    # a white, a red and a black ball, the black at a clear photo's black level
+    colours = [(180, 180, 180), (40, 40, 160), (VEIL_FLOOR - 5,) * 3]
+    clear = describe([ball(c, 0) for c in colours])
+    veiled = describe([ball(c, 60) for c in colours])
+    assert np.linalg.norm(veiled[1].lab - clear[1].lab) < VEIL_LAB, (veiled[1].lab, clear[1].lab)
