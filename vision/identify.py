@@ -36,6 +36,9 @@ MAX_SAMPLES = 1500  # pixels per ball
 RIM_FROM = 0.7  # the rim: sampled pixels at least this share of the sampled radius out
 WHITE_SATURATION = 65  # HSV saturation below which a bright pixel is white
 VIVID_SATURATION = 90  # HSV saturation of the pixels a ball's colour is read from
+BLACK_PERCENTILE = 1.0  # percent: the darkest ball pixels, the photo's black level ...
+VEIL_FLOOR = 50.0  # ... which in a clear photo lies under this (8-bit, each channel: 0-48 in
+# the tuned photos and the renders, the cloth's reflection included)
 WHITE_TARGET = 215.0  # 8-bit level the lit white of the balls is scaled to
 CAST_BRIGHTEST = 10  # percent: the brightest ball pixels, white parts under any light ...
 CAST_GREYISH = 0.3  # ... of which fewer greyish than this share: a coloured light (a cast)
@@ -45,7 +48,8 @@ CUE_WHITE = 0.88  # white share of the cue ball, at least
 SOLID_WHITE = 0.27  # stripe evidence (rim white share, else the white share) of a solid, at most
 STRIPE_WHITE = (0.33, 0.9)  # stripe evidence of a stripe at least; white share at most
 COLOUR_SCALE = 14.0  # LAB units of chroma that cost 1 (the cue ball's greyness)
-CHROMA_SCALE = 0.03  # (r, g) chromaticity difference that costs 1
+CHROMA_SCALE = 0.05  # (r, g) chromaticity difference that costs 1
+AB_SCALE = 20.0  # LAB (a, b) difference from an archetype's that costs 1 (hue and chroma)
 LIGHTNESS_SCALE = 40.0  # LAB L difference that costs 1 (shading varies it)
 EIGHT_WHITE = 0.45  # the eight's white share (its number disc and highlights), at most
 EIGHT_LIGHTNESS = 25.0  # LAB L above the black archetype's that costs the eight 1
@@ -144,14 +148,20 @@ def describe(samples: list[np.ndarray], offsets: list | None = None,
     ``evidence`` (from :func:`stripe_evidences`), each ball's stripe evidence."""
     allpix = np.concatenate([s for s in samples if len(s)] or [np.zeros((1, 3), np.uint8)])
     # white balance and exposure at once: the balls' white parts become WHITE_TARGET grey
-    gain = WHITE_TARGET / white_reference(allpix)
+    # a veil (haze, soft focus, glare on the lens, a strong cast) lifts every pixel: where the
+    # darkest ball pixels (the eight, the creases between balls) lie above where they lie in a
+    # clear photo, the excess is the veil's level, taken off before the balance
+    black = np.percentile(allpix.astype(float), BLACK_PERCENTILE, axis=0)
+    black = np.maximum(black - VEIL_FLOOR, 0.0)
+    allpix = np.clip(allpix.astype(float) - black, 0, 255)
+    gain = WHITE_TARGET / white_reference(allpix.astype(np.uint8))
     white_ref = WHITE_TARGET
     looks = []
     for k, s in enumerate(samples):
         if len(s) == 0:
             looks.append(BallLook(0.0, np.array([0.0, 128, 128]), 0))
             continue
-        bal = np.clip(s.astype(float) * gain, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
+        bal = np.clip((s.astype(float) - black) * gain, 0, 255).astype(np.uint8).reshape(-1, 1, 3)
         hsv_b = cv2.cvtColor(bal, cv2.COLOR_BGR2HSV).reshape(-1, 3).astype(float)
         lab = cv2.cvtColor(bal, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(float)
         white = (hsv_b[:, 1] < WHITE_SATURATION) & (hsv_b[:, 2] > WHITE_LEVEL * white_ref)
@@ -238,9 +248,14 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
                 c += max(0.0, (look.lab[0] - arch[8][0]) / EIGHT_LIGHTNESS) ** 2
                 c += float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2) / EIGHT_CHROMA**2
             elif n != 0:
+                # the colour by its (r, g) chromaticity (unchanged by shading) and by its LAB
+                # hue and chroma: the chromaticity of one hue and chroma changes with the
+                # lightness (real reds, lighter than the renderer's, read as its darker maroon)
                 ref = np.asarray(arch[base], float)
                 d_rg = look.rg - refs_rg[base]
                 c += float(d_rg @ d_rg) / CHROMA_SCALE**2
+                d_ab = look.lab[1:] - ref[1:]
+                c += float(d_ab @ d_ab) / AB_SCALE**2
                 c += float((look.lab[0] - ref[0]) / LIGHTNESS_SCALE) ** 2
             else:  # the cue's few non-white pixels are grey shading, not a colour
                 chroma2 = float((look.lab[1] - 128) ** 2 + (look.lab[2] - 128) ** 2)

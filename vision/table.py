@@ -59,6 +59,7 @@ CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (ra
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
 RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
+CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
@@ -80,6 +81,7 @@ class TableView:
     calibrated: bool
     warnings: tuple[str, ...] = ()
     lens: Lens | None = None  # the radial distortion the rails show (vision.lens), if any
+    cut_sides: int = 0  # sides of the outline that are the photo's border (the pose is weaker)
 
 
 def outline_points(params: Params) -> np.ndarray:
@@ -97,6 +99,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
                        interpolation=cv2.INTER_AREA)
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     lens = None
+    cut_sides = 0
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
@@ -116,6 +119,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
             quad[(i + 1) % 4] - quad[i])) for i in range(4)]
         coarse = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
         _check_outline(coarse, small.shape[1], small.shape[0])
+        cut_sides = len(frame_sides(coarse, small.shape[1], small.shape[0]))
         # the lens: edge points on wider profiles (a bowed rail strays from its chord)
         rails = [np.array(_edge_points(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                                        coarse.mean(axis=0), scale, cloth, hue, LENS_REACH)[0])
@@ -146,7 +150,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         )
     warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
-                     tuple(warnings), lens)
+                     tuple(warnings), lens, cut_sides)
 
 
 def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,
@@ -435,7 +439,7 @@ def _hue_region(hsv: np.ndarray, hue: float, region: np.ndarray, quad: np.ndarra
     """A coloured cloth: (mask, quadrilateral) of the pixels of its hue joined to the grown
     ``region`` (the cushions are the cloth's hue at any lightness), where that stays the table
     whose quadrilateral is ``quad`` (not a room of that hue); else ``region``, ``quad``."""
-    like = cv2.morphologyEx(_hue_near(hsv, hue).astype(np.uint8), cv2.MORPH_OPEN,
+    like = cv2.morphologyEx(_cloth_hued(hsv, hue, region > 0).astype(np.uint8), cv2.MORPH_OPEN,
                             np.ones((3, 3), np.uint8))
     n, labels = cv2.connectedComponents(like, connectivity=8)
     ids, counts = np.unique(labels[(region > 0) & (like > 0)], return_counts=True)
@@ -502,6 +506,19 @@ def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinho
             f"({params.table.length:.3f} × {params.table.width:.3f} m) is {configured:.2f}:1 "
             "(cloth outline): set table.length and table.width (or a size preset, "
             "vision.table_sizes) to your table's playing area"]
+
+
+def _cloth_hued(hsv: np.ndarray, hue: float, where: np.ndarray) -> np.ndarray:
+    """Pixels of the cloth's ``hue`` that are also nearly as saturated as the cloth ``where``
+    (its grown region): a cushion keeps the cloth's saturation at any lightness (HSV saturation
+    is a ratio), a rail tinted by a coloured light or the cloth's reflection takes its hue but
+    little of its saturation."""
+    near = _hue_near(hsv, hue)
+    s = hsv[..., 1]
+    inside = s[near & where]
+    if len(inside) == 0:
+        return near
+    return near & (s >= CLOTH_SATURATION * float(np.median(inside)))
 
 
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:

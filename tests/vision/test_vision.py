@@ -449,3 +449,114 @@ def test_balls_of_another_size_than_the_pose_predicts_are_found(oblique):
     nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
     assert len(fits) == len(present) and nearest.max() < 0.02, nearest
     assert all(0.85 < f.scale < 0.95 for f in fits if f.scale != 1.0)
+
+
+SIZE_MEASURED = 0.06  # the photo's size factor measured within this of the truth
+SIZE_CENTRES = 0.02  # m: balls found within this where the configured radius is 25 % off
+
+
+@pytest.mark.parametrize("wrong", [1.25])
+def test_a_size_at_the_free_fits_reach_is_measured_and_the_balls_found(oblique, wrong):
+    """A pose predicting the balls 1.25× their size (the configured radius; the ball's height
+    allows no more): a free fit reaches 0.8 of where it starts, so the first round ends at its
+    range's end and a second round from there measures it; the whole search is run again at
+    that size and finds every ball."""
+    from vision.balls import _find_at, _photo_size, find_balls
+
+    truth, image, _ = oblique
+    params = PARAMS.with_values({"ball": {"radius": wrong * PARAMS.ball.radius}})
+    view = find_table(image, params)
+    first = _find_at(image, view, params, 1.0)
+    size = _photo_size(image, view.camera, first, params, 10.0)
+    assert size is not None and abs(size - 1 / wrong) < SIZE_MEASURED, size
+    fits = find_balls(image, view, params)
+    present = truth[~np.isnan(truth[:, 0])]
+    found = np.array([f.xy for f in fits])
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert len(fits) == len(present) and nearest.max() < SIZE_CENTRES, (len(fits), nearest)
+
+
+def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
+    """A cut table whose balls are too wrong at the predicted size to measure theirs: the size
+    of the ladder whose search's outlines are the most complete is taken (many partial fits
+    count less than a few whole ones); none where the prediction is the best."""
+    from vision import balls
+
+    def fits(*supports):
+        return [balls.BallFit(np.zeros(2), np.zeros(2), 10.0, np.zeros((4, 2)), s, 1.0)
+                for s in supports]
+
+    found = {0.6: fits(*[0.45] * 12), 0.77: fits(0.6, 0.6), 1.3: fits(0.97, 0.95, 0.9),
+             1.7: fits(0.5)}
+    monkeypatch.setattr(balls, "_find_at", lambda image, view, params, size: found[size])
+    monkeypatch.setattr(balls, "fit_ball", lambda *a, **k: None)
+    assert set(found) == set(balls.SIZE_LADDER)
+    from types import SimpleNamespace
+
+    view = SimpleNamespace(camera=None)
+    assert balls._size_from_ladder(None, view, PARAMS, fits(0.5, 0.5, 0.5)) == 1.3
+    assert balls._size_from_ladder(None, view, PARAMS, fits(1.0, 1.0, 1.0)) is None
+
+
+def test_a_weak_fit_needs_the_cloth_around_it():
+    """``balls._cloth_around``: a ball on the cloth has the cloth all round (less the ball it
+    touches); a circle on a hand (skin around it) has little; all round other balls (a rack)
+    there is nothing to judge by."""
+    from vision import balls
+
+    cloth_bgr = (40, 140, 30)
+    image = np.zeros((200, 300, 3), np.uint8)
+    image[:] = cloth_bgr
+    cloth_lab = cv2.cvtColor(np.uint8([[cloth_bgr]]), cv2.COLOR_BGR2LAB)[0, 0].astype(np.float32)
+
+    def fit(x, y, r=10.0):
+        return balls.BallFit(np.zeros(2), np.array([x, y], float), r, np.zeros((4, 2)), 0.4, 1.0)
+
+    on_cloth, touching = fit(60, 100), fit(80, 100)
+    cv2.circle(image, (60, 100), 10, (200, 200, 200), -1)
+    assert balls._cloth_around(image, on_cloth, [on_cloth, touching], cloth_lab) == 1.0
+    image[:, 150:] = (150, 170, 230)  # a hand
+    on_hand = fit(225, 100)
+    assert balls._cloth_around(image, on_hand, [on_hand], cloth_lab) < balls.CLOTH_AROUND
+    ring = [fit(225 + 20 * np.cos(a), 100 + 20 * np.sin(a)) for a in np.linspace(0, 6.28, 12)]
+    assert balls._cloth_around(image, on_hand, [on_hand, *ring], cloth_lab) == 1.0
+
+
+def test_real_reds_lighter_than_the_renderers_are_told_apart():
+    """A phone's red, orange and maroon solids (as measured on the kento table: LAB and (r, g)
+    chromaticity of their purest pixels) are lighter than the renderer's, which moves their
+    chromaticity towards the darker maroon's; their LAB hue and chroma still tell them apart
+    (before: the red called maroon, the maroon orange)."""
+    from vision.identify import BallLook, identify
+
+    measured = {3: ([118, 184.6, 162.0], [0.62, 0.18]), 7: ([95, 165.7, 146.4], [0.55, 0.21]),
+                5: ([127, 178.4, 176.6], [0.65, 0.23])}
+    looks = [BallLook(0.0, np.array(lab, float), 500, np.array(rg), 0.0, -0.2)
+             for lab, rg in measured.values()]
+    numbers, _, _ = identify(looks)
+    assert [int(n) for n in numbers] == list(measured)
+
+
+VEIL_LAB = 12.0  # LAB units: a ball's colour read through a veil within this of without one
+
+
+def test_a_veiled_photos_colours_are_read_from_its_black_level():
+    """A veil (haze, soft focus, glare on the lens) lifts every pixel by the same amount: the
+    darkest ball pixels above a clear photo's black level give its level, taken off before the
+    white balance, so a red ball reads about as red through it as without it (before: washed
+    out towards pink)."""
+    from vision.identify import describe
+
+    rng = np.random.default_rng(3)
+
+    def ball(bgr, veil):
+        px = np.clip(np.array(bgr, float) + veil + rng.normal(0, 2, (400, 3)), 0, 255)
+        return px.astype(np.uint8)
+
+    from vision.identify import VEIL_FLOOR
+
+    # a white, a red and a black ball, the black at a clear photo's black level
+    colours = [(180, 180, 180), (40, 40, 160), (VEIL_FLOOR - 5,) * 3]
+    clear = describe([ball(c, 0) for c in colours])
+    veiled = describe([ball(c, 60) for c in colours])
+    assert np.linalg.norm(veiled[1].lab - clear[1].lab) < VEIL_LAB, (veiled[1].lab, clear[1].lab)
