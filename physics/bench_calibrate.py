@@ -45,7 +45,6 @@ TRUE_RANGES = {
 }
 SPEED_RANGE = (0.85, 1.15)  # × the default speed of each power
 CUSHION_SHARE = 0.25  # shots sent anywhere (mostly into cushions), not at a ball
-TARGET_REL = 0.03  # every observable constant within 3 %
 TARGET_SECONDS = 60.0  # for 100 records on the 2-core CPU
 POOLTOOL_PYTHON = "/work/.venv-pooltool/bin/python"  # shared/tools/install-pooltool's
 
@@ -198,7 +197,8 @@ def main(args) -> int:
 
 
 def _run(args, say, start: Params, truth: Params, rng, world, t) -> int:
-    from physics.calibrate import fit, value
+    # The target (every observable constant within 3 %) is the fit's own precision test's.
+    from physics.calibrate import TARGET_REL, fit, value
 
     def play(layout, angle, speed):
         return world.play(layout, [angle], [speed], truth).final[0]

@@ -319,12 +319,12 @@ class Side:
                 "left_where_it_lies_pot_rate": (self.lie_pots / self.lie_shots
                                                 if self.lie_shots else None),
                 "no_shot": self.no_shot, "won": self.won, "broke": self.broke,
-                "won_breaking": self.won_breaking, "attempts": self.attempts,
+                "won_breaking": self.won_breaking, "pot_attempts": self.attempts,
                 "pot_success": self.attempt_successes / max(self.attempts, 1),
                 "predicted_pot_success": (self.predicted / self.attempts
                                           if self.attempts and self.player == "planner"
                                           else None),
-                "safeties": self.safeties, "safety_share": self.safeties / n,
+                "safeties": self.safeties, "safeties_per_shot": self.safeties / n,
                 "scratches_per_shot": self.scratches / n}  # fmt: skip
 
 

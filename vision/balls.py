@@ -159,11 +159,7 @@ def _size_from_ladder(image_bgr, view: TableView, params: Params,
     if best[1] == 1.0:
         return None
     size = best[1]
-    scales = []
-    for f in sorted(best[2], key=lambda f: -f.support)[:SIZE_SAMPLE]:
-        free = fit_ball(image_bgr, view.camera, f.xy, params, MIN_EDGE, True, size)
-        if free is not None:
-            scales.append(free.scale)
+    scales = _free_scales(image_bgr, view.camera, best[2], params, MIN_EDGE, size)
     return float(np.median(scales)) if len(scales) >= SIZE_BALLS else size
 
 
@@ -281,10 +277,16 @@ def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
     return float((np.linalg.norm(d, axis=1) < AROUND_COLOUR).mean())
 
 
-def _size_is_off(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
-                 min_edge: float) -> bool:
-    """Whether the balls fitted look another size than the camera predicts (below)."""
-    return _photo_size(image_bgr, cam, fits, params, min_edge) is not None
+def _free_scales(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
+                 min_edge: float, size: float) -> list[float]:
+    """The size factors of the ``SIZE_SAMPLE`` best supported ``fits``, each refitted from where
+    it was fitted with its size free (starting at ``size``); those that fit at all."""
+    out = []
+    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
+        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True, size)
+        if free is not None:
+            out.append(free.scale)
+    return out
 
 
 def _photo_size(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
@@ -296,14 +298,9 @@ def _photo_size(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
     A free fit reaches ``SCALE_RANGE`` of where it starts: where the median lies at that
     range's end they are refitted once more from it (a pose predicting the balls 1.5× their
     size). Needs ``SIZE_BALLS`` balls at least."""
-    sample = sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]
     size = 1.0
     for _ in range(SIZE_ROUNDS):
-        scales = []
-        for f in sample:
-            free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True, size)
-            if free is not None:
-                scales.append(free.scale)
+        scales = _free_scales(image_bgr, cam, fits, params, min_edge, size)
         if len(scales) < SIZE_BALLS:
             break
         found = float(np.median(scales))

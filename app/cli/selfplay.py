@@ -122,7 +122,7 @@ def _targets(p: dict, b: dict | None = None) -> dict:
         f"{p['scratches_per_shot']:.1%} "
         f"{'met' if p['scratches_per_shot'] <= TARGET_SCRATCH else 'NOT met'}",
     }
-    if p.get("predicted_pot_success") is not None and p.get("pot_attempts", p.get("attempts")):
+    if p.get("predicted_pot_success") is not None and p["pot_attempts"]:
         gap = 100 * abs(p["predicted_pot_success"] - p["pot_success"])
         out["prediction"] = (f"target prediction within {TARGET_PREDICTION_POINTS:.0f} points of "
                              f"the pot success: {gap:.1f} points "
@@ -197,10 +197,10 @@ def _run_games(args, params) -> int:
     print(f"games won by the robot: {figures['won_games']} of {played} "
           f"({figures['won']:.0%}); lost {figures['lost_games']}, abandoned "
           f"{figures['abandoned']}; the breaking side won {figures['breaker_won']:.0%}")
-    rows = [("shots", "shots", "{:d}"), ("pot attempts", "attempts", "{:d}"),
+    rows = [("shots", "shots", "{:d}"), ("pot attempts", "pot_attempts", "{:d}"),
             ("pot success (of attempts)", "pot_success", "{:.1%}"),
             ("  predicted by the planner", "predicted_pot_success", "{:.1%}"),
-            ("safeties", "safety_share", "{:.1%}"), ("visits", "visits", "{:d}"),
+            ("safeties", "safeties_per_shot", "{:.1%}"), ("visits", "visits", "{:d}"),
             ("balls per visit", "balls_per_visit", "{:.2f}"), ("fouls", "fouls", "{:d}"),
             ("fouls per shot", "fouls_per_shot", "{:.1%}"), ("scratches", "scratches", "{:d}"),
             ("scratches per shot", "scratches_per_shot", "{:.1%}"),

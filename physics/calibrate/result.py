@@ -132,11 +132,8 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
                             f"record ≥ "
                             f"{_more(n_obs, None)} {c.observed_by}")  # fmt: skip
         elif not ok:
-            messages.append(f"{c.path} is not observed to ±{100 * TARGET_REL:.0f} % by these "
-                            f"records ({_why(rel_all[j], rises.get(j))}): "
-                            f"{_about(rel_all[j], rises.get(j))} "
-                            f"{_more(n_obs, rel_all[j], rises.get(j))} more {c.observed_by} "
-                            "would observe it to that")  # fmt: skip
+            messages.append(_not_to_target(c.path, rel_all[j], rises.get(j), n_obs,
+                                           c.observed_by))  # fmt: skip
     powers = []
     for p in POWERS:
         n_p = int(((prob.power_of == p) & np.isnan(prob.anchor)).sum())
@@ -148,11 +145,8 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
                        "start": start_v, "records": n_p, "observed": observed, "to_target": ok,
                        "profile_rise": list(rises[k + p - 1]) if k + p - 1 in rises else None})
         if observed and not ok:
-            messages.append(f"power {p} speed is not observed to ±{100 * TARGET_REL:.0f} % by "
-                            f"these records ({_why(rel_all[k + p - 1], rises.get(k + p - 1))}): "
-                            f"{_about(rel_all[k + p - 1], rises.get(k + p - 1))} "
-                            f"{_more(n_p, rel_all[k + p - 1], rises.get(k + p - 1))} more "
-                            f"shots of power {p} would observe it to that")  # fmt: skip
+            messages.append(_not_to_target(f"power {p} speed", rel_all[k + p - 1],
+                                           rises.get(k + p - 1), n_p, f"shots of power {p}"))
         if not observed:
             messages.append(f"power {p} speed is unobserved ({n_p} records): record ≥ "
                             f"{MIN_PER_POWER - n_p} more shots of power {p}")  # fmt: skip
@@ -191,6 +185,14 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
         simulation_calls=prob.calls,
         simulated_shots=prob.shots, offsets=offsets, held=held_out,
     )  # fmt: skip
+
+
+def _not_to_target(name: str, rel: float, rises, n_obs: int, kind: str) -> str:
+    """The message for a figure fitted but not observed to ``TARGET_REL``: why, and about how
+    many more shots of ``kind`` would observe it to that."""
+    return (f"{name} is not observed to ±{100 * TARGET_REL:.0f} % by these records "
+            f"({_why(rel, rises)}): {_about(rel, rises)} {_more(n_obs, rel, rises)} more {kind} "
+            "would observe it to that")
 
 
 def _why(rel: float, rises) -> str:

@@ -83,10 +83,10 @@ def test_whole_games_against_the_baseline(params):
     assert figures["robot"]["shots"] > 0 and figures["opponent_side"]["broke"] == 0
     for side in (figures["robot"], figures["opponent_side"]):
         # every shot but the break is a pot attempt or a safety; successes among the attempts
-        assert side["attempts"] + side["safeties"] <= side["shots"]
+        assert side["pot_attempts"] + side["safeties"] <= side["shots"]
         assert 0.0 <= side["pot_success"] <= 1.0 and 0.0 <= side["scratches_per_shot"] <= 1.0
     robot = figures["robot"]
-    assert robot["attempts"] > 0 and 0.0 < robot["predicted_pot_success"] <= 1.0
+    assert robot["pot_attempts"] > 0 and 0.0 < robot["predicted_pot_success"] <= 1.0
     assert figures["opponent_side"]["predicted_pot_success"] is None  # the baseline predicts none
     with pytest.raises(BadInput, match="unknown opponent"):
         selfplay.run_games(1, 0, params, "nobody")

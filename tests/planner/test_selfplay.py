@@ -145,7 +145,7 @@ def test_self_play_targets_judge_the_figures_given():
     from app.cli.selfplay import _targets
 
     good = {"pot_success": 0.90, "predicted_pot_success": 0.92, "scratches_per_shot": 0.01,
-            "balls_per_visit": 1.0, "attempts": 100}  # fmt: skip
+            "balls_per_visit": 1.0, "pot_attempts": 100}  # fmt: skip
     checks = _targets(good, {"balls_per_visit": 0.45})
     assert set(checks) == {"pot_success", "scratch", "prediction", "balls_per_visit"}
     assert all(line.endswith(" met") for line in checks.values()), checks

@@ -436,14 +436,14 @@ def test_balls_of_another_size_than_the_pose_predicts_are_found(oblique):
     """A camera whose pose predicts the balls 12 % too large (here: the ball radius configured
     12 % too large, as a misplaced hidden rail does) still finds the balls: their size is
     fitted freely once the balls fitted first show it is off."""
-    from vision.balls import _size_is_off, find_balls
+    from vision.balls import _photo_size, find_balls
 
     truth, image, _ = oblique
     wrong = PARAMS.with_values({"ball": {"radius": 1.12 * PARAMS.ball.radius}})
     view = find_table(image, wrong)
     fits = find_balls(image, view, wrong)
-    assert _size_is_off(image, view.camera, fits, wrong, 10.0)
-    assert not _size_is_off(image, view.camera, find_balls(image, view, PARAMS), PARAMS, 10.0)
+    assert _photo_size(image, view.camera, fits, wrong, 10.0) is not None
+    assert _photo_size(image, view.camera, find_balls(image, view, PARAMS), PARAMS, 10.0) is None
     present = truth[~np.isnan(truth[:, 0])]
     found = np.array([f.xy for f in fits])
     nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)

@@ -13,6 +13,16 @@ from tests.app.test_calibration import record_shots
 from tests.web.test_dashboard import PAGE_WAIT_MS, PIPELINE_WAIT_MS, open_dashboard, sparse_table
 
 
+def calibrate_now(page, cal, state: str) -> None:
+    """Press calibrate now and wait for the card's state (the server's status on failure)."""
+    page.click("#cal-fit")
+    try:
+        page.wait_for_selector(f"#cal-state[data-state='{state}']", timeout=PIPELINE_WAIT_MS)
+    except Exception as exc:
+        raise AssertionError(f"calibration: {cal.status()}; card: "
+                             f"{page.locator('#cal-state').inner_text()}") from exc
+
+
 def test_calibration_card_counts_records_and_explains_too_few(live_server, browser_factory):
     base, services = live_server()
     sparse_table(services.robot)
@@ -44,12 +54,7 @@ def test_calibration_card_counts_records_and_explains_too_few(live_server, brows
     if cal.left_out_count:
         assert "left out:" in page.locator("#cal-left-out").inner_text()
 
-    page.click("#cal-fit")
-    try:
-        page.wait_for_selector("#cal-state[data-state='failed']", timeout=PIPELINE_WAIT_MS)
-    except Exception as exc:
-        raise AssertionError(f"calibration: {cal.status()}; card: "
-                             f"{page.locator('#cal-state').inner_text()}") from exc
+    calibrate_now(page, cal, "failed")
     text = page.locator("#cal-state").inner_text()
     assert f"only {cal.records} usable" in text and "record ≥" in text, text
     assert not page.locator("#cal-fit").is_disabled()
@@ -64,12 +69,7 @@ def test_calibrate_now_shows_the_fit(live_server, browser_factory):
     record_shots(cal, services.planner.params, MIN_RECORDS + 2, np.random.default_rng(11))
     page, errors = open_dashboard(browser_factory(), base)
     page.wait_for_selector("#calibration-card[data-ready='1']", timeout=PAGE_WAIT_MS)
-    page.click("#cal-fit")
-    try:
-        page.wait_for_selector("#cal-state[data-state='done']", timeout=PIPELINE_WAIT_MS)
-    except Exception as exc:
-        raise AssertionError(f"calibration: {cal.status()}; card: "
-                             f"{page.locator('#cal-state').inner_text()}") from exc
+    calibrate_now(page, cal, "done")
     fit = cal.status()["fit"]
     # The table read at one moment (each calibration event redraws it).
     table = page.evaluate("() => Object.fromEntries([...document.querySelectorAll("
