@@ -7,7 +7,8 @@ then for each N fits from the first N records (N = 0: the defaults, no fit) and 
 ``--racks`` racks (practice, the same breaks for every N) planned with what it knows. The
 straight-in baseline plays the same racks once a table. Printed: per table and N the pots per
 attempt, the planner's predicted chance, balls per visit (× the baseline's) and the largest
-error of the fitted constants the records observe; then the median over the tables per N, with
+error of the fitted constants the records observe and their root mean square (what
+``physics.calibrate.result.SYSTEMATIC_REL`` stands for); then the median over the tables per N, with
 the issue's targets at the largest N (≥ 85 % potted, prediction within 5 points, ≥ 2× the
 baseline's balls per visit, observed constants within 10 %).
 """
@@ -61,7 +62,7 @@ def run_curve(args, say, start: Params) -> int:
         f"N = {', '.join(map(str, sizes))} records ({args.known_speed} with a known speed), "
         f"{racks} racks each")  # fmt: skip
     say(f"{'table':>5s} {'N':>4s} {'pot %':>6s} {'pred %':>6s} {'balls/visit':>11s} "
-        f"{'× base':>6s} {'worst const':>11s} {'fit s':>6s}")  # fmt: skip
+        f"{'× base':>6s} {'worst const':>11s} {'rms const':>9s} {'fit s':>6s}")  # fmt: skip
     for t in range(args.tables):
         seed = args.seed + t
         rng = np.random.default_rng(seed)
@@ -79,20 +80,23 @@ def run_curve(args, say, start: Params) -> int:
                                         world=None if world is None else play)  # fmt: skip
             base = play_racks(racks, seed, start, truth, world, player="baseline")
             for n in sizes:
-                model, worst, seconds = start, math.nan, 0.0
+                model, worst, rms, seconds = start, math.nan, math.nan, 0.0
                 if n > 0:
                     result = fit(records[:n], start)
                     model = start.with_values(result.fitted_values())
                     errors = [abs(r["error"]) for r in compare(result, truth)
                               if r["observed"] and not r["name"].startswith("noise.")]
                     worst, seconds = max(errors, default=math.nan), result.seconds
+                    if errors:  # what result.SYSTEMATIC_REL stands for
+                        rms = math.sqrt(np.mean(np.square(errors)))
                 r = play_racks(racks, seed, model, truth, world)
                 ratio = r["balls_per_visit"] / max(base["balls_per_visit"], 1e-9)
                 row = {"table": seed, "records": n, "pot_success": r["pot_success"],
                        "predicted": r["predicted_pot_success"], "attempts": r["pot_attempts"],
                        "balls_per_visit": r["balls_per_visit"],
                        "baseline_balls_per_visit": base["balls_per_visit"], "ratio": ratio,
-                       "worst_constant_error": worst, "fit_seconds": seconds}  # fmt: skip
+                       "worst_constant_error": worst, "rms_constant_error": rms,
+                       "fit_seconds": seconds}  # fmt: skip
                 rows.append(row)
                 say(_line(row))
                 sys.stdout.flush()
@@ -105,7 +109,7 @@ def run_curve(args, say, start: Params) -> int:
         mine = [r for r in rows if r["records"] == n]
         med = {k: _median([r[k] for r in mine])
                for k in ("pot_success", "predicted", "balls_per_visit", "ratio",
-                         "worst_constant_error", "fit_seconds")}  # fmt: skip
+                         "worst_constant_error", "rms_constant_error", "fit_seconds")}  # fmt: skip
         med["prediction_points"] = _median([
             abs(r["predicted"] - r["pot_success"]) * 100 if r["predicted"] is not None
             else None for r in mine])  # fmt: skip
@@ -141,6 +145,8 @@ def _line(r: dict) -> str:
     pred_text = f"{100 * pred:6.1f}" if pred is not None and not math.isnan(pred) else "     —"
     worst = r.get("worst_constant_error", math.nan)
     worst_text = "          —" if math.isnan(worst) else f"{100 * worst:10.1f}%"
+    rms = r.get("rms_constant_error", math.nan)
+    rms_text = "        —" if math.isnan(rms) else f"{100 * rms:8.1f}%"
     return (f"{r['table']!s:>5s} {r['records']:4d} {100 * r['pot_success']:6.1f} {pred_text} "
-            f"{r['balls_per_visit']:11.2f} {r['ratio']:6.2f} {worst_text} "
+            f"{r['balls_per_visit']:11.2f} {r['ratio']:6.2f} {worst_text} {rms_text} "
             f"{r.get('fit_seconds', 0.0):6.1f}")  # fmt: skip

@@ -8,9 +8,22 @@ width is reported unobserved (kept at its start); a figure fitted but not observ
 ``TARGET_REL`` by these records (physics.calibrate.observe: its 95 % interval, the objective's
 rise) is reported so, with how many more shots of the kind that observes it would.
 
-The model error, ``noise.model_rel``: the relative change of the constants that explains the
-residual spread left after the fit beyond the spread the table-state noise alone gives
-(``noise.position``, simulated on each record's shot), through the fitted sensitivities.
+The model error, ``noise.model_rel``: two parts added in quadrature. The statistical part is the
+relative change of the constants that explains the residual spread left after the fit beyond the
+spread the table-state noise alone gives (``noise.position``, simulated on each record's shot),
+through the fitted sensitivities. The systematic part, :data:`SYSTEMATIC_REL`, is what no set of
+records can show: where a table does something the model does not, the constants bend to the
+records' average, every record agrees with them, and the curvature claims an exact model's
+precision. It is measured against tables whose constants are known and whose physics the
+project did not write: ``poolbot bench calibrate --world pooltool --curve …`` prints the root
+mean square relative error of the constants fitted from 100 records on each drawn pooltool
+table (session 8's table 4: 4.0 %, e_cushion +4.3 % at ±0.19 %, the nose friction −7.8 % at
+±0.29 %, planned at model_rel 0 potted 69 % of attempts for a predicted 94 %; see README,
+Calibration). Tried and not kept (session 9): the σ whose simulated odds best explain which balls
+the records dropped (no power: 100 records of an exact model and of one 10 % off gave the same
+likelihood within its Monte Carlo noise), and the between-group variance of the constants fitted
+per power (a random-effects meta-analysis: each power's speed, fitted per group, takes in a
+mismatch that runs with the speed, and one common to every record shows in no group).
 """
 
 from __future__ import annotations
@@ -31,6 +44,10 @@ from physics.calibrate.report import residual_table
 from physics.params import Params
 
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
+# The systematic model error of fitted constants (see the module): the root mean square relative
+# error of the constants fitted from 100 records on pooltool's drawn tables, about 3–4 % (the
+# learning curve's "rms const" column).
+SYSTEMATIC_REL = 0.03
 VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
 
 
@@ -154,14 +171,16 @@ def build_result(prob: Problem, z, data, jac, sd, records, params: Params, t0,
     fitted = with_constants(params, {c: constants[c]["value"] for c in constants})
     fitted = with_speeds(fitted, [p["value"] for p in powers])
     offsets = np.stack([delta, logv - np.log([nominal_speed(o, fitted) for o in prob.obs])], 1)
-    model_rel, reach = _model_error(prob, fitted, z, data, jac)
+    spread_rel, reach = _model_error(prob, fitted, z, data, jac)
+    model_rel = math.hypot(spread_rel, SYSTEMATIC_REL)
     noise = {
         "angle_deg": {"value": math.degrees(prob.sig_a),
                       "sigma": math.degrees(prob.sig_a) / math.sqrt(2 * n),
                       "start": params.noise.angle_deg},
         "speed_rel": {"value": prob.sig_v, "sigma": prob.sig_v / math.sqrt(2 * n),
                       "start": params.noise.speed_rel},
-        "model_rel": {"value": model_rel, "sigma": math.nan, "start": params.noise.model_rel},
+        "model_rel": {"value": model_rel, "sigma": math.nan, "start": params.noise.model_rel,
+                      "spread": spread_rel, "systematic": SYSTEMATIC_REL},
     }  # fmt: skip
     # A record contradicts the fit when its residual is beyond what the table-state noise
     # alone gives it (a chaotic path is far off at the truth too: 10–20 % of the bench's

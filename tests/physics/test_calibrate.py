@@ -11,6 +11,7 @@ import pytest
 from app.cli import main as cli_main
 from physics import calibrate, simulate
 from physics.bench_calibrate import simulated_records
+from physics.calibrate.result import SYSTEMATIC_REL
 from physics.errors import BadInput
 from physics.jsonable import plain
 from physics.params import Params
@@ -145,6 +146,11 @@ def test_fit_recovers_the_power_speeds_and_writes_a_loadable_file(tmp_path):
     path.write_text(result.to_toml())
     loaded = Params.load(path)
     assert loaded.powers.speeds[1] == pytest.approx(result.powers[1]["value"], rel=1e-4)
+    # The model error the planner gets never claims less than the fit's systematic part.
+    model_rel = result.noise["model_rel"]
+    assert model_rel["value"] >= SYSTEMATIC_REL
+    assert model_rel["value"] == pytest.approx(math.hypot(model_rel["spread"], SYSTEMATIC_REL))
+    assert loaded.noise.model_rel == pytest.approx(model_rel["value"], rel=1e-4)
     mu_r = result.constants["physics.rolling_friction"]
     if mu_r["observed"]:
         assert loaded.physics.rolling_friction == pytest.approx(mu_r["value"], rel=1e-4)
