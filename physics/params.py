@@ -153,7 +153,8 @@ class Noise:
     # Measured (python -m physics.model_error, 2026-12-15): the realistic model against
     # pooltool's default models, cue ball at rest after <= 3 collisions, 125 shots: 0.00 cm
     # median, 0.01 cm 90th percentile apart, below the spread of a 0.25 % off-model table
-    # (1.00 cm): the implied model error is 0. Raise it for a real table off its measured constants.
+    # (1.00 cm): the implied model error is 0. Raise it for a real table off its measured constants;
+    # a file from ``poolbot calibrate`` sets it (physics.calibrate.result: at least 3 %).
     model_rel: float = 0.0
 
 
