@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -99,26 +100,40 @@ class BallFit:
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
     """(n, 2) pixels of the outline of the sphere ``centre`` (3,), radius ``R``."""
-    C = cam.centre
-    v = centre - C
-    d = np.linalg.norm(v)
-    axis = v / d
-    # the circle of grazing points: centre S - axis*R^2/d, radius R*sqrt(1 - R^2/d^2)
-    ring_c = centre - axis * (R * R / d)
-    ring_r = R * math.sqrt(max(1 - R * R / (d * d), 1e-9))
-    a = np.array([axis[1], -axis[0], 0.0])  # axis × z
-    if a @ a < 1e-12:
-        a = np.array([0.0, axis[2], -axis[1]])  # axis × x
-    a /= math.sqrt(a @ a)
-    b = np.array([axis[1] * a[2] - axis[2] * a[1], axis[2] * a[0] - axis[0] * a[2],
-                  axis[0] * a[1] - axis[1] * a[0]])
-    ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
-    pts = ring_c + ring_r * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    return _silhouettes(cam, np.asarray(centre, float)[None], R, n)[0][0]
+
+
+def _silhouettes(cam: Pinhole, centres: np.ndarray, R: float, n: int = RAYS):
+    """The outlines of the spheres ``centres`` (B, 3), radius ``R``: (B, n, 2) pixels ordered by
+    image angle around each projected centre, and those centres (B, 2). The outline is the
+    projection of the circle of grazing points: centre ``S - axis R²/d``, radius
+    ``R sqrt(1 - R²/d²)`` about the viewing axis."""
+    v = centres - cam.centre
+    d = np.sqrt(np.einsum("bi,bi->b", v, v))
+    axis = v / d[:, None]
+    ring_c = centres - axis * (R * R / d)[:, None]
+    ring_r = R * np.sqrt(np.maximum(1 - R * R / (d * d), 1e-9))
+    zero = np.zeros(len(d))
+    a = np.column_stack([axis[:, 1], -axis[:, 0], zero])  # axis × z
+    flat = np.einsum("bi,bi->b", a, a) < 1e-12
+    if flat.any():  # looking straight down the axis: axis × x
+        a[flat] = np.column_stack([zero[flat], axis[flat, 2], -axis[flat, 1]])
+    a /= np.sqrt(np.einsum("bi,bi->b", a, a))[:, None]
+    b = np.cross(axis, a)
+    cos, sin = _circle(n)
+    pts = ring_c[:, None] + ring_r[:, None, None] * (cos[None, :, None] * a[:, None]
+                                                      + sin[None, :, None] * b[:, None])
     out = cam.project(pts)
-    # order the outline by image angle around the projected centre
-    p = cam.project(centre)
-    order = np.argsort(np.arctan2(out[:, 1] - p[1], out[:, 0] - p[0]))
-    return out[order]
+    p = cam.project(centres)
+    order = np.argsort(np.arctan2(out[..., 1] - p[:, None, 1], out[..., 0] - p[:, None, 0]),
+                       axis=1)
+    return np.take_along_axis(out, order[..., None], axis=1), p
+
+
+@lru_cache(maxsize=8)
+def _circle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    return np.cos(ang), np.sin(ang)
 
 
 def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[BallFit]:
@@ -202,26 +217,12 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
-    failed = []
-    for px in starts:
-        if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
-            continue  # this ball is already fitted
-        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, scale=size)
-        if fit is not None and fit.support < RESTART_BELOW:
-            fit = _restart(image_bgr, cam, fit, params, min_edge, size)
-        if fit is not None:
-            fits.append(fit)
-        else:
-            failed.append(px)
+    failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits)
     if size != 1.0:
         # the balls are not the size the camera predicts: the seeds that found no ball of the
         # size measured on the others are fitted again with their own size free
-        for px in failed:
-            if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
-                continue
-            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True, size)
-            if fit is not None and fit.support >= RESEED_SUPPORT:
-                fits.append(fit)
+        _fit_seeds(image_bgr, cam, H_inv, np.array(failed).reshape(-1, 2), params, min_edge,
+                   size, fits, free=True)
     # in the plane of the ball centres a ball is 2R·size across: touching balls are that far
     apart = 2 * R * size - OVERLAP_SLACK
     kept = _dedupe(fits, apart)
@@ -230,19 +231,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
         work, view.cloth_lab, mask, kept, r_min * k, (kx, ky), (x0, y0))]
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
-    for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
-        best = None
-        # a ball of another size than the rest (an English set's smaller cue ball) fits no
-        # outline of theirs: where none fits, its size is fitted too
-        for free in (False, True):
-            for start in _starts_around(xy, R * size):
-                fit = fit_ball(image_bgr, cam, start, params, min_edge, free, size)
-                if fit is not None and (best is None or fit.support > best.support):
-                    best = fit
-                if best is not None and best.support >= RESTART_BELOW:
-                    break
-            if best is not None and best.support >= RESEED_SUPPORT:
-                break
+    for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size):
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
@@ -250,6 +239,93 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
             and _stands_out(image_bgr, f)]
     return [f for f in kept if f.support >= WEAK_SUPPORT
             or _cloth_around(image_bgr, f, kept, view.cloth_lab) >= CLOTH_AROUND]
+
+
+SEED_BATCH = 32  # seeds fitted at once (a later seed on a ball fitted in the batch is wasted)
+
+
+def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, params: Params,
+               min_edge: float, size: float, fits: list[BallFit], free: bool = False) -> list:
+    """Fit the seeds ``starts`` (n, 2 px) in order, each one not on a ball already in ``fits``
+    (appended to it): a weak fit (support under ``RESTART_BELOW``) is replaced by the best of
+    fits started around it (a wrong local optimum: a shadow, a stripe); with ``free`` (the size
+    fitted too) a fit needs ``RESEED_SUPPORT``. Seeds are fitted ``SEED_BATCH`` at a time, then
+    taken in order as one at a time would. Returns the seeds that found no ball (px)."""
+    failed = []
+    todo = list(range(len(starts)))
+
+    def on_a_ball(px):
+        return any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits)
+
+    while todo:
+        batch = []
+        while todo and len(batch) < SEED_BATCH:
+            i = todo.pop(0)
+            if not on_a_ball(starts[i]):
+                batch.append(i)
+        if not batch:
+            break
+        xy = _to_plane_many(H_inv, starts[batch])
+        found = fit_balls(image_bgr, cam, xy, params, min_edge, free, size)
+        if not free:
+            found = _restarts(image_bgr, cam, found, params, min_edge, size)
+        for i, fit in zip(batch, found, strict=True):
+            if on_a_ball(starts[i]):
+                continue  # fitted by a seed before it in this batch
+            if fit is not None and (not free or fit.support >= RESEED_SUPPORT):
+                fits.append(fit)
+            else:
+                failed.append(starts[i])
+    return failed
+
+
+def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: float,
+              size: float) -> list:
+    """``found`` with each weak fit (support under ``RESTART_BELOW``) replaced by the best of
+    six fits started 0.4 R around it, where one is better supported."""
+    weak = [i for i, f in enumerate(found) if f is not None and f.support < RESTART_BELOW]
+    if not weak:
+        return found
+    R = params.ball.radius * size
+    ring = 0.4 * R * np.column_stack([np.cos(_RESTART_ANGLES), np.sin(_RESTART_ANGLES)])
+    starts = np.concatenate([found[i].xy + ring for i in weak])
+    others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
+    found = list(found)
+    for j, i in enumerate(weak):
+        for other in others[j * len(ring):(j + 1) * len(ring)]:
+            if other is not None and other.support > found[i].support:
+                found[i] = other
+    return found
+
+
+_RESTART_ANGLES = np.linspace(0, 2 * math.pi, 6, endpoint=False)
+
+
+def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_edge: float,
+                    size: float) -> list:
+    """Per table point of ``points`` (an unexplained blob), the fit from it or from the rings
+    around it (:func:`_starts_around`): the first with ``RESTART_BELOW`` support, else the best
+    supported; where none reaches ``RESEED_SUPPORT``, the same with the size fitted too (a ball
+    of another size than the rest, an English set's smaller cue ball, fits no outline of
+    theirs). None where nothing fits."""
+    best: list = [None] * len(points)
+    todo = list(range(len(points)))
+    for free in (False, True):
+        if not todo:
+            break
+        starts = [_starts_around(points[i], params.ball.radius * size) for i in todo]
+        found = fit_balls(image_bgr, cam, np.concatenate(starts).reshape(-1, 2), params,
+                          min_edge, free, size)
+        at = 0
+        for i, s in zip(todo, starts, strict=True):
+            for fit in found[at:at + len(s)]:
+                if fit is not None and (best[i] is None or fit.support > best[i].support):
+                    best[i] = fit
+                if best[i] is not None and best[i].support >= RESTART_BELOW:
+                    break
+            at += len(s)
+        todo = [i for i in todo if best[i] is None or best[i].support < RESEED_SUPPORT]
+    return best
 
 
 def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
@@ -281,12 +357,12 @@ def _free_scales(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
                  min_edge: float, size: float) -> list[float]:
     """The size factors of the ``SIZE_SAMPLE`` best supported ``fits``, each refitted from where
     it was fitted with its size free (starting at ``size``); those that fit at all."""
-    out = []
-    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
-        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True, size)
-        if free is not None:
-            out.append(free.scale)
-    return out
+    best = sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]
+    if not best:
+        return []
+    free = fit_balls(image_bgr, cam, np.array([f.xy for f in best]), params, min_edge, True,
+                     size)
+    return [f.scale for f in free if f is not None]
 
 
 def _photo_size(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
@@ -390,19 +466,6 @@ def _thin(seeds: list, spacing: float) -> list:
     return kept
 
 
-def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params,
-             min_edge: float = MIN_EDGE, size: float = 1.0) -> BallFit:
-    """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
-    R = params.ball.radius * size
-    best = fit
-    for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
-        start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
-        other = fit_ball(image_bgr, cam, start, params, min_edge, scale=size)
-        if other is not None and other.support > best.support:
-            best = other
-    return best
-
-
 def _blob_seeds(work_bgr, cloth_lab, mask, r_min: float) -> list:
     """Centres of blobs unlike the cloth (distance-transform peaks): seeds the Hough search
     misses (low-contrast outlines)."""
@@ -421,6 +484,12 @@ def _to_plane(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
     return p[:2] / p[2]
 
 
+def _to_plane_many(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
+    """(B, 2) pixels → (B, 2) points of the plane ``H_inv`` maps them to."""
+    p = px @ H_inv[:, :2].T + H_inv[:, 2]
+    return p[:, :2] / p[:, 2:3]
+
+
 def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarray:
     lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
     dist = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
@@ -433,7 +502,18 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
 def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
              min_edge: float = MIN_EDGE, free_scale: bool = False,
              scale: float = 1.0) -> BallFit | None:
-    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree.
+    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree
+    (:func:`fit_balls` for one start)."""
+    return fit_balls(image_bgr, cam, np.asarray(xy0, float)[None], params, min_edge,
+                     free_scale, scale)[0]
+
+
+def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
+              min_edge: float = MIN_EDGE, free_scale: bool = False,
+              scale: float = 1.0) -> list[BallFit | None]:
+    """Fit one sphere from each table point of ``starts`` (B, 2) m, all at once (each fit's
+    rays, edges and least squares are rows of the same arrays); per start its fit, or None
+    where the edges do not agree.
 
     ``scale``: the silhouette's size, a factor on the camera's prediction; ``free_scale``: that
     size is fitted too (within ``SCALE_RANGE`` of ``scale``), for a camera whose pose predicts
@@ -442,85 +522,118 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
-    xy = np.asarray(xy0, float).copy()
-    support = 0.0
+    xy = np.array(starts, float).reshape(-1, 2)
+    n = len(xy)
+    sizes = np.full(n, float(scale))
     bounds = (scale * SCALE_RANGE[0], scale * SCALE_RANGE[1])
+    alive = np.ones(n, bool)  # not given up
+    moving = np.ones(n, bool)  # not yet converged
+    support = np.zeros(n)
+    u_last = np.zeros((n, RAYS, 2))
+    inliers_last = np.zeros((n, RAYS), bool)
+    ok_last = np.zeros((n, RAYS), bool)
     for it in range(FIT_ITERATIONS):
-        if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
-            return None
-        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
+        act = np.flatnonzero(alive & moving)
+        if not len(act):
+            break
+        x, y = xy[act, 0], xy[act, 1]
+        off = ~((-2 * R < x) & (x < L + 2 * R) & (-2 * R < y) & (y < W + 2 * R))
+        alive[act[off]] = False
+        act = act[~off]
+        if not len(act):
+            break
+        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy[act], R, min_edge,
+                                                   sizes[act])
         resid = measured - r_pred
-        r_mean = float(r_pred.mean())
-        base = max(1.0, INLIER_BAND * r_mean)
+        r_mean = r_pred.mean(axis=1)
+        base = np.maximum(1.0, INLIER_BAND * r_mean)
         # coarse to fine: wide Tukey weights first (a wide basin), then the inlier band
-        c = max(base, TUKEY_SCHEDULE[min(it, len(TUKEY_SCHEDULE) - 1)] * r_mean / 3)
-        wts = np.where(ok & (np.abs(resid) < 3 * c), (1 - (resid / (3 * c)) ** 2) ** 2, 0.0)
-        inliers = ok & (np.abs(resid) < base)
-        support = float(inliers.mean())
-        if wts.sum() < 6:
-            return None
+        c = np.maximum(base, TUKEY_SCHEDULE[min(it, len(TUKEY_SCHEDULE) - 1)] * r_mean / 3)
+        c3 = 3 * c[:, None]
+        wts = np.where(ok & (np.abs(resid) < c3), (1 - (resid / c3) ** 2) ** 2, 0.0)
+        inliers = ok & (np.abs(resid) < base[:, None])
+        sup = inliers.mean(axis=1)
+        support[act], u_last[act], inliers_last[act], ok_last[act] = sup, u, inliers, ok
         # the size as a third unknown: the mean radius's change, px (as the centre's)
-        design = np.column_stack([u, r_pred / r_mean]) if free_scale else u
-        A = (design * wts[:, None]).T @ design
-        bvec = (design * wts[:, None]).T @ resid
+        design = np.concatenate([u, (r_pred / r_mean[:, None])[..., None]], -1) \
+            if free_scale else u
+        weighted = design * wts[..., None]
+        A = np.einsum("brk,brl->bkl", weighted, design)
+        bvec = np.einsum("brk,br->bk", weighted, resid)
         eig = np.linalg.eigvalsh(A)
-        if eig[0] <= 1e-3 * eig[-1]:
-            return None
-        if it >= len(TUKEY_SCHEDULE) and support < GIVE_UP_SUPPORT:
-            return None  # not a ball: stop early
-        step = np.linalg.solve(A, bvec)
-        delta = step[:2]
+        bad = (wts.sum(axis=1) < 6) | (eig[:, 0] <= 1e-3 * eig[:, -1])
+        if it >= len(TUKEY_SCHEDULE):
+            bad |= sup < GIVE_UP_SUPPORT  # not a ball: stop early
+        alive[act[bad]] = False
+        good = ~bad
+        act, r_mean, c, base = act[good], r_mean[good], c[good], base[good]
+        if not len(act):
+            continue
+        step = np.linalg.solve(A[good], bvec[good][..., None])[..., 0]
+        delta = step[:, :2]
         if free_scale:
-            grown = float(np.clip(scale * (1 + step[2] / r_mean), *bounds))
-            delta_r, scale = abs(grown - scale) * r_mean, grown
+            grown = np.clip(sizes[act] * (1 + step[:, 2] / r_mean), *bounds)
+            delta_r = np.abs(grown - sizes[act]) * r_mean
+            sizes[act] = grown
         else:
             delta_r = 0.0
-        xy = _to_plane(H_inv, centre_px + delta)
-        if max(np.linalg.norm(delta), delta_r) < 0.05 and c <= base:
-            break
-    if support < MIN_SUPPORT:
-        return None
-    angles = np.arctan2(u[inliers, 1], u[inliers, 0])
-    if _max_gap(angles) > math.radians(200) or _strip(ok):
-        return None
-    if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
-            and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
-        return None
-    clamped = np.clip(xy, [R, R], [L - R, W - R])
-    if np.linalg.norm(clamped - xy) > CLAMP_CHECK and _support(
-            image_bgr, cam, clamped, R, min_edge, scale) < MIN_SUPPORT:
-        return None  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
-    xy = clamped
-    S = np.array([xy[0], xy[1], R])
-    centre_px = cam.project(S)
-    outline = centre_px + scale * (silhouette(cam, S, R) - centre_px)
-    return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
-                   outline, support, float(cam.depth(S)), scale)
+        xy[act] = _to_plane_many(H_inv, centre_px[good] + delta)
+        settled = (np.maximum(np.sqrt((delta * delta).sum(axis=1)), delta_r) < 0.05) & (c <= base)
+        moving[act[settled]] = False
+    out: list[BallFit | None] = [None] * n
+    keep = []
+    for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
+        u, inl = u_last[i], inliers_last[i]
+        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]):
+            continue
+        if not (R - OFF_TABLE_MARGIN <= xy[i, 0] <= L - R + OFF_TABLE_MARGIN
+                and R - OFF_TABLE_MARGIN <= xy[i, 1] <= W - R + OFF_TABLE_MARGIN):
+            continue
+        clamped = np.clip(xy[i], [R, R], [L - R, W - R])
+        if np.linalg.norm(clamped - xy[i]) > CLAMP_CHECK and _support(
+                image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
+            continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
+        xy[i] = clamped
+        keep.append(i)
+    if not keep:
+        return out
+    keep = np.array(keep)
+    S = np.column_stack([xy[keep], np.full(len(keep), R)])
+    sil, centre_px = _silhouettes(cam, S, R)
+    outlines = centre_px[:, None] + sizes[keep, None, None] * (sil - centre_px[:, None])
+    radii = np.sqrt(((outlines - centre_px[:, None]) ** 2).sum(-1)).mean(axis=1)
+    depths = cam.depth(S)
+    for j, i in enumerate(keep):
+        out[i] = BallFit(xy[i].copy(), centre_px[j], float(radii[j]), outlines[j],
+                         float(support[i]), float(depths[j]), float(sizes[i]))
+    return out
 
 
 def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
-          scale: float = 1.0):
-    """The sphere at ``xy`` against the photo: its centre (px), the rays' unit directions, the
-    predicted (times ``scale``) and the measured edge radius along each, and which rays found
-    an edge."""
-    S = np.array([xy[0], xy[1], R])
-    centre_px = cam.project(S)
-    rel = silhouette(cam, S, R) - centre_px
-    r_pred = np.linalg.norm(rel, axis=1)
-    u = rel / r_pred[:, None]
-    r_pred = r_pred * scale
+          scale: np.ndarray | float = 1.0):
+    """The spheres at ``xy`` (B, 2) against the photo: their centres (B, 2 px), the rays' unit
+    directions (B, RAYS, 2), the predicted (times ``scale``, per sphere or one) and the measured
+    edge radius along each (B, RAYS), and which rays found an edge (B, RAYS)."""
+    S = np.column_stack([xy, np.full(len(xy), R)])
+    sil, centre_px = _silhouettes(cam, S, R)
+    rel = sil - centre_px[:, None]
+    r_pred = np.sqrt((rel * rel).sum(-1))
+    u = rel / r_pred[..., None]
+    r_pred = r_pred * np.broadcast_to(np.asarray(scale, float), (len(xy),))[:, None]
     measured, strength = _edges(image_bgr, centre_px, u, r_pred)
     # the edge is measured as the change over two samples along the ray: for a small ball they
     # lie under a pixel apart, where a soft edge changes proportionally less
-    span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
-    ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
+    span = 2 * r_pred.mean(axis=1) * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+    ok = strength > np.maximum(MIN_EDGE_FLOOR, min_edge * np.minimum(1.0, span / EDGE_WIDTH))[
+        :, None]
     return centre_px, u, r_pred, measured, ok
 
 
 def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
              scale: float = 1.0) -> float:
     """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
-    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
+    _, _, r_pred, measured, ok = _rays(image_bgr, cam, np.asarray(xy, float)[None], R,
+                                       min_edge, scale)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
 
@@ -536,12 +649,15 @@ def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
     n = len(edge)
     if n < 4 * half + 4:
         return False
+    return bool((~np.asarray(edge, bool)[_sectors(n, half)].any(axis=1)).any())
+
+
+@lru_cache(maxsize=8)
+def _sectors(n: int, half: int) -> np.ndarray:
+    """(n // 2, 2 (2 half + 1)) ray indices of each pair of opposite sectors (:func:`_strip`)."""
     offsets = np.arange(-half, half + 1)
-    for k in range(n // 2):
-        sector = np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n])
-        if not edge[sector].any():
-            return True
-    return False
+    k = np.arange(n // 2)[:, None]
+    return np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n], axis=1)
 
 
 def _max_gap(angles: np.ndarray) -> float:
@@ -552,39 +668,45 @@ def _max_gap(angles: np.ndarray) -> float:
     return float(gaps.max())
 
 
+_T = np.linspace(SEARCH[0], SEARCH[1], STEPS)
+_PRIOR = np.exp(-(((_T[1:-1] - 1.0) / EDGE_PRIOR) ** 2))  # prefer edges near the prediction
+
+
 def _edges(image_bgr, centre_px, u, r_pred):
-    """Strongest colour edge along each ray near the predicted radius: (radius px, strength)."""
-    t = np.linspace(SEARCH[0], SEARCH[1], STEPS)
-    radii = r_pred[:, None] * t[None, :]
-    pts = centre_px + u[:, None, :] * radii[..., None]
-    maps = pts.astype(np.float32)
-    prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+    """Strongest colour edge along each ray near the predicted radius: (radius px, strength),
+    each (B, RAYS), for the spheres centred ``centre_px`` (B, 2) with rays ``u`` (B, RAYS, 2)."""
+    b, m = r_pred.shape
+    radii = r_pred[..., None] * _T  # (B, RAYS, STEPS)
+    pts = (centre_px[:, None, None] + u[:, :, None, :] * radii[..., None]).astype(np.float32)
+    pts = pts.reshape(b, m * STEPS, 2)  # one row of the remap per sphere (rows < SHRT_MAX)
+    prof = cv2.remap(image_bgr, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32)
-    grad = np.linalg.norm(lab[:, 2:] - lab[:, :-2], axis=-1)  # central difference, (rays, S-2)
+    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32).reshape(b * m, STEPS, 3)
+    diff = lab[:, 2:] - lab[:, :-2]
+    grad = np.sqrt((diff * diff).sum(-1))  # central difference, (rays, STEPS - 2)
     # prefer the edge nearest the predicted outline (stripes and numbers make inner edges)
-    prior = np.exp(-(((t[1:-1] - 1.0) / EDGE_PRIOR) ** 2))
-    k = np.argmax(grad * prior, axis=1)
+    k = np.argmax(grad * _PRIOR, axis=1)
     rows = np.arange(len(k))
-    g0 = grad[rows, np.clip(k - 1, 0, grad.shape[1] - 1)]
+    last = grad.shape[1] - 1
+    g0 = grad[rows, np.clip(k - 1, 0, last)]
     g1 = grad[rows, k]
-    g2 = grad[rows, np.clip(k + 1, 0, grad.shape[1] - 1)]
+    g2 = grad[rows, np.clip(k + 1, 0, last)]
     denom = g0 - 2 * g1 + g2
-    safe = np.where(np.abs(denom) > 1e-6, denom, 1.0)
-    frac = np.where(np.abs(denom) > 1e-6, 0.5 * (g0 - g2) / safe, 0.0)
-    frac = np.clip(frac, -0.5, 0.5)
-    idx = k + 1 + frac  # index into t (central difference is centred at k + 1)
+    flat = np.abs(denom) <= 1e-6
+    frac = np.clip(0.5 * (g0 - g2) / np.where(flat, 1.0, denom), -0.5, 0.5)
+    frac[flat] = 0.0
+    idx = k + 1 + frac  # index into the samples (the central difference is centred at k + 1)
     step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
-    measured = r_pred * (SEARCH[0] + idx * step)
+    measured = r_pred.reshape(-1) * (SEARCH[0] + idx * step)
     # an outline is a step between two colours, a cloth's texture is not: the strength is also
     # at most the difference of the mean colours just either side of the edge
-    n = lab.shape[1]
-    total = np.concatenate([np.zeros((len(k), 1, 3), np.float32), np.cumsum(lab, axis=1)], 1)
+    total = np.zeros((b * m, STEPS + 1, 3), np.float32)
+    np.cumsum(lab, axis=1, out=total[:, 1:])
 
-    def mean(a, b):  # mean colour of samples [a, b) of each ray
-        a, b = np.clip(a, 0, n - 1), np.clip(b, 1, n)
-        return (total[rows, b] - total[rows, a]) / (b - a)[:, None]
+    def mean(a, e):  # mean colour of samples [a, e) of each ray
+        a, e = np.clip(a, 0, STEPS - 1), np.clip(e, 1, STEPS)
+        return (total[rows, e] - total[rows, a]) / (e - a)[:, None]
 
-    side = np.linalg.norm(mean(k + 1 - STEP_SAMPLES, k + 1)
-                          - mean(k + 2, k + 2 + STEP_SAMPLES), axis=-1)
-    return measured, np.minimum(g1, side)
+    side = mean(k + 1 - STEP_SAMPLES, k + 1) - mean(k + 2, k + 2 + STEP_SAMPLES)
+    strength = np.minimum(g1, np.sqrt((side * side).sum(-1)))
+    return measured.reshape(b, m), strength.reshape(b, m)

@@ -489,7 +489,8 @@ def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
     found = {0.6: fits(*[0.45] * 12), 0.77: fits(0.6, 0.6), 1.3: fits(0.97, 0.95, 0.9),
              1.7: fits(0.5)}
     monkeypatch.setattr(balls, "_find_at", lambda image, view, params, size: found[size])
-    monkeypatch.setattr(balls, "fit_ball", lambda *a, **k: None)
+    monkeypatch.setattr(balls, "fit_balls",
+                        lambda image, cam, starts, *a, **k: [None] * len(starts))
     assert set(found) == set(balls.SIZE_LADDER)
     from types import SimpleNamespace
 
@@ -560,3 +561,38 @@ def test_a_veiled_photos_colours_are_read_from_its_black_level():
     clear = describe([ball(c, 0) for c in colours])
     veiled = describe([ball(c, 60) for c in colours])
     assert np.linalg.norm(veiled[1].lab - clear[1].lab) < VEIL_LAB, (veiled[1].lab, clear[1].lab)
+
+
+BATCH_SAME_M = 1e-9  # m: a fit in a batch against the same fit on its own (rounding only)
+
+
+def test_fits_in_one_batch_are_the_fits_one_at_a_time(oblique):
+    """``balls.fit_balls`` fits many starts as rows of the same arrays: each row's fit is the
+    fit of that start alone (the same centre, support and size; None for the same starts),
+    with the size fixed and free; and the seeds taken in batches skip a seed on a ball already
+    fitted, as one at a time would."""
+    from vision import balls
+
+    truth, image, _ = oblique
+    view = find_table(image, PARAMS)
+    cam = view.camera
+    present = truth[~np.isnan(truth[:, 0])]
+    rng = np.random.default_rng(3)
+    starts = np.concatenate([present + rng.normal(0, 0.004, present.shape),
+                             [[0.2, 0.8], [1.7, 0.1], [0.95, 0.46]]])  # bare cloth too
+    for free in (False, True):
+        batch = balls.fit_balls(image, cam, starts, PARAMS, balls.MIN_EDGE, free, 1.0)
+        alone = [balls.fit_ball(image, cam, s, PARAMS, balls.MIN_EDGE, free, 1.0)
+                 for s in starts]
+        assert [f is None for f in batch] == [f is None for f in alone]
+        assert sum(f is not None for f in batch) >= len(present)
+        for a, b in zip(batch, alone, strict=True):
+            if a is not None:
+                assert np.abs(a.xy - b.xy).max() < BATCH_SAME_M
+                assert a.support == b.support and abs(a.scale - b.scale) < 1e-9
+    H_inv = np.linalg.inv(cam.plane_homography(PARAMS.ball.radius))
+    seeds = np.array([cam.project([x, y, PARAMS.ball.radius]) for x, y in present])
+    fits: list = []
+    failed = balls._fit_seeds(image, cam, H_inv, np.concatenate([seeds, seeds + 1.0]), PARAMS,
+                              balls.MIN_EDGE, 1.0, fits)
+    assert len(fits) == len(present) and not failed  # each ball once, its second seed skipped
