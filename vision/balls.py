@@ -304,27 +304,30 @@ _RESTART_ANGLES = np.linspace(0, 2 * math.pi, 6, endpoint=False)
 def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_edge: float,
                     size: float) -> list:
     """Per table point of ``points`` (an unexplained blob), the fit from it or from the rings
-    around it (:func:`_starts_around`): the first with ``RESTART_BELOW`` support, else the best
-    supported; where none reaches ``RESEED_SUPPORT``, the same with the size fitted too (a ball
-    of another size than the rest, an English set's smaller cue ball, fits no outline of
-    theirs). None where nothing fits."""
+    around it (:func:`_starts_around`), tried in that order: the first with ``RESTART_BELOW``
+    support, else the best supported; where none reaches ``RESEED_SUPPORT``, the same with the
+    size fitted too (a ball of another size than the rest, an English set's smaller cue ball,
+    fits no outline of theirs). None where nothing fits. The starts are fitted a ring at a
+    time for every point still without a fit that good."""
     best: list = [None] * len(points)
-    todo = list(range(len(points)))
     for free in (False, True):
-        if not todo:
-            break
-        starts = [_starts_around(points[i], params.ball.radius * size) for i in todo]
-        found = fit_balls(image_bgr, cam, np.concatenate(starts).reshape(-1, 2), params,
-                          min_edge, free, size)
-        at = 0
-        for i, s in zip(todo, starts, strict=True):
-            for fit in found[at:at + len(s)]:
-                if fit is not None and (best[i] is None or fit.support > best[i].support):
-                    best[i] = fit
-                if best[i] is not None and best[i].support >= RESTART_BELOW:
-                    break
-            at += len(s)
-        todo = [i for i in todo if best[i] is None or best[i].support < RESEED_SUPPORT]
+        todo = [i for i in range(len(points))
+                if best[i] is None or best[i].support < RESEED_SUPPORT]
+        starts = {i: _starts_around(points[i], params.ball.radius * size) for i in todo}
+        done = 0
+        for ring in (1, RESEED_STARTS, RESEED_STARTS):  # the point, then each ring around it
+            todo = [i for i in todo if best[i] is None or best[i].support < RESTART_BELOW]
+            if not todo:
+                break
+            found = fit_balls(image_bgr, cam, np.concatenate(
+                [starts[i][done:done + ring] for i in todo]), params, min_edge, free, size)
+            for k, i in enumerate(todo):
+                for fit in found[k * ring:(k + 1) * ring]:
+                    if fit is not None and (best[i] is None or fit.support > best[i].support):
+                        best[i] = fit
+                    if best[i] is not None and best[i].support >= RESTART_BELOW:
+                        break
+            done += ring
     return best
 
 
@@ -419,7 +422,8 @@ def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:
 
 
 def _starts_around(xy: np.ndarray, R: float) -> list[np.ndarray]:
-    """The point, then rings around it (a fit converges from about R/2 off the centre)."""
+    """The point, then rings around it (a fit converges from about R/2 off the centre): 1 +
+    ``RESEED_STARTS`` per ring of ``RESEED_REACH``."""
     starts = [xy]
     for reach in RESEED_REACH:
         starts += [xy + reach * R * np.array([math.cos(a), math.sin(a)])
@@ -677,36 +681,47 @@ def _edges(image_bgr, centre_px, u, r_pred):
     each (B, RAYS), for the spheres centred ``centre_px`` (B, 2) with rays ``u`` (B, RAYS, 2)."""
     b, m = r_pred.shape
     radii = r_pred[..., None] * _T  # (B, RAYS, STEPS)
-    pts = (centre_px[:, None, None] + u[:, :, None, :] * radii[..., None]).astype(np.float32)
-    pts = pts.reshape(b, m * STEPS, 2)  # one row of the remap per sphere (rows < SHRT_MAX)
-    prof = cv2.remap(image_bgr, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR,
+    # one row of the remap per sphere (rows < SHRT_MAX)
+    maps = [(centre_px[:, i, None, None] + u[:, :, None, i] * radii).astype(np.float32).reshape(
+        b, m * STEPS) for i in (0, 1)]
+    prof = cv2.remap(image_bgr, maps[0], maps[1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32).reshape(b * m, STEPS, 3)
-    diff = lab[:, 2:] - lab[:, :-2]
-    grad = np.sqrt((diff * diff).sum(-1))  # central difference, (rays, STEPS - 2)
-    # prefer the edge nearest the predicted outline (stripes and numbers make inner edges)
+    # LAB in planes (3, rays, STEPS): each channel's samples contiguous along its ray
+    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(b * m, STEPS, 3).transpose(2, 0, 1)
+    lab = lab.astype(np.float32, order="C")
+    diff = lab[:, :, 2:] - lab[:, :, :-2]
+    grad = np.sqrt(diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2])
+    # (central difference: rays, STEPS - 2); prefer the edge nearest the predicted outline
+    # (stripes and numbers make inner edges)
     k = np.argmax(grad * _PRIOR, axis=1)
-    rows = np.arange(len(k))
-    last = grad.shape[1] - 1
-    g0 = grad[rows, np.clip(k - 1, 0, last)]
-    g1 = grad[rows, k]
-    g2 = grad[rows, np.clip(k + 1, 0, last)]
+    n_rays, width = grad.shape
+    at = np.arange(n_rays) * width
+    flat = grad.reshape(-1)
+    g0 = flat[at + np.maximum(k - 1, 0)]
+    g1 = flat[at + k]
+    g2 = flat[at + np.minimum(k + 1, width - 1)]
     denom = g0 - 2 * g1 + g2
-    flat = np.abs(denom) <= 1e-6
-    frac = np.clip(0.5 * (g0 - g2) / np.where(flat, 1.0, denom), -0.5, 0.5)
-    frac[flat] = 0.0
+    level = np.abs(denom) <= 1e-6
+    frac = np.clip(0.5 * (g0 - g2) / np.where(level, 1.0, denom), -0.5, 0.5)
+    frac[level] = 0.0
     idx = k + 1 + frac  # index into the samples (the central difference is centred at k + 1)
     step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
     measured = r_pred.reshape(-1) * (SEARCH[0] + idx * step)
     # an outline is a step between two colours, a cloth's texture is not: the strength is also
     # at most the difference of the mean colours just either side of the edge
-    total = np.zeros((b * m, STEPS + 1, 3), np.float32)
-    np.cumsum(lab, axis=1, out=total[:, 1:])
+    planes = lab.reshape(3, -1)
+    row = np.arange(n_rays) * STEPS
 
-    def mean(a, e):  # mean colour of samples [a, e) of each ray
-        a, e = np.clip(a, 0, STEPS - 1), np.clip(e, 1, STEPS)
-        return (total[rows, e] - total[rows, a]) / (e - a)[:, None]
+    def mean(first):  # mean colour (3, rays) of the STEP_SAMPLES samples from ``first`` on
+        total = np.zeros((3, n_rays), np.float32)  # (those within the ray)
+        count = np.zeros(n_rays, np.float32)
+        for o in range(STEP_SAMPLES):
+            j = first + o
+            inside = (j >= 0) & (j < STEPS)
+            total += planes[:, row + np.clip(j, 0, STEPS - 1)] * inside
+            count += inside
+        return total / count
 
-    side = mean(k + 1 - STEP_SAMPLES, k + 1) - mean(k + 2, k + 2 + STEP_SAMPLES)
-    strength = np.minimum(g1, np.sqrt((side * side).sum(-1)))
+    side = mean(k + 1 - STEP_SAMPLES) - mean(k + 2)
+    strength = np.minimum(g1, np.sqrt(side[0] * side[0] + side[1] * side[1] + side[2] * side[2]))
     return measured.reshape(b, m), strength.reshape(b, m)

@@ -101,6 +101,9 @@ def estimate(rails: list[np.ndarray], width: int, height: int) -> tuple[Lens | N
             total += float(np.mean(resid ** 2)) / max(span, 1e-9) ** 2
         return math.sqrt(total / len(rails))
 
+    before = residual(0.0)
+    if before < MIN_BOW:
+        return None, before  # straight rails: nothing to estimate
     grid = np.linspace(*K_RANGE, K_STEPS)
     costs = [residual(k) for k in grid]
     i = int(np.argmin(costs))
@@ -113,8 +116,8 @@ def estimate(rails: list[np.ndarray], width: int, height: int) -> tuple[Lens | N
         else:
             lo = a
     k = 0.5 * (lo + hi)
-    before, after = residual(0.0), residual(k)
-    if before < MIN_BOW or after > (1 - MIN_GAIN) * before:
+    after = residual(k)
+    if after > (1 - MIN_GAIN) * before:
         return None, before
     return Lens(float(k), int(width), int(height)), before
 
