@@ -200,7 +200,8 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     k = min(1.0, WORK_RADIUS / r_max)
     work = cv2.resize(crop, (max(1, round(crop.shape[1] * k)), max(1, round(crop.shape[0] * k))),
                       interpolation=cv2.INTER_AREA)
-    channel = _candidate_channel(work, view.cloth_lab)
+    lab, far = _work_colours(work, view.cloth_lab)
+    channel = _candidate_channel(lab, far)
     seam = (region - [x0, y0]) * k
     mask = np.zeros(channel.shape, np.uint8)
     cv2.fillPoly(mask, [np.round(seam).astype(np.int32)], 255)
@@ -211,7 +212,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
         minRadius=max(2, int(0.8 * r_min * k)), maxRadius=int(math.ceil(1.15 * r_max * k)),
     )
     seeds = [] if circles is None else list(circles[0, :, :2])
-    seeds += _blob_seeds(work, view.cloth_lab, mask, r_min * k)
+    seeds += _blob_seeds(far, mask, r_min * k)
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
@@ -229,7 +230,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
-        work, view.cloth_lab, mask, kept, r_min * k, (kx, ky), (x0, y0))]
+        lab, far, mask, kept, r_min * k, (kx, ky), (x0, y0))]
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
     for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size):
         if best is not None and best.support >= RESEED_SUPPORT and all(
@@ -431,11 +432,9 @@ def _starts_around(xy: np.ndarray, R: float) -> list[np.ndarray]:
     return starts
 
 
-def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) -> list:
+def _unexplained_seeds(lab, far, mask, fits, r_min, scale, origin) -> list:
     """Full-resolution pixels of blob peaks (unlike the cloth) outside every fitted ball,
-    largest first."""
-    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    far = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    largest first; ``lab``, ``far``: the working image's colours (:func:`_work_colours`)."""
     # against the local cloth colour (uneven light), a ball coloured like the cloth stands out
     # by its shading: the cloth's colour here is a blur of the pixels near the cloth's colour
     cloth = ((far < BLOB_COLOUR) & (mask > 0)).astype(np.float32)
@@ -443,7 +442,7 @@ def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) ->
     size = (2 * int(sigma) + 1,) * 2
     local = cv2.boxFilter(lab * cloth[..., None], -1, size)
     local /= cv2.boxFilter(cloth, -1, size)[..., None] + 1e-6
-    unlike = (np.linalg.norm(lab - local, axis=-1) > RESEED_COLOUR) & (mask > 0)
+    unlike = (_distance(lab, local) > RESEED_COLOUR) & (mask > 0)
     unlike = cv2.morphologyEx(unlike.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     kx, ky = scale
     for f in fits:  # each fitted ball, with its shadow's rim, explains its pixels
@@ -470,11 +469,10 @@ def _thin(seeds: list, spacing: float) -> list:
     return kept
 
 
-def _blob_seeds(work_bgr, cloth_lab, mask, r_min: float) -> list:
-    """Centres of blobs unlike the cloth (distance-transform peaks): seeds the Hough search
-    misses (low-contrast outlines)."""
-    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    unlike = (np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1) > BLOB_COLOUR)
+def _blob_seeds(far, mask, r_min: float) -> list:
+    """Centres of blobs unlike the cloth (``far``: LAB distance from it; distance-transform
+    peaks): seeds the Hough search misses (low-contrast outlines)."""
+    unlike = far > BLOB_COLOUR
     unlike = (unlike & (mask > 0)).astype(np.uint8)
     dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
     size = max(3, int(2 * r_min) | 1)
@@ -494,9 +492,21 @@ def _to_plane_many(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:3]
 
 
-def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarray:
+def _work_colours(work_bgr: np.ndarray, cloth_lab: np.ndarray):
+    """The working image in LAB (float32) and each pixel's LAB distance from the cloth's."""
     lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    dist = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    return lab, _distance(lab, np.asarray(cloth_lab, np.float32))
+
+
+def _distance(lab: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Per pixel, the LAB distance of ``lab`` (h, w, 3) from ``other`` (3,) or (h, w, 3)."""
+    d = lab - other
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+
+
+def _candidate_channel(lab: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Brightness (the dark rims between touching balls) mixed with the colour distance from
+    the cloth (``dist``: balls as bright as the cloth), stretched to 8 bits."""
     mix = 0.6 * lab[..., 0] + 0.8 * dist
     return np.clip(mix * (255.0 / max(float(np.percentile(mix, 99.5)), 1.0)), 0, 255).astype(
         np.uint8
