@@ -48,6 +48,7 @@ INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an
 TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
 GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
+RESTART_ROUNDS = 3  # ... again around an improved one, at most this many rounds
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
 MIN_EDGE = 10.0  # LAB units: weaker edges are noise, where the edge is sampled a few px apart
 MIN_EDGE_FLOOR = 4.0  # LAB units: the threshold for a small ball (its edge sampled under a px)
@@ -283,19 +284,27 @@ def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, p
 def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: float,
               size: float) -> list:
     """``found`` with each weak fit (support under ``RESTART_BELOW``) replaced by the best of
-    six fits started 0.4 R around it, where one is better supported."""
+    six fits started 0.4 R around it, where one is better supported; a fit so improved and
+    still weak is restarted around again (the basin it climbed into may hold a better one
+    still), ``RESTART_ROUNDS`` rounds at most."""
+    found = list(found)
     weak = [i for i, f in enumerate(found) if f is not None and f.support < RESTART_BELOW]
-    if not weak:
-        return found
     R = params.ball.radius * size
     ring = 0.4 * R * np.column_stack([np.cos(_RESTART_ANGLES), np.sin(_RESTART_ANGLES)])
-    starts = np.concatenate([found[i].xy + ring for i in weak])
-    others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
-    found = list(found)
-    for j, i in enumerate(weak):
-        for other in others[j * len(ring):(j + 1) * len(ring)]:
-            if other is not None and other.support > found[i].support:
-                found[i] = other
+    for _ in range(RESTART_ROUNDS):
+        if not weak:
+            break
+        starts = np.concatenate([found[i].xy + ring for i in weak])
+        others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
+        better = []
+        for j, i in enumerate(weak):
+            before = found[i]
+            for other in others[j * len(ring):(j + 1) * len(ring)]:
+                if other is not None and other.support > found[i].support:
+                    found[i] = other
+            if found[i] is not before and found[i].support < RESTART_BELOW:
+                better.append(i)
+        weak = better
     return found
 
 

@@ -596,3 +596,36 @@ def test_fits_in_one_batch_are_the_fits_one_at_a_time(oblique):
     failed = balls._fit_seeds(image, cam, H_inv, np.concatenate([seeds, seeds + 1.0]), PARAMS,
                               balls.MIN_EDGE, 1.0, fits)
     assert len(fits) == len(present) and not failed  # each ball once, its second seed skipped
+
+
+RESTART_BASIN = 0.05  # m: the fake fit's support falls from 1 to 0 over this distance
+
+
+def test_a_weak_fit_is_restarted_until_it_stops_improving(monkeypatch):
+    """``balls._restarts``: a weak fit (under ``RESTART_BELOW``) is replaced by the best of the
+    fits started around it, and restarted around again while that improves it and it is still
+    weak (a basin climbed a ring at a time), at most ``RESTART_ROUNDS`` rounds; a fit no start
+    around improves is left as it was."""
+    from vision import balls
+
+    target = np.array([0.5, 0.5])
+    calls = []
+
+    def fake(image, cam, starts, params, min_edge=None, free=False, scale=1.0):
+        calls.append(len(starts))
+        return [balls.BallFit(s.copy(), s.copy(), 10.0, np.zeros((4, 2)),
+                              max(0.0, 1 - np.linalg.norm(s - target) / RESTART_BASIN), 1.0)
+                for s in np.asarray(starts)]
+
+    monkeypatch.setattr(balls, "fit_balls", fake)
+    start = target + [0.03, 0.0]  # 0.4 R rings: two rounds reach the basin's good part
+    weak = fake(None, None, [start], PARAMS)[0]
+    assert weak.support < balls.RESTART_BELOW
+    calls.clear()
+    (better,) = balls._restarts(None, None, [weak], PARAMS, balls.MIN_EDGE, 1.0)
+    assert better.support >= balls.RESTART_BELOW and 2 <= len(calls) <= balls.RESTART_ROUNDS
+    lone = balls.BallFit(np.array([0.9, 0.9]), np.zeros(2), 10.0, np.zeros((4, 2)), 0.5, 1.0)
+    calls.clear()
+    monkeypatch.setattr(balls, "fit_balls", lambda image, cam, starts, *a, **k:
+                        [None] * len(starts))
+    assert balls._restarts(None, None, [lone], PARAMS, balls.MIN_EDGE, 1.0)[0] is lone
