@@ -60,8 +60,9 @@ SEED_SKIP = 0.6  # seeds this close (radii) to a fitted ball are not fitted agai
 OVERLAP_SLACK = 0.002  # m: two fits closer than 2R - this are one ball (the better kept)
 HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
 RESEED_BLOB = 0.3  # unexplained blob: distance-transform peak of at least this (radii) ...
-RESEED_MAX = 12  # ... the largest few on the playing surface, each fitted from its peak and
-# from RESEED_STARTS points on each ring around it
+RESEED_MAX = 40  # ... the largest few on the playing surface (a cue, an arm or a rail in view
+# makes dozens of ridge peaks larger than a dark ball's blob on dark cloth), each fitted from its
+# peak and from RESEED_STARTS points on each ring around it
 RESEED_STARTS = 6
 RESEED_REACH = (0.4, 0.8)  # R: the rings of starts around the peak
 RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on a first look)

@@ -629,3 +629,30 @@ def test_a_weak_fit_is_restarted_until_it_stops_improving(monkeypatch):
     monkeypatch.setattr(balls, "fit_balls", lambda image, cam, starts, *a, **k:
                         [None] * len(starts))
     assert balls._restarts(None, None, [lone], PARAMS, balls.MIN_EDGE, 1.0)[0] is lone
+
+
+RESEED_DECOYS = 20  # unexplained blobs holding no ball, ahead of the balls' own
+
+
+def test_a_balls_blob_behind_many_without_a_ball_is_still_fitted(oblique, monkeypatch):
+    """The second pass fits up to ``RESEED_MAX`` unexplained blobs, largest first: a cue, an
+    arm or a rail in view makes dozens of blob peaks larger than a dark ball's, and the ball's
+    blob behind them is still fitted (here: no first-pass seeds at all, and ``RESEED_DECOYS``
+    blobs on bare cloth ahead of the balls')."""
+    from vision import balls
+
+    truth, image, _ = oblique
+    view = find_table(image, PARAMS)
+    cam = view.camera
+    decoys = [cam.project([x, 0.15, PARAMS.ball.radius])
+              for x in np.linspace(0.2, 1.6, RESEED_DECOYS)]  # bare cloth: no ball there
+    assert RESEED_DECOYS + 8 <= balls.RESEED_MAX
+    unexplained = balls._unexplained_seeds
+    monkeypatch.setattr(balls, "_unexplained_seeds", lambda *a, **k: decoys + unexplained(*a, **k))
+    monkeypatch.setattr(balls, "_blob_seeds", lambda *a, **k: [])
+    monkeypatch.setattr(balls.cv2, "HoughCircles", lambda *a, **k: None)
+    fits = balls._find_at(image, view, PARAMS, 1.0)
+    present = truth[~np.isnan(truth[:, 0])]
+    found = np.array([f.xy for f in fits]).reshape(-1, 2)
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
