@@ -78,7 +78,8 @@ SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and th
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
-WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this ...
+WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this, or one whose centre
+# was clamped back onto the cushion line (a pocket's hole or net, a jaw, a rail's edge beyond it)
 CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
 AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its contact shadow)
 AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
@@ -98,6 +99,7 @@ class BallFit:
     support: float
     depth: float
     scale: float = 1.0  # the outline's size against the camera's prediction (fit_ball)
+    clamped: bool = False  # its centre was fitted past the cushion line and clamped back onto it
 
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
@@ -240,8 +242,17 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
-    return [f for f in kept if f.support >= WEAK_SUPPORT
-            or _cloth_around(image_bgr, f, kept, view.cloth_lab) >= CLOTH_AROUND]
+    return _with_cloth_around(image_bgr, kept, view.cloth_lab)
+
+
+def _with_cloth_around(image_bgr: np.ndarray, fits: list[BallFit],
+                       cloth_lab: np.ndarray) -> list[BallFit]:
+    """``fits`` less the weak ones (under ``WEAK_SUPPORT``) and the ones clamped back onto the
+    cushion line (fitted past it: a pocket's hole or net, a jaw, a rail's edge) that have not
+    the cloth on ``CLOTH_AROUND`` of a ring around them (:func:`_cloth_around`). A ball against
+    a cushion has the cloth or the cushion, in the cloth's colour, all round."""
+    return [f for f in fits if (f.support >= WEAK_SUPPORT and not f.clamped)
+            or _cloth_around(image_bgr, f, fits, cloth_lab) >= CLOTH_AROUND]
 
 
 SEED_BATCH = 32  # seeds fitted at once (a later seed on a ball fitted in the batch is wasted)
@@ -606,6 +617,7 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         moving[act[settled]] = False
     out: list[BallFit | None] = [None] * n
     keep = []
+    was_clamped = np.zeros(n, bool)
     for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
         u, inl = u_last[i], inliers_last[i]
         if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]):
@@ -617,6 +629,7 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         if np.linalg.norm(clamped - xy[i]) > CLAMP_CHECK and _support(
                 image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
             continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
+        was_clamped[i] = bool((clamped != xy[i]).any())
         xy[i] = clamped
         keep.append(i)
     if not keep:
@@ -629,7 +642,8 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     depths = cam.depth(S)
     for j, i in enumerate(keep):
         out[i] = BallFit(xy[i].copy(), centre_px[j], float(radii[j]), outlines[j],
-                         float(support[i]), float(depths[j]), float(sizes[i]))
+                         float(support[i]), float(depths[j]), float(sizes[i]),
+                         bool(was_clamped[i]))
     return out
 
 

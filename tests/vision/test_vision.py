@@ -656,3 +656,28 @@ def test_a_balls_blob_behind_many_without_a_ball_is_still_fitted(oblique, monkey
     found = np.array([f.xy for f in fits]).reshape(-1, 2)
     nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
     assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
+
+
+def test_a_fit_clamped_onto_the_cushion_needs_the_cloth_around_it():
+    """``balls._with_cloth_around``: a fit whose centre was clamped back onto the cushion line
+    needs the cloth around it however well it fits (a pocket's hole, a net, a jaw beyond the
+    line fit a circle well); a ball against the cushion, the cushion of the cloth's colour,
+    has it; a fit not clamped needs it only when weak."""
+    from vision import balls
+
+    cloth_bgr = (40, 140, 30)
+    image = np.zeros((200, 300, 3), np.uint8)
+    image[:] = cloth_bgr
+    cloth_lab = cv2.cvtColor(np.uint8([[cloth_bgr]]), cv2.COLOR_BGR2LAB)[0, 0].astype(np.float32)
+    cv2.circle(image, (225, 100), 22, (20, 20, 20), -1)  # a pocket's hole: dark all round
+
+    def fit(x, y, clamped, support=0.9):
+        return balls.BallFit(np.zeros(2), np.array([x, y], float), 10.0, np.zeros((4, 2)),
+                             support, 1.0, 1.0, clamped)
+
+    in_the_hole, at_cushion = fit(225, 100, True), fit(60, 100, True)
+    strong, weak = fit(225, 100, False), fit(225, 100, False, 0.4)
+    kept = balls._with_cloth_around(image, [in_the_hole, at_cushion], cloth_lab)
+    assert kept == [at_cushion]
+    assert balls._with_cloth_around(image, [strong], cloth_lab) == [strong]
+    assert balls._with_cloth_around(image, [weak], cloth_lab) == []
