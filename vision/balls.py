@@ -17,7 +17,9 @@ camera pose, so:
    moved (robust least squares, Tukey weights) until prediction and edges agree. Rays blocked by
    a ball in front, a cue or a hand are rejected as outliers. Because the model is the sphere at
    its true height, the parallax (a centre seen ``R cot(elevation)`` too far) is corrected
-   exactly, not by a rule of thumb.
+   exactly, not by a rule of thumb. The seeds are fitted a batch at a time, every fit a row of
+   the same arrays (:func:`fit_balls`: one remap, one colour conversion and one batched solve
+   per iteration for all of them), then taken in order as one at a time would be.
 3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
    and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
    duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
