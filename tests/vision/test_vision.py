@@ -681,3 +681,38 @@ def test_a_fit_clamped_onto_the_cushion_needs_the_cloth_around_it():
     assert kept == [at_cushion]
     assert balls._with_cloth_around(image, [strong], cloth_lab) == [strong]
     assert balls._with_cloth_around(image, [weak], cloth_lab) == []
+
+
+POSE_JITTER_PX = 1.5  # table-outline corners moved up to this, each axis
+
+
+def test_the_balls_found_hold_under_a_pixel_or_two_of_pose(oblique):
+    """The ball finder is not thrown by the table's outline a pixel or two off (a real photo's
+    corners are never exact): with every corner moved up to ``POSE_JITTER_PX``, the camera
+    posed again from them, every ball is still found, nothing else, each within
+    ``CENTRE_TOLERANCE_M`` of where that pose puts the true centre."""
+    from dataclasses import replace
+
+    from vision import balls
+    from vision.camera import prior_focal
+
+    truth, image, true_cam = oblique
+    view = find_table(image, PARAMS)
+    R = PARAMS.ball.radius
+    present = truth[~np.isnan(truth[:, 0])]
+    pixels = true_cam.project(np.column_stack([present, np.full(len(present), R)]))
+    h, w = image.shape[:2]
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        corners = view.corners + rng.uniform(-POSE_JITTER_PX, POSE_JITTER_PX, (4, 2))
+        H = cv2.getPerspectiveTransform(outline_points(PARAMS).astype(np.float32),
+                                        corners.astype(np.float32))
+        cam = pose_from_homography(H, w, h, prior_focal(PARAMS.camera.focal_ratio, w, h),
+                                   plane_z=PARAMS.camera.cushion_height)
+        # where this pose puts the true centres (the pose's own error moves every ball)
+        H_inv = np.linalg.inv(cam.plane_homography(R))
+        seen = np.array([balls._to_plane(H_inv, q) for q in pixels])
+        fits = balls.find_balls(image, replace(view, corners=corners, camera=cam), PARAMS)
+        found = np.array([f.xy for f in fits]).reshape(-1, 2)
+        nearest = np.linalg.norm(seen[:, None] - found[None], axis=-1).min(axis=1)
+        assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
