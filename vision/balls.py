@@ -80,6 +80,7 @@ SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and th
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
+SIZE_TRY = 0.05  # the search run this much either side of a measured size too (find_balls)
 WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this, or one whose centre
 # was clamped back onto the cushion line (a pocket's hole or net, a jaw, a rail's edge beyond it)
 CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
@@ -147,15 +148,27 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
 
     Where the balls fitted first are another size than the camera predicts (its pose is off: a
     hidden rail placed from the three in view, an outline off by a cushion), the photo's size
-    factor is measured on them (:func:`_photo_size`) and the whole search is run again with the
-    predicted outlines that much larger or smaller."""
-    fits = _find_at(image_bgr, view, params, 1.0)
+    factor is measured on them (:func:`_photo_size`, or the size ladder where the table is cut)
+    and the whole search is run again with the predicted outlines that much larger or smaller,
+    and ``SIZE_TRY`` either side of it (the search at a wrong size is chaotic: a rack's fits
+    fall apart a percent off); of all the searches run, the most complete is kept
+    (:func:`_completeness`: a measured size that explains the outlines worse than the
+    prediction did was measured on wrong fits)."""
+    searched: dict[float, list[BallFit]] = {}
+
+    def search(size: float) -> list[BallFit]:
+        if size not in searched:
+            searched[size] = _find_at(image_bgr, view, params, size)
+        return searched[size]
+
+    fits = search(1.0)
     size = _photo_size(image_bgr, view.camera, fits, params, MIN_EDGE)
     if size is None and view.cut_sides:
-        size = _size_from_ladder(image_bgr, view, params, fits)
+        size = _size_from_ladder(image_bgr, view, params, fits, search)
     if size is not None:
-        fits = _find_at(image_bgr, view, params, size)
-    return fits
+        for s in (size, size * (1 - SIZE_TRY), size * (1 + SIZE_TRY)):
+            search(s)
+    return max(searched.values(), key=_completeness)
 
 
 def _completeness(fits: list[BallFit]) -> float:
@@ -165,15 +178,19 @@ def _completeness(fits: list[BallFit]) -> float:
 
 
 def _size_from_ladder(image_bgr, view: TableView, params: Params,
-                      fits: list[BallFit]) -> float | None:
+                      fits: list[BallFit], search=None) -> float | None:
     """Where the table is cut by the photo's edge (its pose rests on fewer rails) and the balls
     fitted at the predicted size are too wrong to measure theirs (each free fit stays stuck on
     a wrong outline: a number disc, two balls at once), the size of ``SIZE_LADDER`` at which
     the whole search's outlines are the most complete (:func:`_completeness`), refined by the
-    free fits of its best balls; None where the prediction is best."""
+    free fits of its best balls; None where the prediction is best. ``search``: the search at a
+    size (default :func:`_find_at`)."""
+    if search is None:
+        def search(size):
+            return _find_at(image_bgr, view, params, size)
     best = (_completeness(fits), 1.0, fits)
     for size in SIZE_LADDER:
-        found = _find_at(image_bgr, view, params, size)
+        found = search(size)
         score = _completeness(found)
         if score > best[0]:
             best = (score, size, found)

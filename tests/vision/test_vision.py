@@ -716,3 +716,36 @@ def test_the_balls_found_hold_under_a_pixel_or_two_of_pose(oblique):
         found = np.array([f.xy for f in fits]).reshape(-1, 2)
         nearest = np.linalg.norm(seen[:, None] - found[None], axis=-1).min(axis=1)
         assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
+
+
+def test_of_the_searches_at_measured_sizes_the_most_complete_is_kept(monkeypatch):
+    """``balls.find_balls``: where the balls are measured another size than predicted, the
+    search is run at that size and ``SIZE_TRY`` either side of it, and of every search run
+    (the prediction's, the ladder's) the most complete is kept: a search a percent off the
+    right size can fall apart (a rack), and a size measured on wrong fits must not replace a
+    search that explained the outlines better."""
+    from types import SimpleNamespace
+
+    from vision import balls
+
+    def fits(*supports):
+        return [balls.BallFit(np.zeros(2), np.zeros(2), 10.0, np.zeros((4, 2)), s, 1.0)
+                for s in supports]
+
+    tried = []
+    found = {1.0: fits(0.7, 0.7), 0.8: fits(0.9, 0.9, 0.9)}
+
+    def search(image, view, params, size):
+        tried.append(round(size, 6))
+        return found.get(round(size, 6), fits(0.5))
+
+    monkeypatch.setattr(balls, "_find_at", search)
+    view = SimpleNamespace(camera=None, cut_sides=0)
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: 0.8 / (1 - balls.SIZE_TRY))
+    best = balls.find_balls(None, view, PARAMS)
+    assert best == found[0.8] and len(tried) == 4  # 0.8: the step below the measured size
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: 1.5)  # measured on wrong fits
+    assert balls.find_balls(None, view, PARAMS) == found[1.0]  # the prediction explains more
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: None)
+    tried.clear()
+    assert balls.find_balls(None, view, PARAMS) == found[1.0] and tried == [1.0]
