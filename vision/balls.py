@@ -17,7 +17,9 @@ camera pose, so:
    moved (robust least squares, Tukey weights) until prediction and edges agree. Rays blocked by
    a ball in front, a cue or a hand are rejected as outliers. Because the model is the sphere at
    its true height, the parallax (a centre seen ``R cot(elevation)`` too far) is corrected
-   exactly, not by a rule of thumb.
+   exactly, not by a rule of thumb. The seeds are fitted a batch at a time, every fit a row of
+   the same arrays (:func:`fit_balls`: one remap, one colour conversion and one batched solve
+   per iteration for all of them), then taken in order as one at a time would be.
 3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
    and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
    duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
@@ -28,6 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -47,6 +50,7 @@ INLIER_BAND = 0.07  # edge within this share of the radius of the prediction: an
 TUKEY_SCHEDULE = (0.9, 0.6, 0.35, 0.21)  # Tukey cut-off per iteration, radii (then the band)
 GIVE_UP_SUPPORT = 0.12  # support after the coarse iterations under which a seed is dropped
 RESTART_BELOW = 0.8  # support under which a fit is retried from around its result
+RESTART_ROUNDS = 3  # ... again around an improved one, at most this many rounds
 MIN_SUPPORT = 0.3  # share of rays with an edge where the sphere predicts one
 MIN_EDGE = 10.0  # LAB units: weaker edges are noise, where the edge is sampled a few px apart
 MIN_EDGE_FLOOR = 4.0  # LAB units: the threshold for a small ball (its edge sampled under a px)
@@ -58,8 +62,9 @@ SEED_SKIP = 0.6  # seeds this close (radii) to a fitted ball are not fitted agai
 OVERLAP_SLACK = 0.002  # m: two fits closer than 2R - this are one ball (the better kept)
 HOUGH_VOTES = 11  # accumulator threshold of the candidate search (low: the fit decides)
 RESEED_BLOB = 0.3  # unexplained blob: distance-transform peak of at least this (radii) ...
-RESEED_MAX = 12  # ... the largest few on the playing surface, each fitted from its peak and
-# from RESEED_STARTS points on each ring around it
+RESEED_MAX = 40  # ... the largest few on the playing surface (a cue, an arm or a rail in view
+# makes dozens of ridge peaks larger than a dark ball's blob on dark cloth), each fitted from its
+# peak and from RESEED_STARTS points on each ring around it
 RESEED_STARTS = 6
 RESEED_REACH = (0.4, 0.8)  # R: the rings of starts around the peak
 RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on a first look)
@@ -75,7 +80,9 @@ SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and th
 SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the pose is off ...
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
-WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this ...
+SIZE_TRY = 0.05  # the search run this much either side of a measured size too (find_balls)
+WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this, or one whose centre
+# was clamped back onto the cushion line (a pocket's hole or net, a jaw, a rail's edge beyond it)
 CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
 AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its contact shadow)
 AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
@@ -95,30 +102,45 @@ class BallFit:
     support: float
     depth: float
     scale: float = 1.0  # the outline's size against the camera's prediction (fit_ball)
+    clamped: bool = False  # its centre was fitted past the cushion line and clamped back onto it
 
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
     """(n, 2) pixels of the outline of the sphere ``centre`` (3,), radius ``R``."""
-    C = cam.centre
-    v = centre - C
-    d = np.linalg.norm(v)
-    axis = v / d
-    # the circle of grazing points: centre S - axis*R^2/d, radius R*sqrt(1 - R^2/d^2)
-    ring_c = centre - axis * (R * R / d)
-    ring_r = R * math.sqrt(max(1 - R * R / (d * d), 1e-9))
-    a = np.array([axis[1], -axis[0], 0.0])  # axis × z
-    if a @ a < 1e-12:
-        a = np.array([0.0, axis[2], -axis[1]])  # axis × x
-    a /= math.sqrt(a @ a)
-    b = np.array([axis[1] * a[2] - axis[2] * a[1], axis[2] * a[0] - axis[0] * a[2],
-                  axis[0] * a[1] - axis[1] * a[0]])
-    ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
-    pts = ring_c + ring_r * (np.cos(ang)[:, None] * a + np.sin(ang)[:, None] * b)
+    return _silhouettes(cam, np.asarray(centre, float)[None], R, n)[0][0]
+
+
+def _silhouettes(cam: Pinhole, centres: np.ndarray, R: float, n: int = RAYS):
+    """The outlines of the spheres ``centres`` (B, 3), radius ``R``: (B, n, 2) pixels ordered by
+    image angle around each projected centre, and those centres (B, 2). The outline is the
+    projection of the circle of grazing points: centre ``S - axis R²/d``, radius
+    ``R sqrt(1 - R²/d²)`` about the viewing axis."""
+    v = centres - cam.centre
+    d = np.sqrt(np.einsum("bi,bi->b", v, v))
+    axis = v / d[:, None]
+    ring_c = centres - axis * (R * R / d)[:, None]
+    ring_r = R * np.sqrt(np.maximum(1 - R * R / (d * d), 1e-9))
+    zero = np.zeros(len(d))
+    a = np.column_stack([axis[:, 1], -axis[:, 0], zero])  # axis × z
+    flat = np.einsum("bi,bi->b", a, a) < 1e-12
+    if flat.any():  # looking straight down the axis: axis × x
+        a[flat] = np.column_stack([zero[flat], axis[flat, 2], -axis[flat, 1]])
+    a /= np.sqrt(np.einsum("bi,bi->b", a, a))[:, None]
+    b = np.cross(axis, a)
+    cos, sin = _circle(n)
+    pts = ring_c[:, None] + ring_r[:, None, None] * (cos[None, :, None] * a[:, None]
+                                                      + sin[None, :, None] * b[:, None])
     out = cam.project(pts)
-    # order the outline by image angle around the projected centre
-    p = cam.project(centre)
-    order = np.argsort(np.arctan2(out[:, 1] - p[1], out[:, 0] - p[0]))
-    return out[order]
+    p = cam.project(centres)
+    order = np.argsort(np.arctan2(out[..., 1] - p[:, None, 1], out[..., 0] - p[:, None, 0]),
+                       axis=1)
+    return np.take_along_axis(out, order[..., None], axis=1), p
+
+
+@lru_cache(maxsize=8)
+def _circle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    ang = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    return np.cos(ang), np.sin(ang)
 
 
 def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[BallFit]:
@@ -126,15 +148,27 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
 
     Where the balls fitted first are another size than the camera predicts (its pose is off: a
     hidden rail placed from the three in view, an outline off by a cushion), the photo's size
-    factor is measured on them (:func:`_photo_size`) and the whole search is run again with the
-    predicted outlines that much larger or smaller."""
-    fits = _find_at(image_bgr, view, params, 1.0)
+    factor is measured on them (:func:`_photo_size`, or the size ladder where the table is cut)
+    and the whole search is run again with the predicted outlines that much larger or smaller,
+    and ``SIZE_TRY`` either side of it (the search at a wrong size is chaotic: a rack's fits
+    fall apart a percent off); of all the searches run, the most complete is kept
+    (:func:`_completeness`: a measured size that explains the outlines worse than the
+    prediction did was measured on wrong fits)."""
+    searched: dict[float, list[BallFit]] = {}
+
+    def search(size: float) -> list[BallFit]:
+        if size not in searched:
+            searched[size] = _find_at(image_bgr, view, params, size)
+        return searched[size]
+
+    fits = search(1.0)
     size = _photo_size(image_bgr, view.camera, fits, params, MIN_EDGE)
     if size is None and view.cut_sides:
-        size = _size_from_ladder(image_bgr, view, params, fits)
+        size = _size_from_ladder(image_bgr, view, params, fits, search)
     if size is not None:
-        fits = _find_at(image_bgr, view, params, size)
-    return fits
+        for s in (size, size * (1 - SIZE_TRY), size * (1 + SIZE_TRY)):
+            search(s)
+    return max(searched.values(), key=_completeness)
 
 
 def _completeness(fits: list[BallFit]) -> float:
@@ -144,15 +178,19 @@ def _completeness(fits: list[BallFit]) -> float:
 
 
 def _size_from_ladder(image_bgr, view: TableView, params: Params,
-                      fits: list[BallFit]) -> float | None:
+                      fits: list[BallFit], search=None) -> float | None:
     """Where the table is cut by the photo's edge (its pose rests on fewer rails) and the balls
     fitted at the predicted size are too wrong to measure theirs (each free fit stays stuck on
     a wrong outline: a number disc, two balls at once), the size of ``SIZE_LADDER`` at which
     the whole search's outlines are the most complete (:func:`_completeness`), refined by the
-    free fits of its best balls; None where the prediction is best."""
+    free fits of its best balls; None where the prediction is best. ``search``: the search at a
+    size (default :func:`_find_at`)."""
+    if search is None:
+        def search(size):
+            return _find_at(image_bgr, view, params, size)
     best = (_completeness(fits), 1.0, fits)
     for size in SIZE_LADDER:
-        found = _find_at(image_bgr, view, params, size)
+        found = search(size)
         score = _completeness(found)
         if score > best[0]:
             best = (score, size, found)
@@ -185,7 +223,8 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     k = min(1.0, WORK_RADIUS / r_max)
     work = cv2.resize(crop, (max(1, round(crop.shape[1] * k)), max(1, round(crop.shape[0] * k))),
                       interpolation=cv2.INTER_AREA)
-    channel = _candidate_channel(work, view.cloth_lab)
+    lab, far = _work_colours(work, view.cloth_lab)
+    channel = _candidate_channel(lab, far)
     seam = (region - [x0, y0]) * k
     mask = np.zeros(channel.shape, np.uint8)
     cv2.fillPoly(mask, [np.round(seam).astype(np.int32)], 255)
@@ -196,60 +235,141 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
         minRadius=max(2, int(0.8 * r_min * k)), maxRadius=int(math.ceil(1.15 * r_max * k)),
     )
     seeds = [] if circles is None else list(circles[0, :, :2])
-    seeds += _blob_seeds(work, view.cloth_lab, mask, r_min * k)
+    seeds += _blob_seeds(far, mask, r_min * k)
     seeds = _thin(seeds, SEED_SPACING * r_min * k)
     ky, kx = work.shape[0] / crop.shape[0], work.shape[1] / crop.shape[1]
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
-    failed = []
-    for px in starts:
-        if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
-            continue  # this ball is already fitted
-        fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, scale=size)
-        if fit is not None and fit.support < RESTART_BELOW:
-            fit = _restart(image_bgr, cam, fit, params, min_edge, size)
-        if fit is not None:
-            fits.append(fit)
-        else:
-            failed.append(px)
+    failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits)
     if size != 1.0:
         # the balls are not the size the camera predicts: the seeds that found no ball of the
         # size measured on the others are fitted again with their own size free
-        for px in failed:
-            if any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits):
-                continue
-            fit = fit_ball(image_bgr, cam, _to_plane(H_inv, px), params, min_edge, True, size)
-            if fit is not None and fit.support >= RESEED_SUPPORT:
-                fits.append(fit)
+        _fit_seeds(image_bgr, cam, H_inv, np.array(failed).reshape(-1, 2), params, min_edge,
+                   size, fits, free=True)
     # in the plane of the ball centres a ball is 2R·size across: touching balls are that far
     apart = 2 * R * size - OVERLAP_SLACK
     kept = _dedupe(fits, apart)
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
-        work, view.cloth_lab, mask, kept, r_min * k, (kx, ky), (x0, y0))]
+        lab, far, mask, kept, r_min * k, (kx, ky), (x0, y0))]
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
-    for xy in reseeds[:RESEED_MAX]:  # on the playing surface: not a pocket, not the rail
-        best = None
-        # a ball of another size than the rest (an English set's smaller cue ball) fits no
-        # outline of theirs: where none fits, its size is fitted too
-        for free in (False, True):
-            for start in _starts_around(xy, R * size):
-                fit = fit_ball(image_bgr, cam, start, params, min_edge, free, size)
-                if fit is not None and (best is None or fit.support > best.support):
-                    best = fit
-                if best is not None and best.support >= RESTART_BELOW:
-                    break
-            if best is not None and best.support >= RESEED_SUPPORT:
-                break
+    for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size):
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)]
-    return [f for f in kept if f.support >= WEAK_SUPPORT
-            or _cloth_around(image_bgr, f, kept, view.cloth_lab) >= CLOTH_AROUND]
+    return _with_cloth_around(image_bgr, kept, view.cloth_lab)
+
+
+def _with_cloth_around(image_bgr: np.ndarray, fits: list[BallFit],
+                       cloth_lab: np.ndarray) -> list[BallFit]:
+    """``fits`` less the weak ones (under ``WEAK_SUPPORT``) and the ones clamped back onto the
+    cushion line (fitted past it: a pocket's hole or net, a jaw, a rail's edge) that have not
+    the cloth on ``CLOTH_AROUND`` of a ring around them (:func:`_cloth_around`). A ball against
+    a cushion has the cloth or the cushion, in the cloth's colour, all round."""
+    return [f for f in fits if (f.support >= WEAK_SUPPORT and not f.clamped)
+            or _cloth_around(image_bgr, f, fits, cloth_lab) >= CLOTH_AROUND]
+
+
+SEED_BATCH = 32  # seeds fitted at once (a later seed on a ball fitted in the batch is wasted)
+
+
+def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, params: Params,
+               min_edge: float, size: float, fits: list[BallFit], free: bool = False) -> list:
+    """Fit the seeds ``starts`` (n, 2 px) in order, each one not on a ball already in ``fits``
+    (appended to it): a weak fit (support under ``RESTART_BELOW``) is replaced by the best of
+    fits started around it (a wrong local optimum: a shadow, a stripe); with ``free`` (the size
+    fitted too) a fit needs ``RESEED_SUPPORT``. Seeds are fitted ``SEED_BATCH`` at a time, then
+    taken in order as one at a time would. Returns the seeds that found no ball (px)."""
+    failed = []
+    todo = list(range(len(starts)))
+
+    def on_a_ball(px):
+        return any(np.linalg.norm(px - f.pixel) < SEED_SKIP * f.radius_px for f in fits)
+
+    while todo:
+        batch = []
+        while todo and len(batch) < SEED_BATCH:
+            i = todo.pop(0)
+            if not on_a_ball(starts[i]):
+                batch.append(i)
+        if not batch:
+            break
+        xy = _to_plane_many(H_inv, starts[batch])
+        found = fit_balls(image_bgr, cam, xy, params, min_edge, free, size)
+        if not free:
+            found = _restarts(image_bgr, cam, found, params, min_edge, size)
+        for i, fit in zip(batch, found, strict=True):
+            if on_a_ball(starts[i]):
+                continue  # fitted by a seed before it in this batch
+            if fit is not None and (not free or fit.support >= RESEED_SUPPORT):
+                fits.append(fit)
+            else:
+                failed.append(starts[i])
+    return failed
+
+
+def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: float,
+              size: float) -> list:
+    """``found`` with each weak fit (support under ``RESTART_BELOW``) replaced by the best of
+    six fits started 0.4 R around it, where one is better supported; a fit so improved and
+    still weak is restarted around again (the basin it climbed into may hold a better one
+    still), ``RESTART_ROUNDS`` rounds at most."""
+    found = list(found)
+    weak = [i for i, f in enumerate(found) if f is not None and f.support < RESTART_BELOW]
+    R = params.ball.radius * size
+    ring = 0.4 * R * np.column_stack([np.cos(_RESTART_ANGLES), np.sin(_RESTART_ANGLES)])
+    for _ in range(RESTART_ROUNDS):
+        if not weak:
+            break
+        starts = np.concatenate([found[i].xy + ring for i in weak])
+        others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
+        better = []
+        for j, i in enumerate(weak):
+            before = found[i]
+            for other in others[j * len(ring):(j + 1) * len(ring)]:
+                if other is not None and other.support > found[i].support:
+                    found[i] = other
+            if found[i] is not before and found[i].support < RESTART_BELOW:
+                better.append(i)
+        weak = better
+    return found
+
+
+_RESTART_ANGLES = np.linspace(0, 2 * math.pi, 6, endpoint=False)
+
+
+def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_edge: float,
+                    size: float) -> list:
+    """Per table point of ``points`` (an unexplained blob), the fit from it or from the rings
+    around it (:func:`_starts_around`), tried in that order: the first with ``RESTART_BELOW``
+    support, else the best supported; where none reaches ``RESEED_SUPPORT``, the same with the
+    size fitted too (a ball of another size than the rest, an English set's smaller cue ball,
+    fits no outline of theirs). None where nothing fits. The starts are fitted a ring at a
+    time for every point still without a fit that good."""
+    best: list = [None] * len(points)
+    for free in (False, True):
+        todo = [i for i in range(len(points))
+                if best[i] is None or best[i].support < RESEED_SUPPORT]
+        starts = {i: _starts_around(points[i], params.ball.radius * size) for i in todo}
+        done = 0
+        for ring in (1, RESEED_STARTS, RESEED_STARTS):  # the point, then each ring around it
+            todo = [i for i in todo if best[i] is None or best[i].support < RESTART_BELOW]
+            if not todo:
+                break
+            found = fit_balls(image_bgr, cam, np.concatenate(
+                [starts[i][done:done + ring] for i in todo]), params, min_edge, free, size)
+            for k, i in enumerate(todo):
+                for fit in found[k * ring:(k + 1) * ring]:
+                    if fit is not None and (best[i] is None or fit.support > best[i].support):
+                        best[i] = fit
+                    if best[i] is not None and best[i].support >= RESTART_BELOW:
+                        break
+            done += ring
+    return best
 
 
 def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
@@ -281,12 +401,12 @@ def _free_scales(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
                  min_edge: float, size: float) -> list[float]:
     """The size factors of the ``SIZE_SAMPLE`` best supported ``fits``, each refitted from where
     it was fitted with its size free (starting at ``size``); those that fit at all."""
-    out = []
-    for f in sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]:
-        free = fit_ball(image_bgr, cam, f.xy, params, min_edge, True, size)
-        if free is not None:
-            out.append(free.scale)
-    return out
+    best = sorted(fits, key=lambda f: -f.support)[:SIZE_SAMPLE]
+    if not best:
+        return []
+    free = fit_balls(image_bgr, cam, np.array([f.xy for f in best]), params, min_edge, True,
+                     size)
+    return [f.scale for f in free if f is not None]
 
 
 def _photo_size(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
@@ -343,7 +463,8 @@ def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:
 
 
 def _starts_around(xy: np.ndarray, R: float) -> list[np.ndarray]:
-    """The point, then rings around it (a fit converges from about R/2 off the centre)."""
+    """The point, then rings around it (a fit converges from about R/2 off the centre): 1 +
+    ``RESEED_STARTS`` per ring of ``RESEED_REACH``."""
     starts = [xy]
     for reach in RESEED_REACH:
         starts += [xy + reach * R * np.array([math.cos(a), math.sin(a)])
@@ -351,11 +472,9 @@ def _starts_around(xy: np.ndarray, R: float) -> list[np.ndarray]:
     return starts
 
 
-def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) -> list:
+def _unexplained_seeds(lab, far, mask, fits, r_min, scale, origin) -> list:
     """Full-resolution pixels of blob peaks (unlike the cloth) outside every fitted ball,
-    largest first."""
-    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    far = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    largest first; ``lab``, ``far``: the working image's colours (:func:`_work_colours`)."""
     # against the local cloth colour (uneven light), a ball coloured like the cloth stands out
     # by its shading: the cloth's colour here is a blur of the pixels near the cloth's colour
     cloth = ((far < BLOB_COLOUR) & (mask > 0)).astype(np.float32)
@@ -363,7 +482,7 @@ def _unexplained_seeds(work_bgr, cloth_lab, mask, fits, r_min, scale, origin) ->
     size = (2 * int(sigma) + 1,) * 2
     local = cv2.boxFilter(lab * cloth[..., None], -1, size)
     local /= cv2.boxFilter(cloth, -1, size)[..., None] + 1e-6
-    unlike = (np.linalg.norm(lab - local, axis=-1) > RESEED_COLOUR) & (mask > 0)
+    unlike = (_distance(lab, local) > RESEED_COLOUR) & (mask > 0)
     unlike = cv2.morphologyEx(unlike.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     kx, ky = scale
     for f in fits:  # each fitted ball, with its shadow's rim, explains its pixels
@@ -390,24 +509,10 @@ def _thin(seeds: list, spacing: float) -> list:
     return kept
 
 
-def _restart(image_bgr, cam: Pinhole, fit: BallFit, params: Params,
-             min_edge: float = MIN_EDGE, size: float = 1.0) -> BallFit:
-    """The best of fits started around a weak one (a wrong local optimum: a shadow, a stripe)."""
-    R = params.ball.radius * size
-    best = fit
-    for a in np.linspace(0, 2 * math.pi, 6, endpoint=False):
-        start = fit.xy + 0.4 * R * np.array([math.cos(a), math.sin(a)])
-        other = fit_ball(image_bgr, cam, start, params, min_edge, scale=size)
-        if other is not None and other.support > best.support:
-            best = other
-    return best
-
-
-def _blob_seeds(work_bgr, cloth_lab, mask, r_min: float) -> list:
-    """Centres of blobs unlike the cloth (distance-transform peaks): seeds the Hough search
-    misses (low-contrast outlines)."""
-    lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    unlike = (np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1) > BLOB_COLOUR)
+def _blob_seeds(far, mask, r_min: float) -> list:
+    """Centres of blobs unlike the cloth (``far``: LAB distance from it; distance-transform
+    peaks): seeds the Hough search misses (low-contrast outlines)."""
+    unlike = far > BLOB_COLOUR
     unlike = (unlike & (mask > 0)).astype(np.uint8)
     dist = cv2.distanceTransform(unlike, cv2.DIST_L2, 3)
     size = max(3, int(2 * r_min) | 1)
@@ -421,9 +526,27 @@ def _to_plane(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
     return p[:2] / p[2]
 
 
-def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarray:
+def _to_plane_many(H_inv: np.ndarray, px: np.ndarray) -> np.ndarray:
+    """(B, 2) pixels → (B, 2) points of the plane ``H_inv`` maps them to."""
+    p = px @ H_inv[:, :2].T + H_inv[:, 2]
+    return p[:, :2] / p[:, 2:3]
+
+
+def _work_colours(work_bgr: np.ndarray, cloth_lab: np.ndarray):
+    """The working image in LAB (float32) and each pixel's LAB distance from the cloth's."""
     lab = cv2.cvtColor(work_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-    dist = np.linalg.norm(lab - cloth_lab.astype(np.float32), axis=-1)
+    return lab, _distance(lab, np.asarray(cloth_lab, np.float32))
+
+
+def _distance(lab: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """Per pixel, the LAB distance of ``lab`` (h, w, 3) from ``other`` (3,) or (h, w, 3)."""
+    d = lab - other
+    return np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+
+
+def _candidate_channel(lab: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Brightness (the dark rims between touching balls) mixed with the colour distance from
+    the cloth (``dist``: balls as bright as the cloth), stretched to 8 bits."""
     mix = 0.6 * lab[..., 0] + 0.8 * dist
     return np.clip(mix * (255.0 / max(float(np.percentile(mix, 99.5)), 1.0)), 0, 255).astype(
         np.uint8
@@ -433,7 +556,18 @@ def _candidate_channel(work_bgr: np.ndarray, cloth_lab: np.ndarray) -> np.ndarra
 def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
              min_edge: float = MIN_EDGE, free_scale: bool = False,
              scale: float = 1.0) -> BallFit | None:
-    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree.
+    """Fit one sphere starting from table point ``xy0`` (m); None if the edges do not agree
+    (:func:`fit_balls` for one start)."""
+    return fit_balls(image_bgr, cam, np.asarray(xy0, float)[None], params, min_edge,
+                     free_scale, scale)[0]
+
+
+def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
+              min_edge: float = MIN_EDGE, free_scale: bool = False,
+              scale: float = 1.0) -> list[BallFit | None]:
+    """Fit one sphere from each table point of ``starts`` (B, 2) m, all at once (each fit's
+    rays, edges and least squares are rows of the same arrays); per start its fit, or None
+    where the edges do not agree.
 
     ``scale``: the silhouette's size, a factor on the camera's prediction; ``free_scale``: that
     size is fitted too (within ``SCALE_RANGE`` of ``scale``), for a camera whose pose predicts
@@ -442,85 +576,121 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
-    xy = np.asarray(xy0, float).copy()
-    support = 0.0
+    xy = np.array(starts, float).reshape(-1, 2)
+    n = len(xy)
+    sizes = np.full(n, float(scale))
     bounds = (scale * SCALE_RANGE[0], scale * SCALE_RANGE[1])
+    alive = np.ones(n, bool)  # not given up
+    moving = np.ones(n, bool)  # not yet converged
+    support = np.zeros(n)
+    u_last = np.zeros((n, RAYS, 2))
+    inliers_last = np.zeros((n, RAYS), bool)
+    ok_last = np.zeros((n, RAYS), bool)
     for it in range(FIT_ITERATIONS):
-        if not (-2 * R < xy[0] < L + 2 * R and -2 * R < xy[1] < W + 2 * R):
-            return None
-        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
+        act = np.flatnonzero(alive & moving)
+        if not len(act):
+            break
+        x, y = xy[act, 0], xy[act, 1]
+        off = ~((-2 * R < x) & (x < L + 2 * R) & (-2 * R < y) & (y < W + 2 * R))
+        alive[act[off]] = False
+        act = act[~off]
+        if not len(act):
+            break
+        centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy[act], R, min_edge,
+                                                   sizes[act])
         resid = measured - r_pred
-        r_mean = float(r_pred.mean())
-        base = max(1.0, INLIER_BAND * r_mean)
+        r_mean = r_pred.mean(axis=1)
+        base = np.maximum(1.0, INLIER_BAND * r_mean)
         # coarse to fine: wide Tukey weights first (a wide basin), then the inlier band
-        c = max(base, TUKEY_SCHEDULE[min(it, len(TUKEY_SCHEDULE) - 1)] * r_mean / 3)
-        wts = np.where(ok & (np.abs(resid) < 3 * c), (1 - (resid / (3 * c)) ** 2) ** 2, 0.0)
-        inliers = ok & (np.abs(resid) < base)
-        support = float(inliers.mean())
-        if wts.sum() < 6:
-            return None
+        c = np.maximum(base, TUKEY_SCHEDULE[min(it, len(TUKEY_SCHEDULE) - 1)] * r_mean / 3)
+        c3 = 3 * c[:, None]
+        wts = np.where(ok & (np.abs(resid) < c3), (1 - (resid / c3) ** 2) ** 2, 0.0)
+        inliers = ok & (np.abs(resid) < base[:, None])
+        sup = inliers.mean(axis=1)
+        support[act], u_last[act], inliers_last[act], ok_last[act] = sup, u, inliers, ok
         # the size as a third unknown: the mean radius's change, px (as the centre's)
-        design = np.column_stack([u, r_pred / r_mean]) if free_scale else u
-        A = (design * wts[:, None]).T @ design
-        bvec = (design * wts[:, None]).T @ resid
+        design = np.concatenate([u, (r_pred / r_mean[:, None])[..., None]], -1) \
+            if free_scale else u
+        weighted = design * wts[..., None]
+        A = np.einsum("brk,brl->bkl", weighted, design)
+        bvec = np.einsum("brk,br->bk", weighted, resid)
         eig = np.linalg.eigvalsh(A)
-        if eig[0] <= 1e-3 * eig[-1]:
-            return None
-        if it >= len(TUKEY_SCHEDULE) and support < GIVE_UP_SUPPORT:
-            return None  # not a ball: stop early
-        step = np.linalg.solve(A, bvec)
-        delta = step[:2]
+        bad = (wts.sum(axis=1) < 6) | (eig[:, 0] <= 1e-3 * eig[:, -1])
+        if it >= len(TUKEY_SCHEDULE):
+            bad |= sup < GIVE_UP_SUPPORT  # not a ball: stop early
+        alive[act[bad]] = False
+        good = ~bad
+        act, r_mean, c, base = act[good], r_mean[good], c[good], base[good]
+        if not len(act):
+            continue
+        step = np.linalg.solve(A[good], bvec[good][..., None])[..., 0]
+        delta = step[:, :2]
         if free_scale:
-            grown = float(np.clip(scale * (1 + step[2] / r_mean), *bounds))
-            delta_r, scale = abs(grown - scale) * r_mean, grown
+            grown = np.clip(sizes[act] * (1 + step[:, 2] / r_mean), *bounds)
+            delta_r = np.abs(grown - sizes[act]) * r_mean
+            sizes[act] = grown
         else:
             delta_r = 0.0
-        xy = _to_plane(H_inv, centre_px + delta)
-        if max(np.linalg.norm(delta), delta_r) < 0.05 and c <= base:
-            break
-    if support < MIN_SUPPORT:
-        return None
-    angles = np.arctan2(u[inliers, 1], u[inliers, 0])
-    if _max_gap(angles) > math.radians(200) or _strip(ok):
-        return None
-    if not (R - OFF_TABLE_MARGIN <= xy[0] <= L - R + OFF_TABLE_MARGIN
-            and R - OFF_TABLE_MARGIN <= xy[1] <= W - R + OFF_TABLE_MARGIN):
-        return None
-    clamped = np.clip(xy, [R, R], [L - R, W - R])
-    if np.linalg.norm(clamped - xy) > CLAMP_CHECK and _support(
-            image_bgr, cam, clamped, R, min_edge, scale) < MIN_SUPPORT:
-        return None  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
-    xy = clamped
-    S = np.array([xy[0], xy[1], R])
-    centre_px = cam.project(S)
-    outline = centre_px + scale * (silhouette(cam, S, R) - centre_px)
-    return BallFit(xy, centre_px, float(np.linalg.norm(outline - centre_px, axis=1).mean()),
-                   outline, support, float(cam.depth(S)), scale)
+        xy[act] = _to_plane_many(H_inv, centre_px[good] + delta)
+        settled = (np.maximum(np.sqrt((delta * delta).sum(axis=1)), delta_r) < 0.05) & (c <= base)
+        moving[act[settled]] = False
+    out: list[BallFit | None] = [None] * n
+    keep = []
+    was_clamped = np.zeros(n, bool)
+    for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
+        u, inl = u_last[i], inliers_last[i]
+        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]):
+            continue
+        if not (R - OFF_TABLE_MARGIN <= xy[i, 0] <= L - R + OFF_TABLE_MARGIN
+                and R - OFF_TABLE_MARGIN <= xy[i, 1] <= W - R + OFF_TABLE_MARGIN):
+            continue
+        clamped = np.clip(xy[i], [R, R], [L - R, W - R])
+        if np.linalg.norm(clamped - xy[i]) > CLAMP_CHECK and _support(
+                image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
+            continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
+        was_clamped[i] = bool((clamped != xy[i]).any())
+        xy[i] = clamped
+        keep.append(i)
+    if not keep:
+        return out
+    keep = np.array(keep)
+    S = np.column_stack([xy[keep], np.full(len(keep), R)])
+    sil, centre_px = _silhouettes(cam, S, R)
+    outlines = centre_px[:, None] + sizes[keep, None, None] * (sil - centre_px[:, None])
+    radii = np.sqrt(((outlines - centre_px[:, None]) ** 2).sum(-1)).mean(axis=1)
+    depths = cam.depth(S)
+    for j, i in enumerate(keep):
+        out[i] = BallFit(xy[i].copy(), centre_px[j], float(radii[j]), outlines[j],
+                         float(support[i]), float(depths[j]), float(sizes[i]),
+                         bool(was_clamped[i]))
+    return out
 
 
 def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
-          scale: float = 1.0):
-    """The sphere at ``xy`` against the photo: its centre (px), the rays' unit directions, the
-    predicted (times ``scale``) and the measured edge radius along each, and which rays found
-    an edge."""
-    S = np.array([xy[0], xy[1], R])
-    centre_px = cam.project(S)
-    rel = silhouette(cam, S, R) - centre_px
-    r_pred = np.linalg.norm(rel, axis=1)
-    u = rel / r_pred[:, None]
-    r_pred = r_pred * scale
+          scale: np.ndarray | float = 1.0):
+    """The spheres at ``xy`` (B, 2) against the photo: their centres (B, 2 px), the rays' unit
+    directions (B, RAYS, 2), the predicted (times ``scale``, per sphere or one) and the measured
+    edge radius along each (B, RAYS), and which rays found an edge (B, RAYS)."""
+    S = np.column_stack([xy, np.full(len(xy), R)])
+    sil, centre_px = _silhouettes(cam, S, R)
+    rel = sil - centre_px[:, None]
+    r_pred = np.sqrt((rel * rel).sum(-1))
+    u = rel / r_pred[..., None]
+    r_pred = r_pred * np.broadcast_to(np.asarray(scale, float), (len(xy),))[:, None]
     measured, strength = _edges(image_bgr, centre_px, u, r_pred)
     # the edge is measured as the change over two samples along the ray: for a small ball they
     # lie under a pixel apart, where a soft edge changes proportionally less
-    span = 2 * r_pred.mean() * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
-    ok = strength > max(MIN_EDGE_FLOOR, min_edge * min(1.0, span / EDGE_WIDTH))
+    span = 2 * r_pred.mean(axis=1) * (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
+    ok = strength > np.maximum(MIN_EDGE_FLOOR, min_edge * np.minimum(1.0, span / EDGE_WIDTH))[
+        :, None]
     return centre_px, u, r_pred, measured, ok
 
 
 def _support(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
              scale: float = 1.0) -> float:
     """Share of the rays whose edge lies within the inlier band of the sphere at ``xy``."""
-    _, _, r_pred, measured, ok = _rays(image_bgr, cam, xy, R, min_edge, scale)
+    _, _, r_pred, measured, ok = _rays(image_bgr, cam, np.asarray(xy, float)[None], R,
+                                       min_edge, scale)
     base = max(1.0, INLIER_BAND * float(r_pred.mean()))
     return float((ok & (np.abs(measured - r_pred) < base)).mean())
 
@@ -536,12 +706,15 @@ def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
     n = len(edge)
     if n < 4 * half + 4:
         return False
+    return bool((~np.asarray(edge, bool)[_sectors(n, half)].any(axis=1)).any())
+
+
+@lru_cache(maxsize=8)
+def _sectors(n: int, half: int) -> np.ndarray:
+    """(n // 2, 2 (2 half + 1)) ray indices of each pair of opposite sectors (:func:`_strip`)."""
     offsets = np.arange(-half, half + 1)
-    for k in range(n // 2):
-        sector = np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n])
-        if not edge[sector].any():
-            return True
-    return False
+    k = np.arange(n // 2)[:, None]
+    return np.concatenate([(k + offsets) % n, (k + n // 2 + offsets) % n], axis=1)
 
 
 def _max_gap(angles: np.ndarray) -> float:
@@ -552,39 +725,56 @@ def _max_gap(angles: np.ndarray) -> float:
     return float(gaps.max())
 
 
+_T = np.linspace(SEARCH[0], SEARCH[1], STEPS)
+_PRIOR = np.exp(-(((_T[1:-1] - 1.0) / EDGE_PRIOR) ** 2))  # prefer edges near the prediction
+
+
 def _edges(image_bgr, centre_px, u, r_pred):
-    """Strongest colour edge along each ray near the predicted radius: (radius px, strength)."""
-    t = np.linspace(SEARCH[0], SEARCH[1], STEPS)
-    radii = r_pred[:, None] * t[None, :]
-    pts = centre_px + u[:, None, :] * radii[..., None]
-    maps = pts.astype(np.float32)
-    prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
+    """Strongest colour edge along each ray near the predicted radius: (radius px, strength),
+    each (B, RAYS), for the spheres centred ``centre_px`` (B, 2) with rays ``u`` (B, RAYS, 2)."""
+    b, m = r_pred.shape
+    radii = r_pred[..., None] * _T  # (B, RAYS, STEPS)
+    # one row of the remap per sphere (rows < SHRT_MAX)
+    maps = [(centre_px[:, i, None, None] + u[:, :, None, i] * radii).astype(np.float32).reshape(
+        b, m * STEPS) for i in (0, 1)]
+    prof = cv2.remap(image_bgr, maps[0], maps[1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32)
-    grad = np.linalg.norm(lab[:, 2:] - lab[:, :-2], axis=-1)  # central difference, (rays, S-2)
-    # prefer the edge nearest the predicted outline (stripes and numbers make inner edges)
-    prior = np.exp(-(((t[1:-1] - 1.0) / EDGE_PRIOR) ** 2))
-    k = np.argmax(grad * prior, axis=1)
-    rows = np.arange(len(k))
-    g0 = grad[rows, np.clip(k - 1, 0, grad.shape[1] - 1)]
-    g1 = grad[rows, k]
-    g2 = grad[rows, np.clip(k + 1, 0, grad.shape[1] - 1)]
+    # LAB in planes (3, rays, STEPS): each channel's samples contiguous along its ray
+    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(b * m, STEPS, 3).transpose(2, 0, 1)
+    lab = lab.astype(np.float32, order="C")
+    diff = lab[:, :, 2:] - lab[:, :, :-2]
+    grad = np.sqrt(diff[0] * diff[0] + diff[1] * diff[1] + diff[2] * diff[2])
+    # (central difference: rays, STEPS - 2); prefer the edge nearest the predicted outline
+    # (stripes and numbers make inner edges)
+    k = np.argmax(grad * _PRIOR, axis=1)
+    n_rays, width = grad.shape
+    at = np.arange(n_rays) * width
+    flat = grad.reshape(-1)
+    g0 = flat[at + np.maximum(k - 1, 0)]
+    g1 = flat[at + k]
+    g2 = flat[at + np.minimum(k + 1, width - 1)]
     denom = g0 - 2 * g1 + g2
-    safe = np.where(np.abs(denom) > 1e-6, denom, 1.0)
-    frac = np.where(np.abs(denom) > 1e-6, 0.5 * (g0 - g2) / safe, 0.0)
-    frac = np.clip(frac, -0.5, 0.5)
-    idx = k + 1 + frac  # index into t (central difference is centred at k + 1)
+    level = np.abs(denom) <= 1e-6
+    frac = np.clip(0.5 * (g0 - g2) / np.where(level, 1.0, denom), -0.5, 0.5)
+    frac[level] = 0.0
+    idx = k + 1 + frac  # index into the samples (the central difference is centred at k + 1)
     step = (SEARCH[1] - SEARCH[0]) / (STEPS - 1)
-    measured = r_pred * (SEARCH[0] + idx * step)
+    measured = r_pred.reshape(-1) * (SEARCH[0] + idx * step)
     # an outline is a step between two colours, a cloth's texture is not: the strength is also
     # at most the difference of the mean colours just either side of the edge
-    n = lab.shape[1]
-    total = np.concatenate([np.zeros((len(k), 1, 3), np.float32), np.cumsum(lab, axis=1)], 1)
+    planes = lab.reshape(3, -1)
+    row = np.arange(n_rays) * STEPS
 
-    def mean(a, b):  # mean colour of samples [a, b) of each ray
-        a, b = np.clip(a, 0, n - 1), np.clip(b, 1, n)
-        return (total[rows, b] - total[rows, a]) / (b - a)[:, None]
+    def mean(first):  # mean colour (3, rays) of the STEP_SAMPLES samples from ``first`` on
+        total = np.zeros((3, n_rays), np.float32)  # (those within the ray)
+        count = np.zeros(n_rays, np.float32)
+        for o in range(STEP_SAMPLES):
+            j = first + o
+            inside = (j >= 0) & (j < STEPS)
+            total += planes[:, row + np.clip(j, 0, STEPS - 1)] * inside
+            count += inside
+        return total / count
 
-    side = np.linalg.norm(mean(k + 1 - STEP_SAMPLES, k + 1)
-                          - mean(k + 2, k + 2 + STEP_SAMPLES), axis=-1)
-    return measured, np.minimum(g1, side)
+    side = mean(k + 1 - STEP_SAMPLES) - mean(k + 2)
+    strength = np.minimum(g1, np.sqrt(side[0] * side[0] + side[1] * side[1] + side[2] * side[2]))
+    return measured.reshape(b, m), strength.reshape(b, m)

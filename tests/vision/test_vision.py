@@ -489,7 +489,8 @@ def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
     found = {0.6: fits(*[0.45] * 12), 0.77: fits(0.6, 0.6), 1.3: fits(0.97, 0.95, 0.9),
              1.7: fits(0.5)}
     monkeypatch.setattr(balls, "_find_at", lambda image, view, params, size: found[size])
-    monkeypatch.setattr(balls, "fit_ball", lambda *a, **k: None)
+    monkeypatch.setattr(balls, "fit_balls",
+                        lambda image, cam, starts, *a, **k: [None] * len(starts))
     assert set(found) == set(balls.SIZE_LADDER)
     from types import SimpleNamespace
 
@@ -560,3 +561,191 @@ def test_a_veiled_photos_colours_are_read_from_its_black_level():
     clear = describe([ball(c, 0) for c in colours])
     veiled = describe([ball(c, 60) for c in colours])
     assert np.linalg.norm(veiled[1].lab - clear[1].lab) < VEIL_LAB, (veiled[1].lab, clear[1].lab)
+
+
+BATCH_SAME_M = 1e-9  # m: a fit in a batch against the same fit on its own (rounding only)
+
+
+def test_fits_in_one_batch_are_the_fits_one_at_a_time(oblique):
+    """``balls.fit_balls`` fits many starts as rows of the same arrays: each row's fit is the
+    fit of that start alone (the same centre, support and size; None for the same starts),
+    with the size fixed and free; and the seeds taken in batches skip a seed on a ball already
+    fitted, as one at a time would."""
+    from vision import balls
+
+    truth, image, _ = oblique
+    view = find_table(image, PARAMS)
+    cam = view.camera
+    present = truth[~np.isnan(truth[:, 0])]
+    rng = np.random.default_rng(3)
+    starts = np.concatenate([present + rng.normal(0, 0.004, present.shape),
+                             [[0.2, 0.8], [1.7, 0.1], [0.95, 0.46]]])  # bare cloth too
+    for free in (False, True):
+        batch = balls.fit_balls(image, cam, starts, PARAMS, balls.MIN_EDGE, free, 1.0)
+        alone = [balls.fit_ball(image, cam, s, PARAMS, balls.MIN_EDGE, free, 1.0)
+                 for s in starts]
+        assert [f is None for f in batch] == [f is None for f in alone]
+        assert sum(f is not None for f in batch) >= len(present)
+        for a, b in zip(batch, alone, strict=True):
+            if a is not None:
+                assert np.abs(a.xy - b.xy).max() < BATCH_SAME_M
+                assert a.support == b.support and abs(a.scale - b.scale) < 1e-9
+    H_inv = np.linalg.inv(cam.plane_homography(PARAMS.ball.radius))
+    seeds = np.array([cam.project([x, y, PARAMS.ball.radius]) for x, y in present])
+    fits: list = []
+    failed = balls._fit_seeds(image, cam, H_inv, np.concatenate([seeds, seeds + 1.0]), PARAMS,
+                              balls.MIN_EDGE, 1.0, fits)
+    assert len(fits) == len(present) and not failed  # each ball once, its second seed skipped
+
+
+RESTART_BASIN = 0.05  # m: the fake fit's support falls from 1 to 0 over this distance
+
+
+def test_a_weak_fit_is_restarted_until_it_stops_improving(monkeypatch):
+    """``balls._restarts``: a weak fit (under ``RESTART_BELOW``) is replaced by the best of the
+    fits started around it, and restarted around again while that improves it and it is still
+    weak (a basin climbed a ring at a time), at most ``RESTART_ROUNDS`` rounds; a fit no start
+    around improves is left as it was."""
+    from vision import balls
+
+    target = np.array([0.5, 0.5])
+    calls = []
+
+    def fake(image, cam, starts, params, min_edge=None, free=False, scale=1.0):
+        calls.append(len(starts))
+        return [balls.BallFit(s.copy(), s.copy(), 10.0, np.zeros((4, 2)),
+                              max(0.0, 1 - np.linalg.norm(s - target) / RESTART_BASIN), 1.0)
+                for s in np.asarray(starts)]
+
+    monkeypatch.setattr(balls, "fit_balls", fake)
+    start = target + [0.03, 0.0]  # 0.4 R rings: two rounds reach the basin's good part
+    weak = fake(None, None, [start], PARAMS)[0]
+    assert weak.support < balls.RESTART_BELOW
+    calls.clear()
+    (better,) = balls._restarts(None, None, [weak], PARAMS, balls.MIN_EDGE, 1.0)
+    assert better.support >= balls.RESTART_BELOW and 2 <= len(calls) <= balls.RESTART_ROUNDS
+    lone = balls.BallFit(np.array([0.9, 0.9]), np.zeros(2), 10.0, np.zeros((4, 2)), 0.5, 1.0)
+    calls.clear()
+    monkeypatch.setattr(balls, "fit_balls", lambda image, cam, starts, *a, **k:
+                        [None] * len(starts))
+    assert balls._restarts(None, None, [lone], PARAMS, balls.MIN_EDGE, 1.0)[0] is lone
+
+
+RESEED_DECOYS = 20  # unexplained blobs holding no ball, ahead of the balls' own
+
+
+def test_a_balls_blob_behind_many_without_a_ball_is_still_fitted(oblique, monkeypatch):
+    """The second pass fits up to ``RESEED_MAX`` unexplained blobs, largest first: a cue, an
+    arm or a rail in view makes dozens of blob peaks larger than a dark ball's, and the ball's
+    blob behind them is still fitted (here: no first-pass seeds at all, and ``RESEED_DECOYS``
+    blobs on bare cloth ahead of the balls')."""
+    from vision import balls
+
+    truth, image, _ = oblique
+    view = find_table(image, PARAMS)
+    cam = view.camera
+    decoys = [cam.project([x, 0.15, PARAMS.ball.radius])
+              for x in np.linspace(0.2, 1.6, RESEED_DECOYS)]  # bare cloth: no ball there
+    assert RESEED_DECOYS + 8 <= balls.RESEED_MAX
+    unexplained = balls._unexplained_seeds
+    monkeypatch.setattr(balls, "_unexplained_seeds", lambda *a, **k: decoys + unexplained(*a, **k))
+    monkeypatch.setattr(balls, "_blob_seeds", lambda *a, **k: [])
+    monkeypatch.setattr(balls.cv2, "HoughCircles", lambda *a, **k: None)
+    fits = balls._find_at(image, view, PARAMS, 1.0)
+    present = truth[~np.isnan(truth[:, 0])]
+    found = np.array([f.xy for f in fits]).reshape(-1, 2)
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
+
+
+def test_a_fit_clamped_onto_the_cushion_needs_the_cloth_around_it():
+    """``balls._with_cloth_around``: a fit whose centre was clamped back onto the cushion line
+    needs the cloth around it however well it fits (a pocket's hole, a net, a jaw beyond the
+    line fit a circle well); a ball against the cushion, the cushion of the cloth's colour,
+    has it; a fit not clamped needs it only when weak."""
+    from vision import balls
+
+    cloth_bgr = (40, 140, 30)
+    image = np.zeros((200, 300, 3), np.uint8)
+    image[:] = cloth_bgr
+    cloth_lab = cv2.cvtColor(np.uint8([[cloth_bgr]]), cv2.COLOR_BGR2LAB)[0, 0].astype(np.float32)
+    cv2.circle(image, (225, 100), 22, (20, 20, 20), -1)  # a pocket's hole: dark all round
+
+    def fit(x, y, clamped, support=0.9):
+        return balls.BallFit(np.zeros(2), np.array([x, y], float), 10.0, np.zeros((4, 2)),
+                             support, 1.0, 1.0, clamped)
+
+    in_the_hole, at_cushion = fit(225, 100, True), fit(60, 100, True)
+    strong, weak = fit(225, 100, False), fit(225, 100, False, 0.4)
+    kept = balls._with_cloth_around(image, [in_the_hole, at_cushion], cloth_lab)
+    assert kept == [at_cushion]
+    assert balls._with_cloth_around(image, [strong], cloth_lab) == [strong]
+    assert balls._with_cloth_around(image, [weak], cloth_lab) == []
+
+
+POSE_JITTER_PX = 1.5  # table-outline corners moved up to this, each axis
+
+
+def test_the_balls_found_hold_under_a_pixel_or_two_of_pose(oblique):
+    """The ball finder is not thrown by the table's outline a pixel or two off (a real photo's
+    corners are never exact): with every corner moved up to ``POSE_JITTER_PX``, the camera
+    posed again from them, every ball is still found, nothing else, each within
+    ``CENTRE_TOLERANCE_M`` of where that pose puts the true centre."""
+    from dataclasses import replace
+
+    from vision import balls
+    from vision.camera import prior_focal
+
+    truth, image, true_cam = oblique
+    view = find_table(image, PARAMS)
+    R = PARAMS.ball.radius
+    present = truth[~np.isnan(truth[:, 0])]
+    pixels = true_cam.project(np.column_stack([present, np.full(len(present), R)]))
+    h, w = image.shape[:2]
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        corners = view.corners + rng.uniform(-POSE_JITTER_PX, POSE_JITTER_PX, (4, 2))
+        H = cv2.getPerspectiveTransform(outline_points(PARAMS).astype(np.float32),
+                                        corners.astype(np.float32))
+        cam = pose_from_homography(H, w, h, prior_focal(PARAMS.camera.focal_ratio, w, h),
+                                   plane_z=PARAMS.camera.cushion_height)
+        # where this pose puts the true centres (the pose's own error moves every ball)
+        H_inv = np.linalg.inv(cam.plane_homography(R))
+        seen = np.array([balls._to_plane(H_inv, q) for q in pixels])
+        fits = balls.find_balls(image, replace(view, corners=corners, camera=cam), PARAMS)
+        found = np.array([f.xy for f in fits]).reshape(-1, 2)
+        nearest = np.linalg.norm(seen[:, None] - found[None], axis=-1).min(axis=1)
+        assert len(fits) == len(present) and nearest.max() < CENTRE_TOLERANCE_M, nearest
+
+
+def test_of_the_searches_at_measured_sizes_the_most_complete_is_kept(monkeypatch):
+    """``balls.find_balls``: where the balls are measured another size than predicted, the
+    search is run at that size and ``SIZE_TRY`` either side of it, and of every search run
+    (the prediction's, the ladder's) the most complete is kept: a search a percent off the
+    right size can fall apart (a rack), and a size measured on wrong fits must not replace a
+    search that explained the outlines better."""
+    from types import SimpleNamespace
+
+    from vision import balls
+
+    def fits(*supports):
+        return [balls.BallFit(np.zeros(2), np.zeros(2), 10.0, np.zeros((4, 2)), s, 1.0)
+                for s in supports]
+
+    tried = []
+    found = {1.0: fits(0.7, 0.7), 0.8: fits(0.9, 0.9, 0.9)}
+
+    def search(image, view, params, size):
+        tried.append(round(size, 6))
+        return found.get(round(size, 6), fits(0.5))
+
+    monkeypatch.setattr(balls, "_find_at", search)
+    view = SimpleNamespace(camera=None, cut_sides=0)
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: 0.8 / (1 - balls.SIZE_TRY))
+    best = balls.find_balls(None, view, PARAMS)
+    assert best == found[0.8] and len(tried) == 4  # 0.8: the step below the measured size
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: 1.5)  # measured on wrong fits
+    assert balls.find_balls(None, view, PARAMS) == found[1.0]  # the prediction explains more
+    monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: None)
+    tried.clear()
+    assert balls.find_balls(None, view, PARAMS) == found[1.0] and tried == [1.0]
