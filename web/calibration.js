@@ -56,10 +56,11 @@ function rowOf(cell, texts) {
 let shown = -1; // the version of the status on the card: an older answer never overwrites it
 
 // A fitted figure's spread: its 1 σ, "unobserved" where the records do not see it, and a mark
-// where they see it but not to the target (physics.calibrate.observe: ±3 % at 95 %).
-function spread(c) {
+// where they see it but not to the fit's target (physics.calibrate.observe: ±3 % at 95 %).
+function spread(c, target) {
   if (!c.observed) return "unobserved";
-  return num(c.sigma, 2) + (c.to_target === false ? " (not to ±3 %)" : "");
+  const to = target == null ? "the target" : `±${Math.round(100 * target)} %`;
+  return num(c.sigma, 2) + (c.to_target === false ? ` (not to ${to})` : "");
 }
 
 function show(s) {
@@ -83,7 +84,8 @@ function show(s) {
   const fit = s.fit;
   if (fit) {
     for (const [path, c] of Object.entries(fit.constants)) {
-      const tr = rowOf("td", [path.split(".")[1], num(c.start), num(c.value), spread(c)]);
+      const tr = rowOf("td", [path.split(".")[1], num(c.start), num(c.value),
+        spread(c, fit.target_rel)]);
       tr.dataset.key = path;
       tr.dataset.toTarget = c.observed && c.to_target !== false ? "1" : "0";
       body.appendChild(tr);
@@ -95,7 +97,7 @@ function show(s) {
       body.appendChild(tr);
     }
     fit.powers.forEach((c, i) => body.appendChild(rowOf("td", [`power ${i + 1} speed (m/s)`,
-      num(c.start), num(c.value), spread(c)])));
+      num(c.start), num(c.value), spread(c, fit.target_rel)])));
     for (const [key, c] of Object.entries(fit.noise)) {
       body.appendChild(rowOf("td", [`noise ${key}`, num(c.start), num(c.value),
         num(c.sigma, 2)]));

@@ -19,7 +19,6 @@ if TYPE_CHECKING:
     from physics.calibrate.result import FitResult
 
 
-
 def residual_table(records: list[ShotRecord], params: Params, offsets=None) -> dict:
     """Prediction error of ``records`` under ``params``: each shot as sent (aim as recorded, the
     power's speed), or with the fitted per-shot ``offsets`` ((N, 2): aim offset rad, log-speed

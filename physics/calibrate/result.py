@@ -17,11 +17,12 @@ records' average, every record agrees with them, and the curvature claims an exa
 precision. It is measured against tables whose constants are known and whose physics the
 project did not write: ``poolbot bench calibrate --world pooltool --curve …`` prints the root
 mean square relative error of the constants fitted from 100 records on each drawn pooltool
-table (session 8's table 4: 4.0 %, e_cushion +4.3 % at ±0.19 %, the nose friction −7.8 % at
-±0.29 %, planned at model_rel 0 potted 69 % of attempts for a predicted 94 %; see README,
-Calibration). Tried and not kept (session 9): the σ whose simulated odds best explain which balls
-the records dropped (no power: 100 records of an exact model and of one 10 % off gave the same
-likelihood within its Monte Carlo noise), and the between-group variance of the constants fitted
+table (session 9: 2.2–3.5 %, median 2.7 %; table 4's fit had e_cushion +4.3 % at ±0.19 % and
+the nose friction −7.8 % at ±0.29 %, and planned with model_rel 0 it potted 69 % of attempts
+for a predicted 94 %, a one-off script; see README, Calibration). Tried and not kept
+(session 9): the σ whose simulated odds best explain which balls the records dropped (no
+power: 100 records of an exact model and of one 10 % off gave the same likelihood within its
+Monte Carlo noise), and the between-group variance of the constants fitted
 per power (a random-effects meta-analysis: each power's speed, fitted per group, takes in a
 mismatch that runs with the speed, and one common to every record shows in no group).
 """
@@ -45,8 +46,8 @@ from physics.params import Params
 
 MIN_PER_POWER = 3  # a power with fewer records keeps its starting speed
 # The systematic model error of fitted constants (see the module): the root mean square relative
-# error of the constants fitted from 100 records on pooltool's drawn tables, about 3–4 % (the
-# learning curve's "rms const" column).
+# error of the constants fitted from 100 records on pooltool's drawn tables (the learning
+# curve's "rms const" column: 2.2–3.5 %, median 2.7 %, session 9), rounded up.
 SYSTEMATIC_REL = 0.03
 VISION_SAMPLES = 3  # noisy table states a record for the model-error floor
 
@@ -71,6 +72,7 @@ class FitResult:
     simulation_calls: int = 0  # batches simulated (each one compiled call)
     offsets: np.ndarray = field(repr=False, default=None)  # (N, 2) per-shot aim, log-speed
     held: dict = field(default_factory=dict)  # path -> {"value", "why"}: kept at the start
+    target_rel: float = TARGET_REL  # the precision "to_target" is tested to (the dashboard's mark)
 
     def fitted_values(self) -> dict[str, dict]:
         """``{section: {key: value}}`` of the observed constants only (the fitted file)."""
