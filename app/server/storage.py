@@ -172,6 +172,9 @@ class RunStore:
         self._log_bytes = 0
         self._closed = False
         self._written_since_check = 0
+        # One retention pass at a time: two passes over the same listing would each count only
+        # their own deletions and trim the run being written far below the cap.
+        self._retention_lock = threading.Lock()
         self.deleted: list[str] = []  # names of what retention deleted (tests, log)
 
     @property
@@ -263,9 +266,19 @@ class RunStore:
             self._closed = True
 
     # -- retention ------------------------------------------------------------------------------
-    def enforce_retention(self, now: float | None = None) -> int:
-        """Delete what the retention policy does not keep; returns the bytes freed."""
-        now = time.time() if now is None else now
+    def enforce_retention(self, now: float | None = None, wait: bool = True) -> int:
+        """Delete what the retention policy does not keep; returns the bytes freed.
+
+        Passes never overlap: a call waits for a pass in progress (``wait=False``, the
+        background trigger's, returns 0 at once instead: the running pass does the work)."""
+        if not self._retention_lock.acquire(blocking=wait):
+            return 0
+        try:
+            return self._enforce_retention(time.time() if now is None else now)
+        finally:
+            self._retention_lock.release()
+
+    def _enforce_retention(self, now: float) -> int:
         r = self.retention
         runs_dir = self.data_dir / "runs"
         freed = 0
@@ -346,8 +359,8 @@ class RunStore:
     def _count_written(self, size: int) -> None:
         self._written_since_check += size
         if self._written_since_check > self.retention.max_bytes // 20:
-            threading.Thread(target=self.enforce_retention, name="retention",
-                             daemon=True).start()
+            threading.Thread(target=self.enforce_retention, kwargs={"wait": False},
+                             name="retention", daemon=True).start()
             self._written_since_check = 0
 
     def _failed(self, exc: OSError) -> None:

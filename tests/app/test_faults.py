@@ -16,7 +16,7 @@ import pytest
 from app.robot.camera import CameraHub
 from app.server.events import EventHub
 from app.server.pipeline import Pipeline, Request
-from app.server.storage import FaultyDisk, Retention, RunStore, slim_plan
+from app.server.storage import Disk, FaultyDisk, Retention, RunStore, slim_plan
 from app.server.watchdog import Watchdog
 from physics.params import Params
 
@@ -104,6 +104,37 @@ def test_retention_deletes_old_runs_then_the_oldest_past_the_size_cap(tmp_path):
     left = sorted(p.name for p in store.root.iterdir())
     assert "events.jsonl" in left and "0005-api-photo.jpg" in left
     assert "0001-api-photo.jpg" not in left
+
+
+class _SlowFirstRemoval(Disk):
+    """The first removal stalls, as a thread the scheduler sets aside does."""
+
+    def __init__(self):
+        self.stalled = False
+
+    def remove(self, path):
+        if not self.stalled:
+            self.stalled = True
+            time.sleep(0.3)
+        super().remove(path)
+
+
+def test_retention_passes_never_overlap_and_trim_the_current_run_only_to_the_cap(tmp_path):
+    # CI once lost every photo of the run being written: the writes' background passes ran at
+    # once over the same listing, each counting only its own deletions. Here the first pass
+    # stalls on its first removal while a second one starts.
+    store = RunStore(tmp_path, disk=_SlowFirstRemoval(), retention=Retention(max_bytes=10**9))
+    for n in range(20):
+        store.save_photo(f"{n:04d}-api", b"\xff\xd8" + b"x" * 98)  # 100 bytes each
+    cap = 1000
+    store.retention = Retention(max_bytes=cap)
+    first = threading.Thread(target=store.enforce_retention)
+    first.start()
+    time.sleep(0.05)
+    store.enforce_retention()
+    first.join(timeout=WAIT)
+    kept = sum(p.stat().st_size for p in store.root.iterdir() if p.name[:4].isdigit())
+    assert 0.9 * cap - 100 <= kept <= 0.9 * cap, f"{kept} bytes kept of a {cap}-byte cap"
 
 
 def test_the_event_log_is_rotated_past_its_size(tmp_path):
