@@ -68,16 +68,68 @@ def _moved(prob: Problem, z, j: int, factor: float):
     return out
 
 
-def profile_rises(prob: Problem, z, figures, target: float, jump: float) -> dict:
+def with_others(prob: Problem, z, moved, j: int, system):
+    """``moved`` (``z`` with figure ``j`` moved) with every other outer unknown moved to its
+    conditional optimum under the curvature (``system = (A, nuisance_step)``, the reduced
+    Gauss–Newton matrix and its nuisance update): ``Δ_others = Σ_(o,j) / Σ_(j,j) · Δ_j``, ``Σ``
+    the inverse of ``A`` over the fitted unknowns, each record's aim and speed moved as the
+    step implies. None where a bound stops another constant."""
+    A, nuisance_step = system
+    k, n = prob.k, prob.n
+    free = np.concatenate([prob.active, np.ones(3, bool)])
+    if not free[j]:
+        return None
+    idx = np.flatnonzero(free)
+    cov = np.linalg.pinv(A[np.ix_(idx, idx)])
+    col = cov[:, int(np.searchsorted(idx, j))]
+    d_j = moved[j] - z[j]
+    step = np.zeros(k + 3)
+    step[idx] = col / col[int(np.searchsorted(idx, j))] * d_j
+    out = z.copy()
+    out[: k + 3] += step
+    if ((out[:k] < prob.lo) | (out[:k] > prob.hi))[prob.active].any():
+        return None
+    dn = nuisance_step(step, 0.0) - nuisance_step(np.zeros(k + 3), 0.0)
+    out[k + 3 : k + 3 + n] += dn[:, 0]
+    out[k + 3 + n :] += dn[:, 1]
+    return out
+
+
+def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=None,
+                  stop_below: float | None = None) -> dict:  # fmt: skip
     """Condition 2: ``{j: (rise down, rise up)}``, the objective's rise with figure ``j`` moved
     ``target`` (relative) down and up, every record's aim and speed fitted again (polished; a
     record whose cost rose more than ``jump`` searched by the finer zoom grids and polished). A side
-    a bound closes rises ``inf`` (the value is impossible)."""
+    a bound closes rises ``inf`` (the value is impossible). ``stop_below``: the test stops at the
+    first side whose objective falls more than this below the fit's (``prob.lowest`` then holds
+    it: the fit is not at its minimum, see physics.calibrate.solve.fit).
+
+    With ``system`` (see :func:`with_others`) the others are not held but moved to their
+    conditional optimum: both are upper bounds of the profile (the objective minimised over
+    every other unknown), the second far the tighter along a valley of several figures (the
+    time scale: the decelerations, the speeds and the cushion together; seed 2 of the bench:
+    μ_s 4 % off at ±0.8 %, the slice rising 22 at −3 %, the truth's objective within 2 of the
+    fit's)."""
     from physics.calibrate.solve import merged, polish
 
     z, centre = polish(prob, z)
     cost = prob.cost(z, centre[0])
     per_record = prob.record_costs(z, centre[0])
+
+    lowest = prob.lowest = [cost, None]  # the lowest objective met, and its z (None: z's)
+
+    def rise(trial):
+        trial, ev = polish(prob, trial)
+        jumped = np.flatnonzero(prob.record_costs(trial, ev[0]) - per_record > jump)
+        if len(jumped):
+            trial = refine(prob, trial, ZOOM[1:], only=jumped)
+            ev = merged(ev, evaluate(prob, trial, jumped), jumped)
+            trial, ev = polish(prob, trial, evaluated=ev, only=jumped)
+        c = float(prob.cost(trial, ev[0]))
+        if c < lowest[0]:
+            lowest[:] = c, trial
+        return c - cost
+
     out = {}
     for j in figures:
         rises = []
@@ -86,21 +138,18 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float) -> dict
             if trial is None:
                 rises.append(math.inf)
                 continue
-            trial, ev = polish(prob, trial)
-            jumped = np.flatnonzero(prob.record_costs(trial, ev[0]) - per_record > jump)
-            if len(jumped):
-                trial = refine(prob, trial, ZOOM[1:], only=jumped)
-                ev = merged(ev, evaluate(prob, trial, jumped), jumped)
-                trial, ev = polish(prob, trial, evaluated=ev, only=jumped)
-            rises.append(float(prob.cost(trial, ev[0]) - cost))
+            along = None if system is None else with_others(prob, z, trial, j, system)
+            rises.append(rise(trial if along is None else along))
+            if stop_below is not None and rises[-1] < -stop_below:
+                return out
         out[j] = tuple(rises)
         name = prob.consts[j].path if j < prob.k else f"power {j - prob.k + 1} speed"
-        prob.say(f"    profile test {name}: objective +{rises[0]:.1f} at −{100 * target:.0f} %, "
-                 f"+{rises[1]:.1f} at +{100 * target:.0f} % (95 %: {RISE_95:.2f})")  # fmt: skip
+        prob.say(f"    profile test {name}: objective {rises[0]:+.1f} at −{100 * target:.0f} %, "
+                 f"{rises[1]:+.1f} at +{100 * target:.0f} % (95 %: {RISE_95:.2f})")  # fmt: skip
     return out
 
 
-def to_target(prob: Problem, z, sd, target: float, jump: float):
+def to_target(prob: Problem, z, sd, target: float, jump: float, system=None, stop_below=None):
     """Whether the records observe each figure (the constants, then the three power speeds) to
     ``target``: ``(ok (k + 3,) bool, rel_sd (k + 3,), rises {j: (down, up)})``. A constant left
     out of the fit (unobserved) and a power with no records are not tested (False)."""
@@ -109,7 +158,7 @@ def to_target(prob: Problem, z, sd, target: float, jump: float):
     ok[: prob.k] &= prob.active
     has = [((prob.power_of == p) & np.isnan(prob.anchor)).any() for p in (1, 2, 3)]
     ok[prob.k :] &= np.array(has)
-    rises = profile_rises(prob, z, np.flatnonzero(ok), target, jump)
+    rises = profile_rises(prob, z, np.flatnonzero(ok), target, jump, system, stop_below)
     for j, (down, up) in rises.items():
         ok[j] = min(down, up) >= RISE_95
     return ok, rel, rises

@@ -271,12 +271,12 @@ def fit(records: list[ShotRecord], params: Params | None = None, say=None,
     # direction (physics.calibrate.jacobian.scale_consistent).
     data, da, dl, keys = evaluate(prob, z)
     jac = constant_jacobian(prob, z, data, keys, dl)
-    A, _, _ = reduced_system(prob, z, data, da, dl, jac)
+    A, _, nuisance_step = reduced_system(prob, z, data, da, dl, jac)
     sd = np.maximum(sigmas(A), sandwich_sigmas(A, prob.grads))
     # Which figures these records observe to the target precision (physics.calibrate.observe).
     say(f"  observed to ±{100 * TARGET_REL:.0f} %? (95 %: the curvature, then the profile)")
     shots = prob.shots
-    precise = to_target(prob, z, sd, TARGET_REL, JUMP_COST)
+    precise = to_target(prob, z, sd, TARGET_REL, JUMP_COST, (A, nuisance_step))
     say(f"    ({prob.shots - shots} shots)")
     return build_result(prob, z, data, jac, sd, records, params, t0, precise)
 

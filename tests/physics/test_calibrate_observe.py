@@ -44,7 +44,7 @@ def test_a_figure_is_observed_to_the_target_only_when_both_conditions_hold(monke
     sd = np.array([0.1, 0.2, 0.1, 0.1, 0.01, 0.01, 0.01])
     profiled = []
 
-    def rises(_prob, _z, figures, target, jump):
+    def rises(_prob, _z, figures, target, jump, *_system):
         profiled.extend(int(j) for j in figures)
         return {int(j): ((10.0, 2.0) if j == 2 else (10.0, 10.0)) for j in figures}
 
@@ -108,3 +108,32 @@ def test_the_record_more_message_says_which_condition_failed_and_how_many_shots_
     assert _more(10, fine, (RISE_95 / 2, 10.0)) == 10  # half the rise needed: twice the shots
     assert "rises only" in _why(fine, (1.0, 10.0))
     assert "does not rise" in _why(fine, (-2.0, 10.0)) and _about(fine, (-2.0, 10.0)) == "at least"
+
+
+def test_the_profile_moves_the_other_figures_to_their_conditional_optimum():
+    """Two constants the records see almost only together (correlation 0.95): moved alone a
+    step d costs the slice's ½ A₀₀ d²; with the other at its conditional optimum
+    (``Σ₁₀ / Σ₀₀ · d``) only the profile's ½ d² / Σ₀₀, ten times less, and each record's shot
+    moves as the step implies. A bound the other would cross gives no such trial."""
+    k, n = 2, 1
+    sigma = np.diag([1.0, 1.0, 0.5, 0.5, 0.5]) ** 2
+    sigma[0, 1] = sigma[1, 0] = 0.95
+    A = np.linalg.inv(sigma)
+    prob = SimpleNamespace(k=k, n=n, active=np.array([True, True]), lo=np.full(k, -10.0),
+                           hi=np.full(k, 10.0))  # fmt: skip
+
+    def nuisance_step(step, mu):
+        return np.array([[0.1 + step[1], 0.0]])  # the shot follows constant 1
+
+    z = np.zeros(k + 3 + 2 * n)
+    moved = z.copy()
+    moved[0] = d = 0.5
+    out = observe.with_others(prob, z, moved, 0, (A, nuisance_step))
+    step = out[: k + 3] - z[: k + 3]
+    np.testing.assert_allclose(step, sigma[:, 0] / sigma[0, 0] * d, atol=1e-12)
+    np.testing.assert_allclose(out[k + 3], 0.95 * d, atol=1e-12)  # the shot moved with it
+    profile, slice_ = 0.5 * step @ A @ step, 0.5 * A[0, 0] * d**2
+    np.testing.assert_allclose(profile, 0.5 * d**2 / sigma[0, 0], rtol=1e-9)
+    assert profile < slice_ / 10
+    prob.hi[1] = 0.4  # the other constant would have to pass 0.4
+    assert observe.with_others(prob, z, moved, 0, (A, nuisance_step)) is None
