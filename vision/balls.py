@@ -88,6 +88,8 @@ AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its con
 AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
+CLOSED_OUTLINE = 0.55  # share of the rays that find an edge at all (any radius of the search),
+# at least: a ball's outline is closed (:func:`_closed`)
 
 
 @dataclass(frozen=True)
@@ -639,7 +641,8 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     was_clamped = np.zeros(n, bool)
     for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
         u, inl = u_last[i], inliers_last[i]
-        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]):
+        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]) \
+                or not _closed(ok_last[i]):
             continue
         if not (R - OFF_TABLE_MARGIN <= xy[i, 0] <= L - R + OFF_TABLE_MARGIN
                 and R - OFF_TABLE_MARGIN <= xy[i, 1] <= W - R + OFF_TABLE_MARGIN):
@@ -707,6 +710,18 @@ def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
     if n < 4 * half + 4:
         return False
     return bool((~np.asarray(edge, bool)[_sectors(n, half)].any(axis=1)).any())
+
+
+def _closed(edge: np.ndarray) -> bool:
+    """Whether the rays with an edge (``edge`` (RAYS,)) make a closed outline: at least
+    ``CLOSED_OUTLINE`` of the rays find an edge somewhere in the search band, whatever its
+    radius. A ball is a closed outline of its own colour: where something lies in front of it (a
+    ball, a cue, a hand) that thing's own outline is the edge the ray finds, and where it
+    touches a cushion the crease is one. A shadow along a cushion, a dark band at the cushion's
+    foot or the cloth's texture has edges on its sides only: a circle fitted on it finds an
+    edge on under half its rays (0.41 for the cushion's shadow of ``kento_navy_corner_oblique``;
+    0.69 and more on every real ball found in the labelled photos and the rendered bench)."""
+    return bool(np.asarray(edge, bool).mean() >= CLOSED_OUTLINE)
 
 
 @lru_cache(maxsize=8)
