@@ -74,6 +74,11 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
+OFF_TABLE_REACH = 1.0  # R: a whole outline (support RESTART_BELOW) may lie this far past the
+# cushion line, away from the pockets (POCKET_CLEAR), and is clamped back onto it: a ball against
+# a cushion seen through a table frame whose cushion line is off (the configured cushion width
+# not the table's, a hidden rail placed from the three in view, the outline a pixel or two off)
+POCKET_CLEAR = 3.0  # R: ... from a pocket's point (the corner, or the side pocket's middle)
 SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of where it starts
 SIZE_ROUNDS = 2  # rounds of the photo's size measurement (each from the last one's median)
 SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and the size is unclear
@@ -638,26 +643,31 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         moving[act[settled]] = False
     out: list[BallFit | None] = [None] * n
     keep = []
+    seen = xy.copy()  # where each ball is seen (its pixel and outline), before any clamping
     was_clamped = np.zeros(n, bool)
+    lo, hi = np.array([R, R]), np.array([L - R, W - R])
     for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
         u, inl = u_last[i], inliers_last[i]
         if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]) \
                 or not _closed(ok_last[i]):
             continue
-        if not (R - OFF_TABLE_MARGIN <= xy[i, 0] <= L - R + OFF_TABLE_MARGIN
-                and R - OFF_TABLE_MARGIN <= xy[i, 1] <= W - R + OFF_TABLE_MARGIN):
+        clamped = np.clip(xy[i], lo, hi)
+        past = float(np.abs(clamped - xy[i]).max())
+        if past > OFF_TABLE_MARGIN and not (
+                past <= OFF_TABLE_REACH * R and support[i] >= RESTART_BELOW
+                and table_state.in_pocket(xy[i, 0], xy[i, 1], params) < 0
+                and not _near_pocket(clamped, params)):
             continue
-        clamped = np.clip(xy[i], [R, R], [L - R, W - R])
-        if np.linalg.norm(clamped - xy[i]) > CLAMP_CHECK and _support(
+        if OFF_TABLE_MARGIN >= past > CLAMP_CHECK and _support(
                 image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
             continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
-        was_clamped[i] = bool((clamped != xy[i]).any())
+        was_clamped[i] = past > 0
         xy[i] = clamped
         keep.append(i)
     if not keep:
         return out
     keep = np.array(keep)
-    S = np.column_stack([xy[keep], np.full(len(keep), R)])
+    S = np.column_stack([seen[keep], np.full(len(keep), R)])
     sil, centre_px = _silhouettes(cam, S, R)
     outlines = centre_px[:, None] + sizes[keep, None, None] * (sil - centre_px[:, None])
     radii = np.sqrt(((outlines - centre_px[:, None]) ** 2).sum(-1)).mean(axis=1)
@@ -667,6 +677,15 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
                          float(support[i]), float(depths[j]), float(sizes[i]),
                          bool(was_clamped[i]))
     return out
+
+
+def _near_pocket(xy: np.ndarray, params: Params) -> bool:
+    """Whether the table point ``xy`` lies within ``POCKET_CLEAR`` radii of a pocket's point
+    (the corners of the cushion lines, the middles of the long ones): where a ball past the
+    cushion line is in the jaws or the pocket's net, not against a cushion."""
+    L, W, R = params.table.length, params.table.width, params.ball.radius
+    pockets = np.array([[0, 0], [L / 2, 0], [L, 0], [0, W], [L / 2, W], [L, W]])
+    return bool((np.linalg.norm(pockets - xy, axis=1) < POCKET_CLEAR * R).any())
 
 
 def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
