@@ -262,3 +262,20 @@ def test_a_ball_of_another_size_than_the_rest_is_found():
     cue = next(b for b in label.balls if b.kind == "cue")
     found = exc.value.located.pixels()
     assert np.linalg.norm(found - cue.px, axis=1).min() <= MATCH_RADII * cue.r
+
+
+@needs_photos
+def test_no_ball_on_a_cushions_shadow_and_the_eight_is_the_eight():
+    """``kento_navy_corner_oblique``: the dark band at the far cushion's foot is no ball (a
+    circle fitted on it finds an edge on under half its rays: the outline is not closed), so
+    it no longer takes the 8 from the real eight; the 5 against the cut rail, whose centre the
+    placed frame puts most of a radius past the cushion line, is a ball against the cushion.
+    Every ball found is a labelled one, and every labelled ball is found."""
+    name = "kento_navy_corner_oblique.jpg"
+    label = LABELS[name]
+    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    lab_px = np.array([b.px for b in label.balls])
+    rows, cols = match(lab_px, np.array([b.r for b in label.balls]), det.pixels())
+    assert len(cols) == len(det.fits) == len(label.balls)
+    eight = next(i for i, b in enumerate(label.balls) if b.kind == "eight")
+    assert det.numbers[cols[list(rows).index(eight)]] == 8

@@ -749,3 +749,44 @@ def test_of_the_searches_at_measured_sizes_the_most_complete_is_kept(monkeypatch
     monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: None)
     tried.clear()
     assert balls.find_balls(None, view, PARAMS) == found[1.0] and tried == [1.0]
+
+
+def test_a_balls_outline_is_closed():
+    """``balls._closed``: a ball has an edge on nearly every ray (where something lies in front
+    of it, that thing's own outline); a circle fitted on a cushion's shadow has edges on its
+    sides only: on under ``CLOSED_OUTLINE`` of its rays."""
+    from vision.balls import CLOSED_OUTLINE, RAYS, _closed
+
+    angle = np.linspace(0, 2 * np.pi, RAYS, endpoint=False)
+    assert _closed(np.ones(RAYS, bool))
+    hidden = np.ones(RAYS, bool)
+    hidden[np.cos(angle) > 0.7] = False  # a quarter of it without an edge: a faint side
+    assert _closed(hidden)
+    shadow = np.sin(angle) < -0.3  # edges on the shadow's one side (and a few in the cloth)
+    shadow[::9] = True
+    assert shadow.mean() < CLOSED_OUTLINE and not _closed(shadow)
+
+
+CUSHION_OFF_M = 0.015  # the configured cushion width this much wider than the table's
+
+
+def test_a_ball_against_a_cushion_past_the_cushion_line_is_kept():
+    """A ball touching a cushion, seen through a table frame whose cushion line lies inside the
+    real one (the cushion configured ``CUSHION_OFF_M`` wider than it is: its centre fitted about
+    half a radius past the line) is a ball: clamped back onto the line, its pixel where it is
+    seen; the ball in the open is unchanged. (Seen from 70°: from lower down the near cushion
+    hides the ball's foot and its outline is not whole.)"""
+    R = PARAMS.ball.radius
+    truth = np.full((16, 2), np.nan)
+    truth[0] = (0.8, 0.5)
+    truth[3] = (1.6, R)  # against the y = 0 cushion, well away from the pockets
+    image, cam = render_scene(truth, PARAMS, 70, -85, "green", 3, WIDTH, HEIGHT)
+    wide = PARAMS.with_values(
+        {"camera": {"cushion_width": PARAMS.camera.cushion_width + CUSHION_OFF_M}})
+    found = detect(image, wide)
+    xy = np.array([f.xy for f in found.fits])
+    assert len(xy) == 2, xy
+    against = found.fits[int(np.argmin(xy[:, 1]))]
+    assert against.clamped and abs(against.xy[1] - R) < 1e-9
+    seen = cam.project(np.array([[*truth[3], R]]))[0]
+    assert np.linalg.norm(against.pixel - seen) < 0.3 * against.radius_px
