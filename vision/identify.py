@@ -13,8 +13,9 @@ from its pole (a white middle, a coloured rim) from a solid showing its number d
 can (the cap is wider than the disc and round, the band keeps its colour). The cost of calling
 ball *i* number *n* combines the colour distance to the archetype of ``n``'s colour and how well
 the white pattern fits ``n``'s kind (the stripe evidence where measured, else the rim's white
-share, else the white share); every number is used at most once, by an optimal assignment
-(Hungarian, not greedy).
+share, else the white share); every number is used at most once: the cue and the eight,
+told by colour alone, first where one ball is clearly each (:func:`identify`), the rest by an
+optimal assignment (Hungarian, not greedy).
 
 Archetypes are data (:mod:`vision.archetypes`), re-calibratable from one photo of a known
 layout with :func:`calibrate_archetypes`.
@@ -264,14 +265,32 @@ def cost_matrix(looks: list[BallLook], archetypes: dict | None = None) -> np.nda
     return cost
 
 
+BY_COLOUR = (0, 8)  # the numbers told by their colour alone (white; black), decided first
+
+
 def identify(looks: list[BallLook], archetypes: dict | None = None):
-    """Optimal one-to-one numbering: (numbers (n,), confidence (n,), cost (n,))."""
+    """One-to-one numbering: (numbers (n,), confidence (n,), cost (n,)).
+
+    The cue and the eight are told by their colour alone (the whitest ball; the dark, nearly
+    grey one), which the view changes little; a solid or a stripe partly by its white pattern,
+    which the view can hide (a stripe seen with its band facing the camera shows no white, a
+    solid's number disc facing it a white patch). So a ball that is the likeliest of all for
+    ``BY_COLOUR``'s number and whose own likeliest number it is, takes it first; the rest are
+    numbered by an optimal assignment (Hungarian, not greedy), which can no longer trade the
+    eight away to fit doubtful kinds (before: a photo whose stripes all looked solid gave the
+    8 to a dark blue ball and a stripe's number to the eight)."""
     cost = cost_matrix(looks, archetypes)
     if len(looks) == 0:
         return np.zeros(0, int), np.zeros(0), np.zeros(0)
-    rows, cols = linear_sum_assignment(cost)
     numbers = np.full(len(looks), -1)
-    numbers[rows] = cols
+    for n in BY_COLOUR:
+        i = int(np.argmin(cost[:, n]))
+        if numbers[i] < 0 and int(np.argmin(cost[i])) == n:
+            numbers[i] = n
+    rest = np.flatnonzero(numbers < 0)
+    free = np.setdiff1d(np.arange(16), numbers[numbers >= 0])
+    rows, cols = linear_sum_assignment(cost[np.ix_(rest, free)])
+    numbers[rest[rows]] = free[cols]
     assigned = cost[np.arange(len(looks)), numbers]
     conf = np.zeros(len(looks))
     for i in range(len(looks)):

@@ -790,3 +790,32 @@ def test_a_ball_against_a_cushion_past_the_cushion_line_is_kept():
     assert against.clamped and abs(against.xy[1] - R) < 1e-9
     seen = cam.project(np.array([[*truth[3], R]]))[0]
     assert np.linalg.norm(against.pixel - seen) < 0.3 * against.radius_px
+
+
+# (white share, rim white share, stripe evidence, LAB) of the 15 balls of a real overhead photo
+# (gg_green_overhead_player: small balls seen from above, every stripe with its band up)
+ALL_LOOK_SOLID = [
+    (0.09, 0.05, -0.119, [119, 193, 135]), (0.05, 0.0, -0.152, [170, 144.5, 198]),
+    (0.09, 0.01, -0.155, [105, 195, 175]), (0.98, 0.98, 0.595, [124.5, 120, 148]),
+    (0.08, 0.01, -0.131, [147, 158, 191]), (0.10, 0.04, -0.149, [136, 179, 72]),
+    (0.08, 0.01, -0.131, [182, 71, 152]), (0.32, 0.19, 0.040, [27, 119, 131]),
+    (0.08, 0.0, -0.152, [202, 66, 154]), (0.08, 0.01, -0.147, [78, 167, 58]),
+    (0.09, 0.02, -0.024, [132, 185, 130]), (0.07, 0.0, -0.146, [101, 159, 59]),
+    (0.01, 0.01, -0.139, [181, 133, 199]), (0.09, 0.01, -0.160, [106, 195, 166]),
+    (0.12, 0.11, -0.082, [141, 175, 77])]
+
+
+def test_the_eight_is_told_by_its_colour_before_the_doubtful_kinds(monkeypatch):
+    """Fourteen object balls that all look solid (the stripes' bands face the camera): the
+    kinds cannot all be right, and one optimal assignment over every number traded the eight
+    (ball 7: dark, nearly grey, the likeliest eight of all) for a stripe's number to give the
+    8 to a dark blue ball. The cue and the eight, told by colour alone, are numbered first."""
+    from vision import identify as ident
+
+    looks = [ident.BallLook(w, np.array(lab, float), 500, ident._lab_to_rg(lab), rim, st)
+             for w, rim, st, lab in ALL_LOOK_SOLID]
+    numbers = ident.identify(looks)[0]
+    assert numbers[7] == 8 and numbers[3] == 0
+    assert sorted(numbers) == sorted(set(numbers))  # each number once
+    monkeypatch.setattr(ident, "BY_COLOUR", ())
+    assert ident.identify(looks)[0][7] != 8  # one assignment over all of them
