@@ -71,6 +71,9 @@ RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on
 RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond its outline
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
+SHADOW_CHROMA = 0.07  # (r, g) chromaticity: an inside this near the cloth's, and nowhere brighter
+# than it, is a shadow, not a ball (:func:`_shadow`) ...
+SHADOW_LIGHT = 0.25  # ... where it keeps this share of the cloth's light at least
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
@@ -267,7 +270,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
-            and _stands_out(image_bgr, f)]
+            and _stands_out(image_bgr, f) and not _shadow(image_bgr, f)]
     return _with_cloth_around(image_bgr, kept, view.cloth_lab)
 
 
@@ -457,6 +460,39 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
     cloth = np.median(lab["out"], axis=0)
     far = np.linalg.norm(lab["in"] - cloth, axis=1)
     return float(np.percentile(far, 75)) >= STANDS_OUT
+
+
+def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
+    """Whether the inside of ``fit`` is only the cloth around it, darker: a shadow (a cushion's,
+    along its foot) or a hole (a pocket's). A ball shows a sign of its own: a highlight (a
+    glossy sphere mirrors the lights: pixels brighter than the cloth) or its paint (another
+    chromaticity than the cloth's, which shading does not change). Here neither: the inside's
+    brightest pixels (98th percentile, LAB L) no brighter than the cloth ring's median, and its
+    median chromaticity within ``SHADOW_CHROMA`` of the ring's. An inside darker than
+    ``SHADOW_LIGHT`` of the cloth (its median R + G + B) is never called a shadow: there the
+    chromaticity is noise, and a small black ball on a light cloth shows no highlight either
+    (``kkoch_tan_fixedcam``'s eight: 0.21 of the cloth, 0.09 off its chromaticity; the shadow
+    at the far cushion's foot beside it: 0.38, 0.04)."""
+    from vision.identify import chromaticity
+
+    r = fit.radius_px
+    ang = np.linspace(0, 2 * math.pi, 48, endpoint=False)
+    rings = {"in": np.linspace(0.0, 0.75, 8), "out": np.linspace(1.3, 1.7, 3)}
+    px = {}
+    for name, radii in rings.items():
+        pts = (fit.pixel + (radii[:, None, None] * r) * np.stack([np.cos(ang), np.sin(ang)], -1)
+               ).astype(np.float32)
+        px[name] = cv2.remap(image_bgr, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE).reshape(-1, 3)
+    light = {k: cv2.cvtColor(v.reshape(1, -1, 3), cv2.COLOR_BGR2LAB)[0, :, 0].astype(np.float32)
+             for k, v in px.items()}
+    if np.percentile(light["in"], 98) > np.median(light["out"]):
+        return False  # a highlight
+    if np.median(px["in"].astype(np.float32).sum(1)) < SHADOW_LIGHT * np.median(
+            px["out"].astype(np.float32).sum(1)):
+        return False  # too dark for its chromaticity to be read: a black ball, or a hole
+    cloth = np.median(chromaticity(px["out"]), axis=0)
+    return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < SHADOW_CHROMA
 
 
 def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:

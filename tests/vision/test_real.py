@@ -279,3 +279,17 @@ def test_no_ball_on_a_cushions_shadow_and_the_eight_is_the_eight():
     assert len(cols) == len(det.fits) == len(label.balls)
     eight = next(i for i, b in enumerate(label.balls) if b.kind == "eight")
     assert det.numbers[cols[list(rows).index(eight)]] == 8
+
+
+@needs_photos
+def test_no_ball_in_the_shadow_at_a_cushions_foot():
+    """``kkoch_tan_fixedcam``: the shadow at the far cushion's foot beside the side pocket is
+    the cloth darkened, with no highlight and no paint of its own: no ball. The small eight,
+    as dark against the light cloth and without a highlight either, is still found."""
+    name = "kkoch_tan_fixedcam.jpg"
+    label = LABELS[name]
+    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), det.pixels())
+    assert len(cols) == len(det.fits) == len(label.balls)
+    assert any(label.balls[r].kind == "eight" for r in rows)

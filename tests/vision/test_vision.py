@@ -819,3 +819,29 @@ def test_the_eight_is_told_by_its_colour_before_the_doubtful_kinds(monkeypatch):
     assert sorted(numbers) == sorted(set(numbers))  # each number once
     monkeypatch.setattr(ident, "BY_COLOUR", ())
     assert ident.identify(looks)[0][7] != 8  # one assignment over all of them
+
+
+def test_a_shadow_on_the_cloth_is_no_ball():
+    """``balls._shadow``: a disc of the cloth darkened (a shadow at a cushion's foot) shows no
+    sign of a ball; a ball of the cloth's own colour shows its highlight, a dark red one its
+    paint, and a black one too dark for its colour to be read is never called a shadow."""
+    from vision import balls
+
+    cloth = np.array([150, 160, 170], float)  # BGR of a light, nearly grey cloth
+    image = np.zeros((120, 520, 3), np.uint8)
+    image[:] = cloth
+
+    def disc(x, bgr, highlight=False):
+        cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
+        if highlight:
+            cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
+        return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+
+    shadow = disc(50, 0.45 * cloth)
+    same_colour = disc(150, 0.6 * cloth, highlight=True)
+    red = disc(250, (40, 40, 130))
+    black = disc(350, (25, 25, 25))
+    assert balls._shadow(image, shadow)
+    assert not balls._shadow(image, same_colour)
+    assert not balls._shadow(image, red)
+    assert not balls._shadow(image, black)
