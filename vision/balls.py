@@ -20,10 +20,13 @@ camera pose, so:
    exactly, not by a rule of thumb. The seeds are fitted a batch at a time, every fit a row of
    the same arrays (:func:`fit_balls`: one remap, one colour conversion and one batched solve
    per iteration for all of them), then taken in order as one at a time would be.
-3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
-   and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
-   duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
-   is a ball fallen in (or in a net), not on the table.
+3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it,
+   a closed outline (an edge on most rays, ``CLOSED_OUTLINE``) and an inside unlike the cloth
+   around it (``STANDS_OUT``: not bare cloth, a seam) that is not just the cloth darkened (no
+   highlight, no paint: a shadow, :func:`_shadow`); duplicates (fits closer than a radius) keep
+   the better one; a centre inside a pocket's mouth is a ball fallen in (or in a net), not on
+   the table; a centre past the cushion line is clamped back onto it, a little way (``OFF_TABLE_
+   MARGIN``) or, for a whole outline away from the pockets, up to a radius (``OFF_TABLE_REACH``).
 """
 
 from __future__ import annotations
@@ -464,7 +467,7 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
 
 def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
     """Whether the inside of ``fit`` is only the cloth around it, darker: a shadow (a cushion's,
-    along its foot) or a hole (a pocket's). A ball shows a sign of its own: a highlight (a
+    along its foot). A ball shows a sign of its own: a highlight (a
     glossy sphere mirrors the lights: pixels brighter than the cloth) or its paint (another
     chromaticity than the cloth's, which shading does not change). Here neither: the inside's
     brightest pixels (98th percentile, LAB L) no brighter than the cloth ring's median, and its
@@ -490,7 +493,7 @@ def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
         return False  # a highlight
     if np.median(px["in"].astype(np.float32).sum(1)) < SHADOW_LIGHT * np.median(
             px["out"].astype(np.float32).sum(1)):
-        return False  # too dark for its chromaticity to be read: a black ball, or a hole
+        return False  # too dark for its chromaticity to be read: a black ball (or a hole)
     cloth = np.median(chromaticity(px["out"]), axis=0)
     return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < SHADOW_CHROMA
 
