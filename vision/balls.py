@@ -25,8 +25,9 @@ camera pose, so:
    around it (``STANDS_OUT``: not bare cloth, a seam) that is not just the cloth darkened (no
    highlight, no paint: a shadow, :func:`_shadow`); duplicates (fits closer than a radius) keep
    the better one; a centre inside a pocket's mouth is a ball fallen in (or in a net), not on
-   the table; a centre past the cushion line is clamped back onto it, a little way (``OFF_TABLE_
-   MARGIN``) or, for a whole outline away from the pockets, up to a radius (``OFF_TABLE_REACH``).
+   the table; a centre past the cushion line is clamped back onto it, from a little way
+   (``OFF_TABLE_MARGIN``) or, for a whole outline away from the pockets, from up to a radius
+   (``OFF_TABLE_REACH``).
 """
 
 from __future__ import annotations
