@@ -845,3 +845,16 @@ def test_a_shadow_on_the_cloth_is_no_ball():
     assert not balls._shadow(image, same_colour)
     assert not balls._shadow(image, red)
     assert not balls._shadow(image, black)
+
+
+def test_past_the_cushion_line_near_a_pocket_is_not_against_a_cushion():
+    """``balls._near_pocket``: within ``POCKET_CLEAR`` radii of a corner or of a side pocket's
+    middle a centre past the cushion line is in the jaws or the net, so the clamp up to a
+    radius is not offered there; along a rail between the pockets it is."""
+    from vision.balls import POCKET_CLEAR, _near_pocket
+
+    R, L, W = PARAMS.ball.radius, PARAMS.table.length, PARAMS.table.width
+    assert _near_pocket(np.array([R, R]), PARAMS)
+    assert _near_pocket(np.array([L / 2 + 1.5 * R, W - R]), PARAMS)
+    assert not _near_pocket(np.array([L / 4, R]), PARAMS)
+    assert not _near_pocket(np.array([L / 2 + (POCKET_CLEAR + 0.5) * R, R]), PARAMS)
