@@ -20,10 +20,14 @@ camera pose, so:
    exactly, not by a rule of thumb. The seeds are fitted a batch at a time, every fit a row of
    the same arrays (:func:`fit_balls`: one remap, one colour conversion and one batched solve
    per iteration for all of them), then taken in order as one at a time would be.
-3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it
-   and an inside unlike the cloth around it (``STANDS_OUT``: not bare cloth, a seam, a shadow);
-   duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
-   is a ball fallen in (or in a net), not on the table.
+3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it,
+   a closed outline (an edge on most rays, ``CLOSED_OUTLINE``) and an inside unlike the cloth
+   around it (``STANDS_OUT``: not bare cloth, a seam) that is not just the cloth darkened (no
+   highlight, no paint: a shadow, :func:`_shadow`); duplicates (fits closer than a radius) keep
+   the better one; a centre inside a pocket's mouth is a ball fallen in (or in a net), not on
+   the table; a centre past the cushion line is clamped back onto it, from a little way
+   (``OFF_TABLE_MARGIN``) or, for a whole outline away from the pockets, from up to a radius
+   (``OFF_TABLE_REACH``).
 """
 
 from __future__ import annotations
@@ -71,9 +75,17 @@ RESEED_SUPPORT = 0.6  # support a second-pass fit needs (its blob had no ball on
 RESEED_GROW = 1.15  # a fitted ball explains the pixels within this share beyond its outline
 RESEED_COLOUR = 8.0  # LAB distance from the local cloth colour of an unexplained blob pixel
 RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is taken as even
+SHADOW_CHROMA = 0.07  # (r, g) chromaticity: an inside this near the cloth's, and nowhere brighter
+# than it, is a shadow, not a ball (:func:`_shadow`) ...
+SHADOW_LIGHT = 0.25  # ... where it keeps this share of the cloth's light at least
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
+OFF_TABLE_REACH = 1.0  # R: a whole outline (support RESTART_BELOW) may lie this far past the
+# cushion line, away from the pockets (POCKET_CLEAR), and is clamped back onto it: a ball against
+# a cushion seen through a table frame whose cushion line is off (the configured cushion width
+# not the table's, a hidden rail placed from the three in view, the outline a pixel or two off)
+POCKET_CLEAR = 3.0  # R: ... from a pocket's point (the corner, or the side pocket's middle)
 SCALE_RANGE = (0.8, 1.25)  # a ball's size fitted freely: within this factor of where it starts
 SIZE_ROUNDS = 2  # rounds of the photo's size measurement (each from the last one's median)
 SIZE_LADDER = (0.6, 0.77, 1.3, 1.7)  # sizes tried where the table is cut and the size is unclear
@@ -88,6 +100,8 @@ AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its con
 AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
+CLOSED_OUTLINE = 0.55  # share of the rays that find an edge at all (any radius of the search),
+# at least: a ball's outline is closed (:func:`_closed`)
 
 
 @dataclass(frozen=True)
@@ -260,7 +274,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
                 np.linalg.norm(best.xy - g.xy) > apart for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
-            and _stands_out(image_bgr, f)]
+            and _stands_out(image_bgr, f) and not _shadow(image_bgr, f)]
     return _with_cloth_around(image_bgr, kept, view.cloth_lab)
 
 
@@ -452,6 +466,39 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
     return float(np.percentile(far, 75)) >= STANDS_OUT
 
 
+def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
+    """Whether the inside of ``fit`` is only the cloth around it, darker: a shadow (a cushion's,
+    along its foot). A ball shows a sign of its own: a highlight (a
+    glossy sphere mirrors the lights: pixels brighter than the cloth) or its paint (another
+    chromaticity than the cloth's, which shading does not change). Here neither: the inside's
+    brightest pixels (98th percentile, LAB L) no brighter than the cloth ring's median, and its
+    median chromaticity within ``SHADOW_CHROMA`` of the ring's. An inside darker than
+    ``SHADOW_LIGHT`` of the cloth (its median R + G + B) is never called a shadow: there the
+    chromaticity is noise, and a small black ball on a light cloth shows no highlight either
+    (``kkoch_tan_fixedcam``'s eight: 0.21 of the cloth, 0.09 off its chromaticity; the shadow
+    at the far cushion's foot beside it: 0.38, 0.04)."""
+    from vision.identify import chromaticity
+
+    r = fit.radius_px
+    ang = np.linspace(0, 2 * math.pi, 48, endpoint=False)
+    rings = {"in": np.linspace(0.0, 0.75, 8), "out": np.linspace(1.3, 1.7, 3)}
+    px = {}
+    for name, radii in rings.items():
+        pts = (fit.pixel + (radii[:, None, None] * r) * np.stack([np.cos(ang), np.sin(ang)], -1)
+               ).astype(np.float32)
+        px[name] = cv2.remap(image_bgr, pts[..., 0], pts[..., 1], cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_REPLICATE).reshape(-1, 3)
+    light = {k: cv2.cvtColor(v.reshape(1, -1, 3), cv2.COLOR_BGR2LAB)[0, :, 0].astype(np.float32)
+             for k, v in px.items()}
+    if np.percentile(light["in"], 98) > np.median(light["out"]):
+        return False  # a highlight
+    if np.median(px["in"].astype(np.float32).sum(1)) < SHADOW_LIGHT * np.median(
+            px["out"].astype(np.float32).sum(1)):
+        return False  # too dark for its chromaticity to be read: a black ball (or a hole)
+    cloth = np.median(chromaticity(px["out"]), axis=0)
+    return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < SHADOW_CHROMA
+
+
 def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:
     """Fits closer than ``apart`` (m: a ball's diameter) are one ball: the best supported is
     kept."""
@@ -636,25 +683,31 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         moving[act[settled]] = False
     out: list[BallFit | None] = [None] * n
     keep = []
+    seen = xy.copy()  # where each ball is seen (its pixel and outline), before any clamping
     was_clamped = np.zeros(n, bool)
+    lo, hi = np.array([R, R]), np.array([L - R, W - R])
     for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
         u, inl = u_last[i], inliers_last[i]
-        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]):
+        if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]) \
+                or not _closed(ok_last[i]):
             continue
-        if not (R - OFF_TABLE_MARGIN <= xy[i, 0] <= L - R + OFF_TABLE_MARGIN
-                and R - OFF_TABLE_MARGIN <= xy[i, 1] <= W - R + OFF_TABLE_MARGIN):
+        clamped = np.clip(xy[i], lo, hi)
+        past = float(np.abs(clamped - xy[i]).max())
+        if past > OFF_TABLE_MARGIN and not (
+                past <= OFF_TABLE_REACH * R and support[i] >= RESTART_BELOW
+                and table_state.in_pocket(xy[i, 0], xy[i, 1], params) < 0
+                and not _near_pocket(clamped, params)):
             continue
-        clamped = np.clip(xy[i], [R, R], [L - R, W - R])
-        if np.linalg.norm(clamped - xy[i]) > CLAMP_CHECK and _support(
+        if OFF_TABLE_MARGIN >= past > CLAMP_CHECK and _support(
                 image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
             continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
-        was_clamped[i] = bool((clamped != xy[i]).any())
+        was_clamped[i] = past > 0
         xy[i] = clamped
         keep.append(i)
     if not keep:
         return out
     keep = np.array(keep)
-    S = np.column_stack([xy[keep], np.full(len(keep), R)])
+    S = np.column_stack([seen[keep], np.full(len(keep), R)])
     sil, centre_px = _silhouettes(cam, S, R)
     outlines = centre_px[:, None] + sizes[keep, None, None] * (sil - centre_px[:, None])
     radii = np.sqrt(((outlines - centre_px[:, None]) ** 2).sum(-1)).mean(axis=1)
@@ -664,6 +717,15 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
                          float(support[i]), float(depths[j]), float(sizes[i]),
                          bool(was_clamped[i]))
     return out
+
+
+def _near_pocket(xy: np.ndarray, params: Params) -> bool:
+    """Whether the table point ``xy`` lies within ``POCKET_CLEAR`` radii of a pocket's point
+    (the corners of the cushion lines, the middles of the long ones): where a ball past the
+    cushion line is in the jaws or the pocket's net, not against a cushion."""
+    L, W, R = params.table.length, params.table.width, params.ball.radius
+    pockets = np.array([[0, 0], [L / 2, 0], [L, 0], [0, W], [L / 2, W], [L, W]])
+    return bool((np.linalg.norm(pockets - xy, axis=1) < POCKET_CLEAR * R).any())
 
 
 def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,
@@ -707,6 +769,18 @@ def _strip(edge: np.ndarray, half: int = STRIP_SECTOR) -> bool:
     if n < 4 * half + 4:
         return False
     return bool((~np.asarray(edge, bool)[_sectors(n, half)].any(axis=1)).any())
+
+
+def _closed(edge: np.ndarray) -> bool:
+    """Whether the rays with an edge (``edge`` (RAYS,)) make a closed outline: at least
+    ``CLOSED_OUTLINE`` of the rays find an edge somewhere in the search band, whatever its
+    radius. A ball is a closed outline of its own colour: where something lies in front of it (a
+    ball, a cue, a hand) that thing's own outline is the edge the ray finds, and where it
+    touches a cushion the crease is one. A shadow along a cushion, a dark band at the cushion's
+    foot or the cloth's texture has edges on its sides only: a circle fitted on it finds an
+    edge on under half its rays (0.41 for the cushion's shadow of ``kento_navy_corner_oblique``;
+    0.69 and more on every real ball found in the labelled photos and the rendered bench)."""
+    return bool(np.asarray(edge, bool).mean() >= CLOSED_OUTLINE)
 
 
 @lru_cache(maxsize=8)

@@ -749,3 +749,112 @@ def test_of_the_searches_at_measured_sizes_the_most_complete_is_kept(monkeypatch
     monkeypatch.setattr(balls, "_photo_size", lambda *a, **k: None)
     tried.clear()
     assert balls.find_balls(None, view, PARAMS) == found[1.0] and tried == [1.0]
+
+
+def test_a_balls_outline_is_closed():
+    """``balls._closed``: a ball has an edge on nearly every ray (where something lies in front
+    of it, that thing's own outline); a circle fitted on a cushion's shadow has edges on its
+    sides only: on under ``CLOSED_OUTLINE`` of its rays."""
+    from vision.balls import CLOSED_OUTLINE, RAYS, _closed
+
+    angle = np.linspace(0, 2 * np.pi, RAYS, endpoint=False)
+    assert _closed(np.ones(RAYS, bool))
+    hidden = np.ones(RAYS, bool)
+    hidden[np.cos(angle) > 0.7] = False  # a quarter of it without an edge: a faint side
+    assert _closed(hidden)
+    shadow = np.sin(angle) < -0.3  # edges on the shadow's one side (and a few in the cloth)
+    shadow[::9] = True
+    assert shadow.mean() < CLOSED_OUTLINE and not _closed(shadow)
+
+
+CUSHION_OFF_M = 0.015  # the configured cushion width this much wider than the table's
+
+
+def test_a_ball_against_a_cushion_past_the_cushion_line_is_kept():
+    """A ball touching a cushion, seen through a table frame whose cushion line lies inside the
+    real one (the cushion configured ``CUSHION_OFF_M`` wider than it is: its centre fitted about
+    half a radius past the line) is a ball: clamped back onto the line, its pixel where it is
+    seen; the ball in the open is unchanged. (Seen from 70°: from lower down the near cushion
+    hides the ball's foot and its outline is not whole.)"""
+    R = PARAMS.ball.radius
+    truth = np.full((16, 2), np.nan)
+    truth[0] = (0.8, 0.5)
+    truth[3] = (1.6, R)  # against the y = 0 cushion, well away from the pockets
+    image, cam = render_scene(truth, PARAMS, 70, -85, "green", 3, WIDTH, HEIGHT)
+    wide = PARAMS.with_values(
+        {"camera": {"cushion_width": PARAMS.camera.cushion_width + CUSHION_OFF_M}})
+    found = detect(image, wide)
+    xy = np.array([f.xy for f in found.fits])
+    assert len(xy) == 2, xy
+    against = found.fits[int(np.argmin(xy[:, 1]))]
+    assert against.clamped and abs(against.xy[1] - R) < 1e-9
+    seen = cam.project(np.array([[*truth[3], R]]))[0]
+    assert np.linalg.norm(against.pixel - seen) < 0.3 * against.radius_px
+
+
+# (white share, rim white share, stripe evidence, LAB) of the 15 balls of a real overhead photo
+# (gg_green_overhead_player: small balls seen from above, every stripe with its band up)
+ALL_LOOK_SOLID = [
+    (0.09, 0.05, -0.119, [119, 193, 135]), (0.05, 0.0, -0.152, [170, 144.5, 198]),
+    (0.09, 0.01, -0.155, [105, 195, 175]), (0.98, 0.98, 0.595, [124.5, 120, 148]),
+    (0.08, 0.01, -0.131, [147, 158, 191]), (0.10, 0.04, -0.149, [136, 179, 72]),
+    (0.08, 0.01, -0.131, [182, 71, 152]), (0.32, 0.19, 0.040, [27, 119, 131]),
+    (0.08, 0.0, -0.152, [202, 66, 154]), (0.08, 0.01, -0.147, [78, 167, 58]),
+    (0.09, 0.02, -0.024, [132, 185, 130]), (0.07, 0.0, -0.146, [101, 159, 59]),
+    (0.01, 0.01, -0.139, [181, 133, 199]), (0.09, 0.01, -0.160, [106, 195, 166]),
+    (0.12, 0.11, -0.082, [141, 175, 77])]
+
+
+def test_the_eight_is_told_by_its_colour_before_the_doubtful_kinds(monkeypatch):
+    """Fourteen object balls that all look solid (the stripes' bands face the camera): the
+    kinds cannot all be right, and one optimal assignment over every number traded the eight
+    (ball 7: dark, nearly grey, the likeliest eight of all) for a stripe's number to give the
+    8 to a dark blue ball. The cue and the eight, told by colour alone, are numbered first."""
+    from vision import identify as ident
+
+    looks = [ident.BallLook(w, np.array(lab, float), 500, ident._lab_to_rg(lab), rim, st)
+             for w, rim, st, lab in ALL_LOOK_SOLID]
+    numbers = ident.identify(looks)[0]
+    assert numbers[7] == 8 and numbers[3] == 0
+    assert sorted(numbers) == sorted(set(numbers))  # each number once
+    monkeypatch.setattr(ident, "BY_COLOUR", ())
+    assert ident.identify(looks)[0][7] != 8  # one assignment over all of them
+
+
+def test_a_shadow_on_the_cloth_is_no_ball():
+    """``balls._shadow``: a disc of the cloth darkened (a shadow at a cushion's foot) shows no
+    sign of a ball; a ball of the cloth's own colour shows its highlight, a dark red one its
+    paint, and a black one too dark for its colour to be read is never called a shadow."""
+    from vision import balls
+
+    cloth = np.array([150, 160, 170], float)  # BGR of a light, nearly grey cloth
+    image = np.zeros((120, 520, 3), np.uint8)
+    image[:] = cloth
+
+    def disc(x, bgr, highlight=False):
+        cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
+        if highlight:
+            cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
+        return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+
+    shadow = disc(50, 0.45 * cloth)
+    same_colour = disc(150, 0.6 * cloth, highlight=True)
+    red = disc(250, (40, 40, 130))
+    black = disc(350, (25, 25, 25))
+    assert balls._shadow(image, shadow)
+    assert not balls._shadow(image, same_colour)
+    assert not balls._shadow(image, red)
+    assert not balls._shadow(image, black)
+
+
+def test_past_the_cushion_line_near_a_pocket_is_not_against_a_cushion():
+    """``balls._near_pocket``: within ``POCKET_CLEAR`` radii of a corner or of a side pocket's
+    middle a centre past the cushion line is in the jaws or the net, so the clamp up to a
+    radius is not offered there; along a rail between the pockets it is."""
+    from vision.balls import POCKET_CLEAR, _near_pocket
+
+    R, L, W = PARAMS.ball.radius, PARAMS.table.length, PARAMS.table.width
+    assert _near_pocket(np.array([R, R]), PARAMS)
+    assert _near_pocket(np.array([L / 2 + 1.5 * R, W - R]), PARAMS)
+    assert not _near_pocket(np.array([L / 4, R]), PARAMS)
+    assert not _near_pocket(np.array([L / 2 + (POCKET_CLEAR + 0.5) * R, R]), PARAMS)
