@@ -95,18 +95,16 @@ def with_others(prob: Problem, z, moved, j: int, system):
     return out
 
 
-def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=None,
-                  stop_below: float | None = None) -> dict:  # fmt: skip
+def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=None) -> dict:
     """Condition 2: ``{j: (rise down, rise up)}``, the objective's rise with figure ``j`` moved
     ``target`` (relative) down and up, every record's aim and speed fitted again (polished; a
     record whose cost rose more than ``jump`` searched by the finer zoom grids and polished). A side
-    a bound closes rises ``inf`` (the value is impossible). ``stop_below``: the test stops at the
-    first side whose objective falls more than this below the fit's (``prob.lowest`` then holds
-    it: the fit is not at its minimum, see physics.calibrate.solve.fit).
+    a bound closes rises ``inf`` (the value is impossible).
 
-    With ``system`` (see :func:`with_others`) the others are not held but moved to their
-    conditional optimum: both are upper bounds of the profile (the objective minimised over
-    every other unknown), the second far the tighter along a valley of several figures (the
+    With ``system`` (see :func:`with_others`) each side is tried twice, the others held and the
+    others moved to their conditional optimum, and the lower rise counts: both are upper bounds
+    of the profile (the objective minimised over every other unknown, which a basin's change
+    can make either the lower), the second far the tighter along a valley of several figures (the
     time scale: the decelerations, the speeds and the cushion together; seed 2 of the bench:
     μ_s 4 % off at ±0.8 %, the slice rising 22 at −3 %, the truth's objective within 2 of the
     fit's)."""
@@ -116,8 +114,6 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=
     cost = prob.cost(z, centre[0])
     per_record = prob.record_costs(z, centre[0])
 
-    lowest = prob.lowest = [cost, None]  # the lowest objective met, and its z (None: z's)
-
     def rise(trial):
         trial, ev = polish(prob, trial)
         jumped = np.flatnonzero(prob.record_costs(trial, ev[0]) - per_record > jump)
@@ -125,10 +121,7 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=
             trial = refine(prob, trial, ZOOM[1:], only=jumped)
             ev = merged(ev, evaluate(prob, trial, jumped), jumped)
             trial, ev = polish(prob, trial, evaluated=ev, only=jumped)
-        c = float(prob.cost(trial, ev[0]))
-        if c < lowest[0]:
-            lowest[:] = c, trial
-        return c - cost
+        return float(prob.cost(trial, ev[0]) - cost)
 
     out = {}
     for j in figures:
@@ -138,10 +131,11 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=
             if trial is None:
                 rises.append(math.inf)
                 continue
+            r = rise(trial)
             along = None if system is None else with_others(prob, z, trial, j, system)
-            rises.append(rise(trial if along is None else along))
-            if stop_below is not None and rises[-1] < -stop_below:
-                return out
+            if along is not None:
+                r = min(r, rise(along))
+            rises.append(r)
         out[j] = tuple(rises)
         name = prob.consts[j].path if j < prob.k else f"power {j - prob.k + 1} speed"
         prob.say(f"    profile test {name}: objective {rises[0]:+.1f} at −{100 * target:.0f} %, "
@@ -149,7 +143,7 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=
     return out
 
 
-def to_target(prob: Problem, z, sd, target: float, jump: float, system=None, stop_below=None):
+def to_target(prob: Problem, z, sd, target: float, jump: float, system=None):
     """Whether the records observe each figure (the constants, then the three power speeds) to
     ``target``: ``(ok (k + 3,) bool, rel_sd (k + 3,), rises {j: (down, up)})``. A constant left
     out of the fit (unobserved) and a power with no records are not tested (False)."""
@@ -158,7 +152,7 @@ def to_target(prob: Problem, z, sd, target: float, jump: float, system=None, sto
     ok[: prob.k] &= prob.active
     has = [((prob.power_of == p) & np.isnan(prob.anchor)).any() for p in (1, 2, 3)]
     ok[prob.k :] &= np.array(has)
-    rises = profile_rises(prob, z, np.flatnonzero(ok), target, jump, system, stop_below)
+    rises = profile_rises(prob, z, np.flatnonzero(ok), target, jump, system)
     for j, (down, up) in rises.items():
         ok[j] = min(down, up) >= RISE_95
     return ok, rel, rises

@@ -68,9 +68,6 @@ class Problem:
         self.shots = 0
         self.calls = 0
         self.stop = lambda: False  # → True: the fit is abandoned at the next batch
-        # The lowest objective the last profile test met and its z (None: the fit's own; see
-        # physics.calibrate.observe.profile_rises).
-        self.lowest: list = [math.inf, None]
         self.whiten = np.broadcast_to(np.eye(4), (self.n, 4, 4)).copy()  # see table_noise
         self.post_var = np.zeros((self.n, 2))  # each record's nuisance variances (δ, log v)
         self.grads = np.zeros((self.n, self.k + 3))  # each record's share of the gradient
