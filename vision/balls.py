@@ -93,6 +93,15 @@ SIZE_OFF = 0.1  # the balls' median free size this far off the prediction: the p
 SIZE_BALLS = 3  # ... judged on this many balls at least
 SIZE_SAMPLE = 8  # ... and on at most this many (the best supported)
 SIZE_TRY = 0.05  # the search run this much either side of a measured size too (find_balls)
+FIELD_SAMPLE = 16  # balls (the best supported) whose free sizes the size field is fitted to ...
+FIELD_BALLS = 5  # ... at least this many
+FIELD_SUPPORT = 0.6  # ... each with this support at least (free and as first fitted)
+FIELD_TILT = 0.2  # the field's largest / smallest value over those balls: a tilt this large at
+# least (a constant size error is the search's size factor already)
+FIELD_SPREAD = 0.3  # the balls spread over this share of the table in view at least, across
+# its narrowest direction (standard deviations of pixels): a tilt needs a lever (not a rack)
+FIELD_RANGE = (0.5, 2.0)  # the field's values are kept within these
+FIELD_ROUNDS = 2  # field searches at most (each field refitted to the balls the last one found)
 WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this, or one whose centre
 # was clamped back onto the cushion line (a pocket's hole or net, a jaw, a rail's edge beyond it)
 CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
@@ -117,6 +126,104 @@ class BallFit:
     depth: float
     scale: float = 1.0  # the outline's size against the camera's prediction (fit_ball)
     clamped: bool = False  # its centre was fitted past the cushion line and clamped back onto it
+
+
+@dataclass(frozen=True, eq=False)
+class SizeField:
+    """The balls' size in the photo against the camera's prediction, varying over the photo: a
+    pose whose tilt is wrong (a table cut by the photo's edge, its hidden rails placed from the
+    two or three in view) predicts the near balls too small and the far ones too large, or the
+    other way, and no one size factor fits them all.
+
+    The model is the pinhole's own: a ball's radius in the photo is ``f R / Z`` (times a factor
+    of the ray's angle, the same for the true and the predicted pose), and over a plane ``1/Z``
+    is an affine function of the normalised image coordinates ``(u, v) = (p - c) / f``. So the
+    true size against the predicted one is ``Z_pred (α u + β v + γ)``, written here as
+    ``c + (Z_pred / z0) (a u + b v)``: ``c`` a size factor (the case of a wrong scale alone),
+    ``a, b`` the tilt the pose missed; ``z0`` the predicted depth of the table's centre. With the
+    true pose the field is 1 everywhere. Values are kept within ``FIELD_RANGE``."""
+
+    cam: Pinhole
+    c: float
+    a: float
+    b: float
+    z0: float
+
+    def at(self, xy: np.ndarray, z: float) -> np.ndarray:
+        """The size factor at the table points ``xy`` (B, 2) of the plane at height ``z``."""
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        S = np.column_stack([xy, np.full(len(xy), z)])
+        cam = self.cam
+        uv = (cam.project(S) - cam.c) / cam.f
+        s = self.c + cam.depth(S) / self.z0 * (self.a * uv[:, 0] + self.b * uv[:, 1])
+        return np.clip(s, *FIELD_RANGE)
+
+    def __float__(self) -> float:  # its value at the middle of the photo
+        return float(np.clip(self.c, *FIELD_RANGE))
+
+
+def _spread(pixels: np.ndarray) -> float:
+    """The standard deviation of the points ``pixels`` (n, 2) across their narrowest
+    direction."""
+    if len(pixels) < 3:
+        return 0.0
+    return float(np.sqrt(max(np.linalg.eigvalsh(np.cov(np.asarray(pixels, float).T))[0], 0.0)))
+
+
+def _table_in_view(cam: Pinhole, params: Params, n: int = 24) -> np.ndarray:
+    """Pixels of a grid over the playing surface (the plane of the ball centres) that lie in
+    the photo."""
+    R, L, W = params.ball.radius, params.table.length, params.table.width
+    g = np.array([[x, y, R] for x in np.linspace(0, L, n) for y in np.linspace(0, W, n // 2)])
+    g = g[cam.depth(g) > 0]
+    px = cam.project(g)
+    inside = (px[:, 0] >= 0) & (px[:, 0] < cam.width) & (px[:, 1] >= 0) & (px[:, 1] < cam.height)
+    return px[inside]
+
+
+def _sizes_at(size, xy: np.ndarray, R: float) -> np.ndarray:
+    """(B,) the size factor (a number, or a :class:`SizeField`) at the table points ``xy``."""
+    n = len(np.asarray(xy).reshape(-1, 2))
+    if isinstance(size, SizeField):
+        return size.at(xy, R)
+    if np.ndim(size):  # one per point
+        return np.array(size, float).reshape(n)
+    return np.full(n, float(size))
+
+
+def fit_field(cam: Pinhole, pixels: np.ndarray, scales: np.ndarray, R: float,
+              centre: np.ndarray) -> SizeField | None:
+    """The :class:`SizeField` that the free sizes ``scales`` (n,) of balls seen at ``pixels``
+    (n, 2) follow, by least squares on their logarithms with Tukey weights (a ball fitted to a
+    wrong outline, a smaller cue ball, is an outlier); ``centre`` the table's centre (table
+    frame, m). None with fewer than ``FIELD_BALLS`` balls or where they do not fix a tilt (all
+    on one line)."""
+    pixels = np.asarray(pixels, float).reshape(-1, 2)
+    scales = np.asarray(scales, float)
+    if len(scales) < FIELD_BALLS:
+        return None
+    H_inv = np.linalg.inv(cam.plane_homography(R))
+    xy = _to_plane_many(H_inv, pixels)
+    S = np.column_stack([xy, np.full(len(xy), R)])
+    z0 = float(cam.depth(np.array([centre[0], centre[1], R])))
+    uv = (pixels - cam.c) / cam.f
+    zr = cam.depth(S) / z0
+    A = np.column_stack([np.ones(len(xy)), zr * uv[:, 0], zr * uv[:, 1]])
+    spread = np.linalg.svd(A - A.mean(axis=0), compute_uv=False)
+    if spread[1] < 1e-3 * max(spread[0], 1e-12):
+        return None  # the balls lie on one line: the tilt across it is unknown
+    w = np.ones(len(scales))
+    coef = np.array([float(np.median(scales)), 0.0, 0.0])
+    for _ in range(6):
+        resid = np.log(np.maximum(A @ coef, 1e-3)) - np.log(scales)
+        cut = max(0.05, 4.685 * 1.4826 * float(np.median(np.abs(resid))))
+        w = np.where(np.abs(resid) < cut, (1 - (resid / cut) ** 2) ** 2, 0.0)
+        if (w > 0).sum() < FIELD_BALLS:
+            return None
+        # linearised: A coef ≈ scale (relative errors): weight each row by 1 / scale
+        sw = np.sqrt(w)
+        coef = np.linalg.lstsq(A * (sw / scales)[:, None], sw, rcond=None)[0]
+    return SizeField(cam, float(coef[0]), float(coef[1]), float(coef[2]), z0)
 
 
 def silhouette(cam: Pinhole, centre: np.ndarray, R: float, n: int = RAYS) -> np.ndarray:
@@ -167,7 +274,11 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     and ``SIZE_TRY`` either side of it (the search at a wrong size is chaotic: a rack's fits
     fall apart a percent off); of all the searches run, the most complete is kept
     (:func:`_completeness`: a measured size that explains the outlines worse than the
-    prediction did was measured on wrong fits)."""
+    prediction did was measured on wrong fits). Where the table is cut by the photo's edge (its
+    pose rests on the rails in view, its tilt uncertain) and the best search's balls, spread
+    over the table, measure sizes that vary over the photo, the search is run again with the
+    :class:`SizeField` they follow (:func:`_size_field`), and again with the field refitted to
+    what that search found, kept where more complete."""
     searched: dict[float, list[BallFit]] = {}
 
     def search(size: float) -> list[BallFit]:
@@ -182,7 +293,45 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
     if size is not None:
         for s in (size, size * (1 - SIZE_TRY), size * (1 + SIZE_TRY)):
             search(s)
-    return max(searched.values(), key=_completeness)
+    best = max(searched.values(), key=_completeness)
+    for _ in range(FIELD_ROUNDS if view.cut_sides else 0):
+        field = _size_field(image_bgr, view.camera, best, params)
+        if field is None:
+            break
+        found = _find_at(image_bgr, view, params, field)
+        if _completeness(found) <= _completeness(best):
+            break
+        best = found
+    return best
+
+
+def _size_field(image_bgr, cam: Pinhole, fits: list[BallFit],
+                params: Params) -> SizeField | None:
+    """Where the balls' sizes against the camera's prediction vary over the photo (the pose's
+    tilt is off), the :class:`SizeField` they follow, else None: the ``FIELD_SAMPLE`` best
+    supported ``fits`` refitted with their size free (each from its own), the field fitted to
+    those that fit well (:func:`fit_field`), kept where it varies by ``FIELD_TILT`` at least over
+    them."""
+    R = params.ball.radius
+    best = [f for f in sorted(fits, key=lambda f: -f.support)[:FIELD_SAMPLE]
+            if f.support >= FIELD_SUPPORT]
+    if len(best) < FIELD_BALLS:
+        return None
+    free = fit_balls(image_bgr, cam, np.array([f.xy for f in best]), params, MIN_EDGE, True,
+                     np.array([f.scale for f in best]))
+    free = [f for f in free if f is not None and f.support >= FIELD_SUPPORT]
+    if len(free) < FIELD_BALLS:
+        return None
+    pixels = np.array([f.pixel for f in free])
+    if _spread(pixels) < FIELD_SPREAD * _spread(_table_in_view(cam, params)):
+        return None
+    field = fit_field(cam, pixels, np.array([f.scale for f in free]), R,
+                      np.array([params.table.length / 2, params.table.width / 2]))
+    if field is None:
+        return None
+    H_inv = np.linalg.inv(cam.plane_homography(R))
+    values = field.at(_to_plane_many(H_inv, pixels), R)
+    return field if values.max() >= (1 + FIELD_TILT) * values.min() else None
 
 
 def _completeness(fits: list[BallFit]) -> float:
@@ -216,9 +365,10 @@ def _size_from_ladder(image_bgr, view: TableView, params: Params,
 
 
 def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
-             size: float) -> list[BallFit]:
-    """One search, the camera's predicted outlines times ``size`` (1: as predicted); where
-    ``size`` is not 1, the seeds that found no ball are fitted again with the size free."""
+             size: float | SizeField) -> list[BallFit]:
+    """One search, the camera's predicted outlines times ``size`` (1: as predicted; a
+    :class:`SizeField`: a factor varying over the photo); where ``size`` is not 1, the seeds
+    that found no ball are fitted again with the size free."""
     cam = view.camera
     R = params.ball.radius
     L, W = params.table.length, params.table.width
@@ -226,7 +376,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     H_inv = np.linalg.inv(H_centre)
     # expected radius over the table
     grid = np.array([[x, y, R] for x in np.linspace(R, L - R, 5) for y in np.linspace(R, W - R, 3)])
-    radii = size * cam.f * R / cam.depth(grid)
+    radii = _sizes_at(size, grid[:, :2], R) * cam.f * R / cam.depth(grid)
     r_min, r_max = float(radii.min()), float(radii.max())
     region = view.corners
     x0, y0 = np.floor(region.min(axis=0) - 2 * r_max).astype(int)
@@ -256,13 +406,13 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
     failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits)
-    if size != 1.0:
+    if isinstance(size, SizeField) or size != 1.0:
         # the balls are not the size the camera predicts: the seeds that found no ball of the
         # size measured on the others are fitted again with their own size free
         _fit_seeds(image_bgr, cam, H_inv, np.array(failed).reshape(-1, 2), params, min_edge,
                    size, fits, free=True)
     # in the plane of the ball centres a ball is 2R·size across: touching balls are that far
-    apart = 2 * R * size - OVERLAP_SLACK
+    apart = _apart(size, R)
     kept = _dedupe(fits, apart)
     # second pass: blobs no fitted ball explains (a seed that started too far off the centre,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
@@ -271,7 +421,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
     for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size):
         if best is not None and best.support >= RESEED_SUPPORT and all(
-                np.linalg.norm(best.xy - g.xy) > apart for g in kept):
+                np.linalg.norm(best.xy - g.xy) > apart(best, g) for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f) and not _shadow(image_bgr, f)]
@@ -334,12 +484,12 @@ def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: fl
     still), ``RESTART_ROUNDS`` rounds at most."""
     found = list(found)
     weak = [i for i, f in enumerate(found) if f is not None and f.support < RESTART_BELOW]
-    R = params.ball.radius * size
-    ring = 0.4 * R * np.column_stack([np.cos(_RESTART_ANGLES), np.sin(_RESTART_ANGLES)])
+    ring = 0.4 * params.ball.radius * np.column_stack([np.cos(_RESTART_ANGLES),
+                                                       np.sin(_RESTART_ANGLES)])
     for _ in range(RESTART_ROUNDS):
         if not weak:
             break
-        starts = np.concatenate([found[i].xy + ring for i in weak])
+        starts = np.concatenate([found[i].xy + found[i].scale * ring for i in weak])
         others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
         better = []
         for j, i in enumerate(weak):
@@ -368,7 +518,9 @@ def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_e
     for free in (False, True):
         todo = [i for i in range(len(points))
                 if best[i] is None or best[i].support < RESEED_SUPPORT]
-        starts = {i: _starts_around(points[i], params.ball.radius * size) for i in todo}
+        R = params.ball.radius
+        starts = {i: _starts_around(points[i], R * float(_sizes_at(size, points[i], R)[0]))
+                  for i in todo}
         done = 0
         for ring in (1, RESEED_STARTS, RESEED_STARTS):  # the point, then each ring around it
             todo = [i for i in todo if best[i] is None or best[i].support < RESTART_BELOW]
@@ -499,12 +651,21 @@ def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
     return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < SHADOW_CHROMA
 
 
-def _dedupe(fits: list[BallFit], apart: float) -> list[BallFit]:
-    """Fits closer than ``apart`` (m: a ball's diameter) are one ball: the best supported is
-    kept."""
+def _apart(size, R: float):
+    """How far apart (m, in the plane of the ball centres) two fits must lie to be two balls:
+    touching balls are ``2R·size`` apart; under a :class:`SizeField` the two fits' own sizes."""
+    if isinstance(size, SizeField):
+        return lambda f, g: R * (f.scale + g.scale) - OVERLAP_SLACK
+    d = 2 * R * float(size) - OVERLAP_SLACK
+    return lambda f, g: d
+
+
+def _dedupe(fits: list[BallFit], apart) -> list[BallFit]:
+    """Fits closer than ``apart(f, g)`` (m: a ball's diameter) are one ball: the best supported
+    is kept."""
     kept: list[BallFit] = []
     for f in sorted(fits, key=lambda f: -f.support):
-        if all(np.linalg.norm(f.xy - g.xy) > apart for g in kept):
+        if all(np.linalg.norm(f.xy - g.xy) > apart(f, g) for g in kept):
             kept.append(f)
     return kept
 
@@ -625,8 +786,9 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     H_inv = np.linalg.inv(cam.plane_homography(R))
     xy = np.array(starts, float).reshape(-1, 2)
     n = len(xy)
-    sizes = np.full(n, float(scale))
-    bounds = (scale * SCALE_RANGE[0], scale * SCALE_RANGE[1])
+    sizes = _sizes_at(scale, xy, R)
+    field = isinstance(scale, SizeField) and not free_scale  # the size follows the centre
+    lo_size, hi_size = sizes * SCALE_RANGE[0], sizes * SCALE_RANGE[1]
     alive = np.ones(n, bool)  # not given up
     moving = np.ones(n, bool)  # not yet converged
     support = np.zeros(n)
@@ -643,6 +805,8 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         act = act[~off]
         if not len(act):
             break
+        if field:
+            sizes[act] = scale.at(xy[act], R)
         centre_px, u, r_pred, measured, ok = _rays(image_bgr, cam, xy[act], R, min_edge,
                                                    sizes[act])
         resid = measured - r_pred
@@ -673,7 +837,7 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         step = np.linalg.solve(A[good], bvec[good][..., None])[..., 0]
         delta = step[:, :2]
         if free_scale:
-            grown = np.clip(sizes[act] * (1 + step[:, 2] / r_mean), *bounds)
+            grown = np.clip(sizes[act] * (1 + step[:, 2] / r_mean), lo_size[act], hi_size[act])
             delta_r = np.abs(grown - sizes[act]) * r_mean
             sizes[act] = grown
         else:

@@ -59,3 +59,53 @@ def test_frame_sides_are_those_along_the_photo_border():
     corners = np.array([[10.0, 400.0], [639.0, 420.0], [639.0, 60.0], [80.0, 50.0]])
     assert frame_sides(corners, 640, 480) == [1]
     assert frame_sides(corners + [-5.0, 0.0], 640, 480) == []
+
+
+def _radii(cam, pixels, R):
+    """Mean outline radius (px) of a ball seen at each of ``pixels`` by ``cam``."""
+    from vision.balls import _silhouettes, _to_plane_many
+
+    xy = _to_plane_many(np.linalg.inv(cam.plane_homography(R)), pixels)
+    sil, centre = _silhouettes(cam, np.column_stack([xy, np.full(len(xy), R)]), R)
+    return np.linalg.norm(sil - centre[:, None], axis=-1).mean(axis=1), xy
+
+
+@pytest.mark.parametrize("true_elevation, assumed_elevation", [(63, 45), (35, 50), (50, 50)])
+def test_the_size_field_follows_a_pose_whose_tilt_is_wrong(true_elevation, assumed_elevation):
+    """A pose whose tilt is wrong (a cut table's hidden rails placed from the rails in view)
+    predicts the balls too small at one end of the photo and too large at the other: the size
+    field fitted to the true sizes of 8 balls spread over the photo predicts every other ball's
+    size within 2 %, where a single factor is up to tens of percent off; with the right tilt
+    the field is 1."""
+    from vision.balls import fit_field
+
+    params = Params()
+    R = params.ball.radius
+    outline = outline_points(params)
+    corners3 = np.column_stack([outline, np.full(4, params.camera.cushion_height)])
+    centre = np.array([params.table.length / 2, params.table.width / 2])
+    f = prior_focal(params.camera.focal_ratio, WIDTH, HEIGHT)
+    true = phone_pose(corners3, np.r_[centre, 0.0], true_elevation, -90, f, WIDTH, HEIGHT)
+    assumed = phone_pose(corners3, np.r_[centre, 0.0], assumed_elevation, -90, f, WIDTH, HEIGHT,
+                         fill=0.75)
+    rng = np.random.default_rng(3)
+    pixels = rng.uniform([0.15 * WIDTH, 0.2 * HEIGHT], [0.85 * WIDTH, 0.8 * HEIGHT], (40, 2))
+    r_true, _ = _radii(true, pixels, R)
+    r_pred, xy = _radii(assumed, pixels, R)
+    ratio = r_true / r_pred
+    field = fit_field(assumed, pixels[:8], ratio[:8], R, centre)
+    assert field is not None
+    assert np.abs(field.at(xy, R) / ratio - 1).max() < 0.02
+    if true_elevation == assumed_elevation:  # only the distance is off: one factor, no tilt
+        assert abs(field.c / np.median(ratio) - 1) < 0.01
+        assert abs(field.a) < 0.01 and abs(field.b) < 0.01
+    else:
+        assert ratio.max() / ratio.min() > 1.2  # no one factor fits these
+    # an outlier (a ball fitted to a wrong outline) does not move the field
+    bent = ratio[:9].copy()
+    bent[0] *= 1.4
+    field = fit_field(assumed, pixels[:9], bent, R, centre)
+    assert np.abs(field.at(xy[1:], R) / ratio[1:] - 1).max() < 0.02
+    # balls on one line fix no tilt across it
+    line = np.column_stack([np.linspace(200, 1400, 8), np.full(8, 600.0)])
+    assert fit_field(assumed, line, np.ones(8), R, centre) is None
