@@ -293,3 +293,24 @@ def test_no_ball_in_the_shadow_at_a_cushions_foot():
                        np.array([b.r for b in label.balls]), det.pixels())
     assert len(cols) == len(det.fits) == len(label.balls)
     assert any(label.balls[r].kind == "eight" for r in rows)
+
+
+@needs_photos
+def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
+    """``kento_navy_steep_closeup``: two rails in view, the other two sides the photo's edges;
+    the pose placed from them predicts the balls 1.14-1.77 times too small, more at the near
+    edge, so no one size fits them. The balls found first measure the size field over the photo
+    (:class:`vision.balls.SizeField`) and the search run with it finds 10 of the 11 balls the
+    frame does not cut, and nothing else (before: 8 of 11 and two fits in a pocket). The one
+    left, the 12 at the photo's left edge, lies 1.8 R past the cushion line of the placed frame
+    (the pose's own error: the field corrects the sizes, not the frame)."""
+    name = "kento_navy_steep_closeup.jpg"
+    label = LABELS[name]
+    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), det.pixels())
+    required = {i for i, b in enumerate(label.balls) if not b.partial}
+    assert len(required & set(rows)) >= len(required) - 1
+    unmatched = set(range(len(det.fits))) - set(cols)
+    assert not unmatched
+    assert {f.scale for f in det.fits} != {det.fits[0].scale}  # sizes vary over the photo
