@@ -405,12 +405,14 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
-    failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits)
+    sides = tuple(getattr(view, "border_sides", ()))
+    failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits,
+                        open_sides=sides)
     if isinstance(size, SizeField) or size != 1.0:
         # the balls are not the size the camera predicts: the seeds that found no ball of the
         # size measured on the others are fitted again with their own size free
         _fit_seeds(image_bgr, cam, H_inv, np.array(failed).reshape(-1, 2), params, min_edge,
-                   size, fits, free=True)
+                   size, fits, free=True, open_sides=sides)
     # in the plane of the ball centres a ball is 2R·size across: touching balls are that far
     apart = _apart(size, R)
     kept = _dedupe(fits, apart)
@@ -418,8 +420,10 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
         lab, far, mask, kept, r_min * k, (kx, ky), (x0, y0))]
-    reseeds = [xy for xy in reseeds if R <= xy[0] <= L - R and R <= xy[1] <= W - R]
-    for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size):
+    lo, hi = _open(np.array([R, R]), np.array([L - R, W - R]), sides)
+    reseeds = [xy for xy in reseeds if (lo <= xy).all() and (xy <= hi).all()]
+    for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size,
+                                sides):
         if best is not None and best.support >= RESEED_SUPPORT and all(
                 np.linalg.norm(best.xy - g.xy) > apart(best, g) for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
@@ -442,7 +446,8 @@ SEED_BATCH = 32  # seeds fitted at once (a later seed on a ball fitted in the ba
 
 
 def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, params: Params,
-               min_edge: float, size: float, fits: list[BallFit], free: bool = False) -> list:
+               min_edge: float, size: float, fits: list[BallFit], free: bool = False,
+               open_sides: tuple = ()) -> list:
     """Fit the seeds ``starts`` (n, 2 px) in order, each one not on a ball already in ``fits``
     (appended to it): a weak fit (support under ``RESTART_BELOW``) is replaced by the best of
     fits started around it (a wrong local optimum: a shadow, a stripe); with ``free`` (the size
@@ -463,9 +468,9 @@ def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, p
         if not batch:
             break
         xy = _to_plane_many(H_inv, starts[batch])
-        found = fit_balls(image_bgr, cam, xy, params, min_edge, free, size)
+        found = fit_balls(image_bgr, cam, xy, params, min_edge, free, size, open_sides)
         if not free:
-            found = _restarts(image_bgr, cam, found, params, min_edge, size)
+            found = _restarts(image_bgr, cam, found, params, min_edge, size, open_sides)
         for i, fit in zip(batch, found, strict=True):
             if on_a_ball(starts[i]):
                 continue  # fitted by a seed before it in this batch
@@ -477,7 +482,7 @@ def _fit_seeds(image_bgr, cam: Pinhole, H_inv: np.ndarray, starts: np.ndarray, p
 
 
 def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: float,
-              size: float) -> list:
+              size: float, open_sides: tuple = ()) -> list:
     """``found`` with each weak fit (support under ``RESTART_BELOW``) replaced by the best of
     six fits started 0.4 R around it, where one is better supported; a fit so improved and
     still weak is restarted around again (the basin it climbed into may hold a better one
@@ -490,7 +495,8 @@ def _restarts(image_bgr, cam: Pinhole, found: list, params: Params, min_edge: fl
         if not weak:
             break
         starts = np.concatenate([found[i].xy + found[i].scale * ring for i in weak])
-        others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size)
+        others = fit_balls(image_bgr, cam, starts, params, min_edge, scale=size,
+                           open_sides=open_sides)
         better = []
         for j, i in enumerate(weak):
             before = found[i]
@@ -507,7 +513,7 @@ _RESTART_ANGLES = np.linspace(0, 2 * math.pi, 6, endpoint=False)
 
 
 def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_edge: float,
-                    size: float) -> list:
+                    size: float, open_sides: tuple = ()) -> list:
     """Per table point of ``points`` (an unexplained blob), the fit from it or from the rings
     around it (:func:`_starts_around`), tried in that order: the first with ``RESTART_BELOW``
     support, else the best supported; where none reaches ``RESEED_SUPPORT``, the same with the
@@ -527,7 +533,8 @@ def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_e
             if not todo:
                 break
             found = fit_balls(image_bgr, cam, np.concatenate(
-                [starts[i][done:done + ring] for i in todo]), params, min_edge, free, size)
+                [starts[i][done:done + ring] for i in todo]), params, min_edge, free, size,
+                open_sides)
             for k, i in enumerate(todo):
                 for fit in found[k * ring:(k + 1) * ring]:
                     if fit is not None and (best[i] is None or fit.support > best[i].support):
@@ -772,7 +779,7 @@ def fit_ball(image_bgr, cam: Pinhole, xy0: np.ndarray, params: Params,
 
 def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
               min_edge: float = MIN_EDGE, free_scale: bool = False,
-              scale: float = 1.0) -> list[BallFit | None]:
+              scale: float = 1.0, open_sides: tuple = ()) -> list[BallFit | None]:
     """Fit one sphere from each table point of ``starts`` (B, 2) m, all at once (each fit's
     rays, edges and least squares are rows of the same arrays); per start its fit, or None
     where the edges do not agree.
@@ -780,7 +787,10 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     ``scale``: the silhouette's size, a factor on the camera's prediction; ``free_scale``: that
     size is fitted too (within ``SCALE_RANGE`` of ``scale``), for a camera whose pose predicts
     the balls' size wrongly (a table whose hidden rail was placed from the three in view, an
-    outline off by a cushion)."""
+    outline off by a cushion). ``open_sides``: the outline's sides that are the photo's border,
+    not a rail (:attr:`vision.table.TableView.border_sides`): the table goes on past them, so a
+    centre fitted past their cushion line is no ball off the table; it is clamped onto the
+    line (where along the rails in view the table ends is not seen)."""
     R = params.ball.radius
     L, W = params.table.length, params.table.width
     H_inv = np.linalg.inv(cam.plane_homography(R))
@@ -789,6 +799,9 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     sizes = _sizes_at(scale, xy, R)
     field = isinstance(scale, SizeField) and not free_scale  # the size follows the centre
     lo_size, hi_size = sizes * SCALE_RANGE[0], sizes * SCALE_RANGE[1]
+    lo, hi = np.array([R, R]), np.array([L - R, W - R])  # the ball centres' bounds on the table
+    closed_lo, closed_hi = _open(lo, hi, open_sides)  # ... past the rails only
+    reach_lo, reach_hi = _open(lo - 3 * R, hi + 3 * R, open_sides)  # a fit may wander to
     alive = np.ones(n, bool)  # not given up
     moving = np.ones(n, bool)  # not yet converged
     support = np.zeros(n)
@@ -800,7 +813,7 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         if not len(act):
             break
         x, y = xy[act, 0], xy[act, 1]
-        off = ~((-2 * R < x) & (x < L + 2 * R) & (-2 * R < y) & (y < W + 2 * R))
+        off = ~((reach_lo[0] < x) & (x < reach_hi[0]) & (reach_lo[1] < y) & (y < reach_hi[1]))
         alive[act[off]] = False
         act = act[~off]
         if not len(act):
@@ -849,13 +862,12 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
     keep = []
     seen = xy.copy()  # where each ball is seen (its pixel and outline), before any clamping
     was_clamped = np.zeros(n, bool)
-    lo, hi = np.array([R, R]), np.array([L - R, W - R])
     for i in np.flatnonzero(alive & (support >= MIN_SUPPORT)):
         u, inl = u_last[i], inliers_last[i]
         if _max_gap(np.arctan2(u[inl, 1], u[inl, 0])) > math.radians(200) or _strip(ok_last[i]) \
                 or not _closed(ok_last[i]):
             continue
-        clamped = np.clip(xy[i], lo, hi)
+        clamped = np.clip(xy[i], closed_lo, closed_hi)
         past = float(np.abs(clamped - xy[i]).max())
         if past > OFF_TABLE_MARGIN and not (
                 past <= OFF_TABLE_REACH * R and support[i] >= RESTART_BELOW
@@ -865,7 +877,8 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
         if OFF_TABLE_MARGIN >= past > CLAMP_CHECK and _support(
                 image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
             continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
-        was_clamped[i] = past > 0
+        clamped = np.clip(clamped, lo, hi)  # past an open side too
+        was_clamped[i] = bool((clamped != xy[i]).any())
         xy[i] = clamped
         keep.append(i)
     if not keep:
@@ -881,6 +894,22 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
                          float(support[i]), float(depths[j]), float(sizes[i]),
                          bool(was_clamped[i]))
     return out
+
+
+def _open(lo: np.ndarray, hi: np.ndarray, open_sides) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds ``lo``, ``hi`` (2,) on (x, y), without those of the ``open_sides`` (outline
+    sides in table order: 0 the rail ``y = 0``, 1 ``x = L``, 2 ``y = W``, 3 ``x = 0``)."""
+    lo, hi = lo.astype(float).copy(), hi.astype(float).copy()
+    for side in open_sides:
+        if side == 0:
+            lo[1] = -np.inf
+        elif side == 1:
+            hi[0] = np.inf
+        elif side == 2:
+            hi[1] = np.inf
+        elif side == 3:
+            lo[0] = -np.inf
+    return lo, hi
 
 
 def _near_pocket(xy: np.ndarray, params: Params) -> bool:

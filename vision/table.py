@@ -82,6 +82,8 @@ class TableView:
     warnings: tuple[str, ...] = ()
     lens: Lens | None = None  # the radial distortion the rails show (vision.lens), if any
     cut_sides: int = 0  # sides of the outline that are the photo's border (the pose is weaker)
+    border_sides: tuple[int, ...] = ()  # which of the final outline's sides (corner i to i + 1,
+    # table order) are the photo's border, not a rail seen or placed: the table goes on past them
 
 
 def outline_points(params: Params) -> np.ndarray:
@@ -148,9 +150,17 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
             hint="check the calibration corners are in table order; " + HINT_VISION,
             code="no_table",
         )
-    warnings += aspect_warnings(corners, params, width, height, cam)
+    border = () if calibration is not None else tuple(
+        frame_sides(_to_small(corners, scale), small.shape[1], small.shape[0]))
+    if border:  # the outline's length there is the photo's, not the table's: no aspect to judge
+        warnings.append(f"the photo's edge cuts the table ({len(border)} sides of its outline "
+                        "are the photo's border, not rails): where along the rails in view the "
+                        "table ends is not seen, so the balls' positions along them are not "
+                        "measured; photograph the whole table")
+    else:
+        warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
-                     tuple(warnings), lens, cut_sides)
+                     tuple(warnings), lens, cut_sides, border)
 
 
 def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,

@@ -109,3 +109,34 @@ def test_the_size_field_follows_a_pose_whose_tilt_is_wrong(true_elevation, assum
     # balls on one line fix no tilt across it
     line = np.column_stack([np.linspace(200, 1400, 8), np.full(8, 600.0)])
     assert fit_field(assumed, line, np.ones(8), R, centre) is None
+
+
+def test_an_outline_side_on_the_photos_border_leaves_the_table_open_there():
+    """Sides in table order (0 the rail ``y = 0``, 1 ``x = L``, 2 ``y = W``, 3 ``x = 0``): an
+    open side lifts that bound only, and a ball fitted past it is clamped onto its cushion line
+    (flagged), where past a rail it would be no ball."""
+    from vision import balls
+
+    lo, hi = np.array([0.1, 0.1]), np.array([2.0, 1.0])
+    assert balls._open(lo, hi, (1, 3)) == (pytest.approx([-np.inf, 0.1]),
+                                           pytest.approx([np.inf, 1.0]))
+    assert balls._open(lo, hi, (0, 2)) == (pytest.approx([0.1, -np.inf]),
+                                           pytest.approx([2.0, np.inf]))
+    assert balls._open(lo, hi, ()) == (pytest.approx(lo), pytest.approx(hi))
+    # a ball at (0.5, 0.5) seen through a frame shifted 0.52 m along x: at x = -0.02
+    from vision.camera import Pinhole
+    from vision.synthetic import render_scene
+
+    params = Params()
+    R = params.ball.radius
+    state = np.full((16, 2), np.nan)
+    state[3] = (0.5, 0.5)
+    image, cam = render_scene(state, params, 60, -90, "green", 4, 1600, 1200, jitter=False)
+    shifted = Pinhole(cam.f, cam.c, cam.R, cam.t + cam.R @ np.array([0.52, 0.0, 0.0]),
+                      cam.width, cam.height)
+    start = np.array([[-0.02, 0.5]])
+    assert balls.fit_balls(image, shifted, start, params)[0] is None  # past the rail: no ball
+    fit = balls.fit_balls(image, shifted, start, params, open_sides=(3,))[0]
+    assert fit is not None and fit.clamped
+    assert fit.xy == pytest.approx([R, 0.5], abs=0.003)
+    assert np.linalg.norm(fit.pixel - cam.project(np.array([0.5, 0.5, R]))) < 1.0

@@ -297,20 +297,25 @@ def test_no_ball_in_the_shadow_at_a_cushions_foot():
 
 @needs_photos
 def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
-    """``kento_navy_steep_closeup``: two rails in view, the other two sides the photo's edges;
-    the pose placed from them predicts the balls 1.14-1.77 times too small, more at the near
-    edge, so no one size fits them. The balls found first measure the size field over the photo
-    (:class:`vision.balls.SizeField`) and the search run with it finds 10 of the 11 balls the
-    frame does not cut, and nothing else (before: 8 of 11 and two fits in a pocket). The one
-    left, the 12 at the photo's left edge, lies 1.8 R past the cushion line of the placed frame
-    (the pose's own error: the field corrects the sizes, not the frame)."""
+    """``kento_navy_steep_closeup``: two rails in view, the table's ends cut by the photo's
+    left and right edges. The pose placed from that outline predicts the balls 1.14-1.77 times
+    too small, more at the near edge, so no one size fits them: the balls found first measure
+    the size field over the photo (:class:`vision.balls.SizeField`), and the search run with
+    it finds every ball. The outline's sides along the photo's border are no rails
+    (``border_sides``): the 12 near the left edge, 1.8 R past that side's cushion line, is on
+    the table, clamped onto the line, and no aspect is judged from the photo's width. Before:
+    8 of the 11 balls the frame does not cut, and two fits in a pocket."""
     name = "kento_navy_steep_closeup.jpg"
     label = LABELS[name]
-    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    params = label.params(Params())
+    image = decode_image((PHOTOS / name).read_bytes())
+    assert find_table(image, params).border_sides == (1, 3)
+    det = detect(image, params)
     rows, cols = match(np.array([b.px for b in label.balls]),
                        np.array([b.r for b in label.balls]), det.pixels())
     required = {i for i, b in enumerate(label.balls) if not b.partial}
-    assert len(required & set(rows)) >= len(required) - 1
-    unmatched = set(range(len(det.fits))) - set(cols)
-    assert not unmatched
-    assert {f.scale for f in det.fits} != {det.fits[0].scale}  # sizes vary over the photo
+    assert required <= set(rows)
+    assert len(cols) == len(det.fits)  # no false find
+    assert len({round(f.scale, 3) for f in det.fits}) > 1  # sizes vary over the photo
+    assert not any("configured" in w for w in det.warnings)
+    assert any("cuts the table" in w for w in det.warnings)
