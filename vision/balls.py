@@ -27,7 +27,11 @@ camera pose, so:
    the better one; a centre inside a pocket's mouth is a ball fallen in (or in a net), not on
    the table; a centre past the cushion line is clamped back onto it, from a little way
    (``OFF_TABLE_MARGIN``) or, for a whole outline away from the pockets, from up to a radius
-   (``OFF_TABLE_REACH``).
+   (``OFF_TABLE_REACH``); past an outline side that is the photo's border (no rail: the table
+   goes on past it) from any distance.
+4. *Size*: where the pose predicts the balls' size wrongly, the search is run again at the size
+   the first balls measure: one factor (a wrong scale), or, where a cut table's tilt is off, a
+   :class:`SizeField` over the photo (the pinhole's ``1/Z``, affine over the image).
 """
 
 from __future__ import annotations
