@@ -611,7 +611,7 @@ def test_a_weak_fit_is_restarted_until_it_stops_improving(monkeypatch):
     target = np.array([0.5, 0.5])
     calls = []
 
-    def fake(image, cam, starts, params, min_edge=None, free=False, scale=1.0):
+    def fake(image, cam, starts, params, min_edge=None, free=False, scale=1.0, open_sides=()):
         calls.append(len(starts))
         return [balls.BallFit(s.copy(), s.copy(), 10.0, np.zeros((4, 2)),
                               max(0.0, 1 - np.linalg.norm(s - target) / RESTART_BASIN), 1.0)
