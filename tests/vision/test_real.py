@@ -293,3 +293,29 @@ def test_no_ball_in_the_shadow_at_a_cushions_foot():
                        np.array([b.r for b in label.balls]), det.pixels())
     assert len(cols) == len(det.fits) == len(label.balls)
     assert any(label.balls[r].kind == "eight" for r in rows)
+
+
+@needs_photos
+def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
+    """``kento_navy_steep_closeup``: two rails in view, the table's ends cut by the photo's
+    left and right edges. The pose placed from that outline predicts the balls 1.14-1.77 times
+    too small, more at the near edge, so no one size fits them: the balls found first measure
+    the size field over the photo (:class:`vision.balls.SizeField`), and the search run with
+    it finds every ball. The outline's sides along the photo's border are no rails
+    (``border_sides``): the 12 near the left edge, 1.8 R past that side's cushion line, is on
+    the table, clamped onto the line, and no aspect is judged from the photo's width. Before:
+    8 of the 11 balls the frame does not cut, and two fits in a pocket."""
+    name = "kento_navy_steep_closeup.jpg"
+    label = LABELS[name]
+    params = label.params(Params())
+    image = decode_image((PHOTOS / name).read_bytes())
+    assert find_table(image, params).border_sides == (1, 3)
+    det = detect(image, params)
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), det.pixels())
+    required = {i for i, b in enumerate(label.balls) if not b.partial}
+    assert required <= set(rows)
+    assert len(cols) == len(det.fits)  # no false find
+    assert len({round(f.scale, 3) for f in det.fits}) > 1  # sizes vary over the photo
+    assert not any("configured" in w for w in det.warnings)
+    assert any("cuts the table" in w for w in det.warnings)
