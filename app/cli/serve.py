@@ -70,6 +70,7 @@ def main(args) -> int:
         token=args.token, camera=args.camera, params=load_params(args),
         warm_planner=not args.no_warm, seed=args.seed, robot_time_scale=args.time_scale,
     )
+    check_tls_args(args)  # a mistyped command is told first, whatever else is wrong
     check_port_free(settings.host, settings.port)
     certificate = tls_certificate(args, settings)
     _announce(settings, certificate)
@@ -89,18 +90,25 @@ def main(args) -> int:
     return 0
 
 
-def tls_certificate(args, settings):
-    """The certificate ``--https`` serves (``app.cli.tls.Certificate``), None without it."""
-    from app.cli import tls
-
+def check_tls_args(args) -> None:
+    """:class:`BadInput` for ``--cert``/``--key`` without ``--https``, or one without the other."""
     if not args.https:
         if args.cert or args.key:
             raise BadInput("--cert and --key are for https",
                            hint="add --https: poolbot serve --https --cert CERT.pem --key KEY.pem")
-        return None
+        return
     if bool(args.cert) != bool(args.key):
         raise BadInput("--cert and --key go together",
                        hint="give both, or neither to let poolbot make its own certificate")
+
+
+def tls_certificate(args, settings):
+    """The certificate ``--https`` serves (``app.cli.tls.Certificate``), None without it."""
+    from app.cli import tls
+
+    check_tls_args(args)
+    if not args.https:
+        return None
     if args.cert:
         return tls.own_certificate(args.cert, args.key)
     return tls.server_certificate(settings.data_dir, _hosts(settings))

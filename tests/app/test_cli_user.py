@@ -169,11 +169,23 @@ def test_the_servers_certificate_is_made_once_and_kept(tmp_path):
 
 
 def test_https_needs_both_cert_and_key_or_neither(tmp_path, capsys):
+    """The options' mistakes are told before anything else is checked: here the port is taken
+    by another listener too (CI once ran this beside a server on the default port)."""
+    import socket
+
     data = str(tmp_path / "d")
-    rc = main(["serve", "--https", "--cert", str(tmp_path / "c.pem"), "--no-warm", "--data", data])
-    assert rc == 2 and "go together" in capsys.readouterr().err
-    rc = main(["serve", "--cert", "c.pem", "--key", "k.pem", "--no-warm", "--data", data])
-    assert rc == 2 and "add --https" in capsys.readouterr().err
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        rc = main(["serve", "--https", "--cert", str(tmp_path / "c.pem"), "--no-warm",
+                   "--data", data, "--port", port])  # fmt: skip
+        assert rc == 2 and "go together" in capsys.readouterr().err
+        rc = main(["serve", "--cert", "c.pem", "--key", "k.pem", "--no-warm", "--data", data,
+                   "--port", port])  # fmt: skip
+        assert rc == 2 and "add --https" in capsys.readouterr().err
+        rc = main(["serve", "--no-warm", "--data", data, "--port", port])
+        assert rc == 2 and "in use" in capsys.readouterr().err
 
 
 def test_serve_https_answers_over_tls_with_the_printed_fingerprint(tmp_path):
