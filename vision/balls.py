@@ -44,6 +44,7 @@ import cv2
 import numpy as np
 
 from physics import table_state
+from physics.geometry import table_geometry
 from physics.params import Params
 from vision.camera import Pinhole
 from vision.table import TableView
@@ -345,16 +346,13 @@ def _completeness(fits: list[BallFit]) -> float:
 
 
 def _size_from_ladder(image_bgr, view: TableView, params: Params,
-                      fits: list[BallFit], search=None) -> float | None:
+                      fits: list[BallFit], search) -> float | None:
     """Where the table is cut by the photo's edge (its pose rests on fewer rails) and the balls
     fitted at the predicted size are too wrong to measure theirs (each free fit stays stuck on
     a wrong outline: a number disc, two balls at once), the size of ``SIZE_LADDER`` at which
     the whole search's outlines are the most complete (:func:`_completeness`), refined by the
-    free fits of its best balls; None where the prediction is best. ``search``: the search at a
-    size (default :func:`_find_at`)."""
-    if search is None:
-        def search(size):
-            return _find_at(image_bgr, view, params, size)
+    free fits of its best balls; None where the prediction is best. ``search(size)``: the
+    search at a size (:func:`find_balls`' own, which keeps what it ran)."""
     best = (_completeness(fits), 1.0, fits)
     for size in SIZE_LADDER:
         found = search(size)
@@ -409,7 +407,7 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     starts = (np.array(seeds).reshape(-1, 2) + 0.5) / [kx, ky] - 0.5 + [x0, y0]
     min_edge = MIN_EDGE
     fits: list[BallFit] = []
-    sides = tuple(getattr(view, "border_sides", ()))
+    sides = view.border_sides
     failed = _fit_seeds(image_bgr, cam, H_inv, starts, params, min_edge, size, fits,
                         open_sides=sides)
     if isinstance(size, SizeField) or size != 1.0:
@@ -918,11 +916,11 @@ def _open(lo: np.ndarray, hi: np.ndarray, open_sides) -> tuple[np.ndarray, np.nd
 
 def _near_pocket(xy: np.ndarray, params: Params) -> bool:
     """Whether the table point ``xy`` lies within ``POCKET_CLEAR`` radii of a pocket's point
-    (the corners of the cushion lines, the middles of the long ones): where a ball past the
-    cushion line is in the jaws or the pocket's net, not against a cushion."""
-    L, W, R = params.table.length, params.table.width, params.ball.radius
-    pockets = np.array([[0, 0], [L / 2, 0], [L, 0], [0, W], [L / 2, W], [L, W]])
-    return bool((np.linalg.norm(pockets - xy, axis=1) < POCKET_CLEAR * R).any())
+    (the corners of the cushion lines, the middles of the long ones: the geometry's pockets):
+    where a ball past the cushion line is in the jaws or the pocket's net, not against a
+    cushion."""
+    pockets = table_geometry(params).pockets
+    return bool((np.linalg.norm(pockets - xy, axis=1) < POCKET_CLEAR * params.ball.radius).any())
 
 
 def _rays(image_bgr, cam: Pinhole, xy: np.ndarray, R: float, min_edge: float,

@@ -106,8 +106,7 @@ def tls_certificate(args, settings):
     """The certificate ``--https`` serves (``app.cli.tls.Certificate``), None without it."""
     from app.cli import tls
 
-    check_tls_args(args)
-    if not args.https:
+    if not args.https:  # (the options were checked first: check_tls_args)
         return None
     if args.cert:
         return tls.own_certificate(args.cert, args.key)

@@ -105,9 +105,9 @@ def profile_rises(prob: Problem, z, figures, target: float, jump: float, system=
     others moved to their conditional optimum, and the lower rise counts: both are upper bounds
     of the profile (the objective minimised over every other unknown, which a basin's change
     can make either the lower), the second far the tighter along a valley of several figures (the
-    time scale: the decelerations, the speeds and the cushion together; seed 2 of the bench:
-    μ_s 4 % off at ±0.8 %, the slice rising 22 at −3 %, the truth's objective within 2 of the
-    fit's)."""
+    time scale: the decelerations and the speeds together). Seed 1 of ``poolbot bench
+    calibrate``: the slice passed power 3's speed, 3.4 % off; with the others following, the
+    objective rises only 1.8 with it 3 % higher."""
     from physics.calibrate.solve import merged, polish
 
     z, centre = polish(prob, z)

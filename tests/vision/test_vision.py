@@ -488,15 +488,14 @@ def test_the_size_ladder_takes_the_most_complete_outlines(monkeypatch):
 
     found = {0.6: fits(*[0.45] * 12), 0.77: fits(0.6, 0.6), 1.3: fits(0.97, 0.95, 0.9),
              1.7: fits(0.5)}
-    monkeypatch.setattr(balls, "_find_at", lambda image, view, params, size: found[size])
     monkeypatch.setattr(balls, "fit_balls",
                         lambda image, cam, starts, *a, **k: [None] * len(starts))
     assert set(found) == set(balls.SIZE_LADDER)
     from types import SimpleNamespace
 
     view = SimpleNamespace(camera=None)
-    assert balls._size_from_ladder(None, view, PARAMS, fits(0.5, 0.5, 0.5)) == 1.3
-    assert balls._size_from_ladder(None, view, PARAMS, fits(1.0, 1.0, 1.0)) is None
+    assert balls._size_from_ladder(None, view, PARAMS, fits(0.5, 0.5, 0.5), found.get) == 1.3
+    assert balls._size_from_ladder(None, view, PARAMS, fits(1.0, 1.0, 1.0), found.get) is None
 
 
 def test_a_weak_fit_needs_the_cloth_around_it():
