@@ -83,6 +83,14 @@ RESEED_LIGHT = 4.0  # radii: the scale over which the light on the cloth is take
 SHADOW_CHROMA = 0.07  # (r, g) chromaticity: an inside this near the cloth's, and nowhere brighter
 # than it, is a shadow, not a ball (:func:`_shadow`) ...
 SHADOW_LIGHT = 0.25  # ... where it keeps this share of the cloth's light at least
+EDGE_CHROMA = 0.15  # ... and, at the table's edge (EDGE_REACH), an inside without a highlight
+# must differ by this much from the cloth's chromaticity to be a ball: the cushions' shadows and
+# the pockets' holes lie there, each the cloth darkened under another light (0.09-0.10 off the
+# cloth's chromaticity on a held-out red cloth). Every labelled ball of the tuned photos within
+# EDGE_REACH of a cushion shows a highlight (98th percentile 134-219 LAB L above the cloth); the
+# balls without one lie 5.8 R and more inside and differ by 0.15 and more (a dark ball on a tan
+# cloth, reds on a light blue one) or are too dark to read (SHADOW_LIGHT)
+EDGE_REACH = 3.0  # R: a centre this near a cushion line (or the photo's border side) is at the edge
 STANDS_OUT = 14.0  # LAB units: a ball's inside (75th percentile) this far from the cloth, at least
 OFF_TABLE_MARGIN = 0.012  # m a fitted centre may lie past the cushion line (clamped back)
 CLAMP_CHECK = 0.003  # m: a centre clamped back further must still fit its edges there
@@ -430,7 +438,8 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
                 np.linalg.norm(best.xy - g.xy) > apart(best, g) for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
-            and _stands_out(image_bgr, f) and not _shadow(image_bgr, f)]
+            and _stands_out(image_bgr, f)
+            and not _shadow(image_bgr, f, _shadow_chroma(f, params, sides))]
     return _with_cloth_around(image_bgr, kept, view.cloth_lab)
 
 
@@ -627,13 +636,26 @@ def _stands_out(image_bgr: np.ndarray, fit: BallFit) -> bool:
     return float(np.percentile(far, 75)) >= STANDS_OUT
 
 
-def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
+def _shadow_chroma(fit: BallFit, params: Params, open_sides: tuple = ()) -> float:
+    """How far from the cloth's chromaticity an inside without a highlight must be to be a ball
+    (:func:`_shadow`) at ``fit``'s place: ``EDGE_CHROMA`` within ``EDGE_REACH`` radii of a
+    cushion line (where the cushions cast their shadows and the pockets open), else
+    ``SHADOW_CHROMA``. The ``open_sides`` (the photo's border, no rail) cast no shadow."""
+    R, L, W = params.ball.radius, params.table.length, params.table.width
+    x, y = float(fit.xy[0]), float(fit.xy[1])
+    gaps = {0: y, 1: L - x, 2: W - y, 3: x}  # distance from each side's cushion line
+    near = min((g for side, g in gaps.items() if side not in open_sides), default=np.inf)
+    return EDGE_CHROMA if near <= EDGE_REACH * R else SHADOW_CHROMA
+
+
+def _shadow(image_bgr: np.ndarray, fit: BallFit, chroma: float = SHADOW_CHROMA) -> bool:
     """Whether the inside of ``fit`` is only the cloth around it, darker: a shadow (a cushion's,
     along its foot). A ball shows a sign of its own: a highlight (a
     glossy sphere mirrors the lights: pixels brighter than the cloth) or its paint (another
     chromaticity than the cloth's, which shading does not change). Here neither: the inside's
     brightest pixels (98th percentile, LAB L) no brighter than the cloth ring's median, and its
-    median chromaticity within ``SHADOW_CHROMA`` of the ring's. An inside darker than
+    median chromaticity within ``chroma`` of the ring's (``SHADOW_CHROMA``; at the table's edge
+    more, :func:`_shadow_chroma`). An inside darker than
     ``SHADOW_LIGHT`` of the cloth (its median R + G + B) is never called a shadow: there the
     chromaticity is noise, and a small black ball on a light cloth shows no highlight either
     (``kkoch_tan_fixedcam``'s eight: 0.21 of the cloth, 0.09 off its chromaticity; the shadow
@@ -657,7 +679,7 @@ def _shadow(image_bgr: np.ndarray, fit: BallFit) -> bool:
             px["out"].astype(np.float32).sum(1)):
         return False  # too dark for its chromaticity to be read: a black ball (or a hole)
     cloth = np.median(chromaticity(px["out"]), axis=0)
-    return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < SHADOW_CHROMA
+    return float(np.median(np.linalg.norm(chromaticity(px["in"]) - cloth, axis=1))) < chroma
 
 
 def _apart(size, R: float):
