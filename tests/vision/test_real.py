@@ -296,6 +296,20 @@ def test_no_ball_in_the_shadow_at_a_cushions_foot():
 
 
 @needs_photos
+def test_no_ball_in_a_pockets_hole_or_a_cushions_tinted_shadow():
+    """``dapeef_red_oblique`` (held out): the hole of a pocket and a cushion's shadow, each the
+    red cloth darkened under another light (0.09-0.10 off its chromaticity) and without a
+    highlight, lie at the table's edge: no balls (``balls.EDGE_CHROMA``). Every labelled ball
+    is still found, and nothing else."""
+    name = "dapeef_red_oblique.jpg"
+    label = LABELS[name]
+    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), det.pixels())
+    assert len(cols) == len(det.fits) == len(label.balls)
+
+
+@needs_photos
 def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
     """``kento_navy_steep_closeup``: two rails in view, the table's ends cut by the photo's
     left and right edges. The pose placed from that outline predicts the balls 1.14-1.77 times

@@ -846,6 +846,49 @@ def test_a_shadow_on_the_cloth_is_no_ball():
     assert not balls._shadow(image, black)
 
 
+def test_at_the_tables_edge_a_shadow_may_be_tinted():
+    """``balls._shadow`` with ``_shadow_chroma``: at the table's edge (within ``EDGE_REACH``
+    radii of a cushion line) the cushions' shadows and the pockets' holes lie, the cloth
+    darkened under another light: an inside without a highlight whose chromaticity is 0.11 off
+    the red cloth's is a shadow there, not in the middle of the table (``SHADOW_CHROMA``). A
+    ball there shows its highlight or its own paint, and the photo's border casts no shadow."""
+    from vision import balls
+    from vision.identify import chromaticity
+
+    cloth = np.array([60, 60, 170], float)  # BGR of a red cloth
+    tint = np.array([45, 30, 70], float)  # its shadow under a bluish light
+    off = float(np.linalg.norm(chromaticity(tint) - chromaticity(cloth)))
+    assert balls.SHADOW_CHROMA < off < balls.EDGE_CHROMA
+    image = np.zeros((120, 420, 3), np.uint8)
+    image[:] = cloth
+
+    def disc(x, bgr, highlight=False):
+        cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
+        if highlight:
+            cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
+        return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+
+    shadow = disc(50, tint)
+    glossy = disc(150, tint, highlight=True)
+    blue = disc(250, (110, 40, 30))  # as dark, its own paint
+    assert not balls._shadow(image, shadow)  # in the middle of the table: a ball
+    assert balls._shadow(image, shadow, balls.EDGE_CHROMA)  # at the edge: the cloth darkened
+    assert not balls._shadow(image, glossy, balls.EDGE_CHROMA)
+    assert not balls._shadow(image, blue, balls.EDGE_CHROMA)
+
+    R, L, W = PARAMS.ball.radius, PARAMS.table.length, PARAMS.table.width
+
+    def at(x, y):
+        return balls.BallFit(np.array([x, y]), np.zeros(2), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+
+    reach = balls.EDGE_REACH * R
+    assert balls._shadow_chroma(at(L / 2, W / 2), PARAMS) == balls.SHADOW_CHROMA
+    assert balls._shadow_chroma(at(L / 4, 0.9 * reach), PARAMS) == balls.EDGE_CHROMA
+    assert balls._shadow_chroma(at(L - 0.9 * reach, W / 2), PARAMS) == balls.EDGE_CHROMA
+    assert balls._shadow_chroma(at(L / 4, 1.1 * reach), PARAMS) == balls.SHADOW_CHROMA
+    assert balls._shadow_chroma(at(L / 4, 0.9 * reach), PARAMS, (0,)) == balls.SHADOW_CHROMA
+
+
 def test_past_the_cushion_line_near_a_pocket_is_not_against_a_cushion():
     """``balls._near_pocket``: within ``POCKET_CLEAR`` radii of a corner or of a side pocket's
     middle a centre past the cushion line is in the jaws or the net, so the clamp up to a
