@@ -120,6 +120,11 @@ WEAK_SUPPORT = 0.45  # a fit with edges on less of its outline than this, or one
 CLOTH_AROUND = 0.7  # ... must have the cloth on this share of a ring around it at least
 AROUND = (1.3, 1.5, 1.7)  # radii: the ring (past a ball's soft edge and its contact shadow)
 AROUND_COLOUR = 20.0  # LAB distance (lightness half) from the cloth's colour of cloth pixels
+AROUND_CUSHION_AB = 12.0  # LAB a, b distance from the cloth's of a ring pixel past the cushion
+# line that is the cushion's cloth: its slope and nose take another light, not another hue (the
+# shaded nose beside a ball against a cushion: 4-10 on a light blue cloth) ...
+AROUND_CUSHION_LIGHT = 0.4  # ... keeping this share of the cloth's LAB lightness at least (a
+# pocket's hole, a rail's black edge, a net are darker: not the cushion)
 STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in both opposite
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 CLOSED_OUTLINE = 0.55  # share of the rays that find an edge at all (any radius of the search),
@@ -430,27 +435,48 @@ def _find_at(image_bgr: np.ndarray, view: TableView, params: Params,
     # e.g. on a stripe's white cap or between touching balls), fitted from several starts
     reseeds = [_to_plane(H_inv, px) for px in _unexplained_seeds(
         lab, far, mask, kept, r_min * k, (kx, ky), (x0, y0))]
+    # on the playing surface, or as far past the cushion line as a fit is clamped back from (a
+    # ball against a cushion whose centre the frame puts a little past it)
     lo, hi = _open(np.array([R, R]), np.array([L - R, W - R]), sides)
-    reseeds = [xy for xy in reseeds if (lo <= xy).all() and (xy <= hi).all()]
-    for best in _best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params, min_edge, size,
-                                sides):
-        if best is not None and best.support >= RESEED_SUPPORT and all(
+    reseeds = [xy for xy in reseeds if (lo - OFF_TABLE_MARGIN <= xy).all()
+               and (xy <= hi + OFF_TABLE_MARGIN).all()]
+    beyond = [not ((lo <= xy).all() and (xy <= hi).all()) for xy in reseeds[:RESEED_MAX]]
+    for best, past in zip(_best_of_starts(image_bgr, cam, reseeds[:RESEED_MAX], params,
+                                          min_edge, size, sides), beyond, strict=True):
+        # a blob past the cushion line is a ball against the cushion only with a whole outline
+        need = RESTART_BELOW if past else RESEED_SUPPORT
+        if best is not None and best.support >= need and all(
                 np.linalg.norm(best.xy - g.xy) > apart(best, g) for g in kept):
             kept.append(best)  # a new ball, never one in place of a ball fitted before
     kept = [f for f in kept if table_state.in_pocket(f.xy[0], f.xy[1], params) < 0
             and _stands_out(image_bgr, f)
             and not _shadow(image_bgr, f, _shadow_chroma(f, params, sides))]
-    return _with_cloth_around(image_bgr, kept, view.cloth_lab)
+    return _with_cloth_around(image_bgr, kept, view.cloth_lab, _past_cushions(cam, params, sides))
+
+
+def _past_cushions(cam: Pinhole, params: Params, open_sides: tuple = ()):
+    """A function telling, for pixels (n, 2), which lie past the cushion lines (on the cushions,
+    the rails or beyond: the cloth plane's points off the playing surface), the ``open_sides``
+    (the photo's border) not counted."""
+    lo, hi = _open(np.zeros(2), np.array([params.table.length, params.table.width]), open_sides)
+    H_inv = np.linalg.inv(cam.plane_homography(0.0))
+
+    def past(pixels: np.ndarray) -> np.ndarray:
+        xy = _to_plane_many(H_inv, np.asarray(pixels, float).reshape(-1, 2))
+        return ~((lo <= xy) & (xy <= hi)).all(axis=1)
+
+    return past
 
 
 def _with_cloth_around(image_bgr: np.ndarray, fits: list[BallFit],
-                       cloth_lab: np.ndarray) -> list[BallFit]:
+                       cloth_lab: np.ndarray, past=None) -> list[BallFit]:
     """``fits`` less the weak ones (under ``WEAK_SUPPORT``) and the ones clamped back onto the
     cushion line (fitted past it: a pocket's hole or net, a jaw, a rail's edge) that have not
     the cloth on ``CLOTH_AROUND`` of a ring around them (:func:`_cloth_around`). A ball against
-    a cushion has the cloth or the cushion, in the cloth's colour, all round."""
+    a cushion has the cloth or the cushion, in the cloth's colour, all round (the cushion's part
+    told by ``past``, :func:`_past_cushions`: the cloth's hue under another light)."""
     return [f for f in fits if (f.support >= WEAK_SUPPORT and not f.clamped)
-            or _cloth_around(image_bgr, f, fits, cloth_lab) >= CLOTH_AROUND]
+            or _cloth_around(image_bgr, f, fits, cloth_lab, past) >= CLOTH_AROUND]
 
 
 SEED_BATCH = 32  # seeds fitted at once (a later seed on a ball fitted in the batch is wasted)
@@ -557,12 +583,15 @@ def _best_of_starts(image_bgr, cam: Pinhole, points: list, params: Params, min_e
 
 
 def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
-                  cloth_lab: np.ndarray) -> float:
+                  cloth_lab: np.ndarray, past=None) -> float:
     """Share of a ring just outside ``fit`` (``AROUND`` radii), less the parts inside the other
     ``fits`` (balls it touches), that is the cloth's colour (within ``AROUND_COLOUR``,
     lightness counted half: shading). A ball partly hidden (a hand, a cue) or against a cushion
     keeps the cloth around the rest of its edge; a weak fit on a hand's knuckles, in a pocket's
-    hole or on a cushion beside it has little."""
+    hole or on a cushion beside it has little. Where ``past`` (pixels → past the cushion line,
+    :func:`_past_cushions`) is given, the ring's points on the cushion are its cloth where they
+    keep the cloth's hue (``AROUND_CUSHION_AB``) and ``AROUND_CUSHION_LIGHT`` of its lightness:
+    a ball against a cushion has the cushion's nose beside it, in its own shade."""
     r = fit.radius_px
     ang = np.linspace(0, 2 * math.pi, 48, endpoint=False)
     pts = (fit.pixel + (np.asarray(AROUND)[:, None, None] * r)
@@ -576,9 +605,16 @@ def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
     maps = pts[free].astype(np.float32).reshape(1, -1, 2)
     prof = cv2.remap(image_bgr, maps[..., 0], maps[..., 1], cv2.INTER_LINEAR,
                      borderMode=cv2.BORDER_REPLICATE)
-    d = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32) - cloth_lab
+    lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).reshape(-1, 3).astype(np.float32)
+    d = lab - np.asarray(cloth_lab, np.float32)
     d[:, 0] *= 0.5
-    return float((np.linalg.norm(d, axis=1) < AROUND_COLOUR).mean())
+    cloth = np.linalg.norm(d, axis=1) < AROUND_COLOUR
+    if past is not None:
+        on_cushion = past(pts[free])
+        cushion = (np.linalg.norm(d[:, 1:], axis=1) < AROUND_CUSHION_AB) & (
+            lab[:, 0] >= AROUND_CUSHION_LIGHT * float(cloth_lab[0]))
+        cloth = np.where(on_cushion, cloth | cushion, cloth)
+    return float(cloth.mean())
 
 
 def _free_scales(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,
@@ -893,12 +929,11 @@ def fit_balls(image_bgr, cam: Pinhole, starts: np.ndarray, params: Params,
             continue
         clamped = np.clip(xy[i], closed_lo, closed_hi)
         past = float(np.abs(clamped - xy[i]).max())
-        if past > OFF_TABLE_MARGIN and not (
-                past <= OFF_TABLE_REACH * R and support[i] >= RESTART_BELOW
-                and table_state.in_pocket(xy[i, 0], xy[i, 1], params) < 0
-                and not _near_pocket(clamped, params)):
+        whole = past <= OFF_TABLE_REACH * R and _against_cushion(xy[i], clamped, support[i],
+                                                                  params)
+        if past > OFF_TABLE_MARGIN and not whole:
             continue
-        if OFF_TABLE_MARGIN >= past > CLAMP_CHECK and _support(
+        if OFF_TABLE_MARGIN >= past > CLAMP_CHECK and not whole and _support(
                 image_bgr, cam, clamped, R, min_edge, sizes[i]) < MIN_SUPPORT:
             continue  # the edges fit a sphere inside the cushion (its face, a shadow), no ball
         clamped = np.clip(clamped, lo, hi)  # past an open side too
@@ -934,6 +969,19 @@ def _open(lo: np.ndarray, hi: np.ndarray, open_sides) -> tuple[np.ndarray, np.nd
         elif side == 3:
             lo[0] = -np.inf
     return lo, hi
+
+
+def _against_cushion(xy: np.ndarray, clamped: np.ndarray, support: float,
+                     params: Params) -> bool:
+    """Whether a fit whose centre ``xy`` lies past the cushion line (``clamped`` onto it) is a
+    ball against the cushion seen through a frame whose line is a little off: a whole outline
+    (``RESTART_BELOW`` support), its centre in no pocket's mouth and away from the pockets
+    (:func:`_near_pocket`). Such a fit is clamped onto the line from up to ``OFF_TABLE_REACH``
+    radii, without the check that it still fits its edges there (``CLAMP_CHECK``): where the
+    line is off by a third of a radius, as by one, the clamped sphere fits the edges no more;
+    its outline is where it is seen."""
+    return bool(support >= RESTART_BELOW and table_state.in_pocket(xy[0], xy[1], params) < 0
+                and not _near_pocket(clamped, params))
 
 
 def _near_pocket(xy: np.ndarray, params: Params) -> bool:
