@@ -23,12 +23,15 @@ camera pose, so:
 3. *Acceptance*: a fit needs edges on a share of its outline (``MIN_SUPPORT``) spread around it,
    a closed outline (an edge on most rays, ``CLOSED_OUTLINE``) and an inside unlike the cloth
    around it (``STANDS_OUT``: not bare cloth, a seam) that is not just the cloth darkened (no
-   highlight, no paint: a shadow, :func:`_shadow`); duplicates (fits closer than a radius) keep
-   the better one; a centre inside a pocket's mouth is a ball fallen in (or in a net), not on
-   the table; a centre past the cushion line is clamped back onto it, from a little way
-   (``OFF_TABLE_MARGIN``) or, for a whole outline away from the pockets, from up to a radius
-   (``OFF_TABLE_REACH``); past an outline side that is the photo's border (no rail: the table
-   goes on past it) from any distance.
+   highlight, no paint: a shadow, :func:`_shadow`; at the table's edge, where the cushions'
+   shadows and the pockets' holes lie, more paint is needed, :func:`_shadow_chroma`);
+   duplicates (fits closer than a radius) keep the better one; a centre inside a pocket's mouth
+   is a ball fallen in (or in a net), not on the table; a centre past the cushion line is
+   clamped back onto it, from a little way (``OFF_TABLE_MARGIN``) or, for a whole outline away
+   from the pockets (a ball against the cushion, :func:`_against_cushion`), from up to a
+   radius (``OFF_TABLE_REACH``), with the cloth around it (the cushion's nose beside it
+   counted as the cloth in its own shade, :func:`_cloth_around`); past an outline side that is
+   the photo's border (no rail: the table goes on past it) from any distance.
 4. *Size*: where the pose predicts the balls' size wrongly, the search is run again at the size
    the first balls measure: one factor (a wrong scale), or, where a cut table's tilt is off, a
    :class:`SizeField` over the photo (the pinhole's ``1/Z``, affine over the image).

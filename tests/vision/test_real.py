@@ -310,6 +310,22 @@ def test_no_ball_in_a_pockets_hole_or_a_cushions_tinted_shadow():
 
 
 @needs_photos
+def test_a_ball_against_a_cushion_beside_its_shaded_nose_is_found():
+    """``gg_lightblue_uk_overhead``: the red against the far cushion (blurred, its centre a
+    third of a radius past the frame's cushion line, the cushion's shaded nose behind it) is a
+    whole outline: clamped onto the line without the clamp check, the nose counted as the
+    cloth around it. Every labelled ball is found, and nothing else."""
+    name = "gg_lightblue_uk_overhead.png"
+    label = LABELS[name]
+    with pytest.raises(IdentificationRefused) as exc:  # an English set: found, not numbered
+        detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    found = exc.value.located.pixels()
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), found)
+    assert len(cols) == len(found) == len(label.balls)
+
+
+@needs_photos
 def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
     """``kento_navy_steep_closeup``: two rails in view, the table's ends cut by the photo's
     left and right edges. The pose placed from that outline predicts the balls 1.14-1.77 times

@@ -889,6 +889,55 @@ def test_at_the_tables_edge_a_shadow_may_be_tinted():
     assert balls._shadow_chroma(at(L / 4, 0.9 * reach), PARAMS, (0,)) == balls.SHADOW_CHROMA
 
 
+def test_a_ball_against_a_cushion_is_told_from_the_jaws():
+    """``balls._against_cushion``: a whole outline (``RESTART_BELOW`` support) fitted past the
+    cushion line between the pockets is a ball against the cushion (clamped onto the line, no
+    clamp check); a weaker one, one beside a pocket or one in a pocket's mouth is not."""
+    from vision.balls import RESTART_BELOW, _against_cushion
+
+    R, L = PARAMS.ball.radius, PARAMS.table.length
+    past = np.array([L / 4, R - 0.3 * R])
+    line = np.array([L / 4, R])
+    assert _against_cushion(past, line, RESTART_BELOW, PARAMS)
+    assert not _against_cushion(past, line, RESTART_BELOW - 0.05, PARAMS)
+    assert not _against_cushion(np.array([2 * R, R - 0.3 * R]), np.array([2 * R, R]),
+                                1.0, PARAMS)
+    assert not _against_cushion(np.array([L / 2, 0.0]), np.array([L / 2, R]), 1.0, PARAMS)
+
+
+def test_the_cushion_beside_a_ball_is_its_cloth_in_another_light():
+    """``balls._cloth_around`` with the ring's points past the cushion line told apart
+    (``_past_cushions``): a ball against a cushion whose nose, beside it, is the cloth in its
+    own shade (the cloth's hue, 0.55 of its lightness) has the cloth all round; the same ball
+    beside a pocket's black hole, or any ball judged without that, has not."""
+    from vision import balls
+
+    cloth = np.array([200, 170, 140], np.uint8)  # BGR of a light blue cloth
+    lab = cv2.cvtColor(cloth.reshape(1, 1, 3), cv2.COLOR_BGR2LAB)[0, 0].astype(float)
+    shade = lab.copy()
+    shade[0] *= 0.55
+    nose = cv2.cvtColor(np.clip(shade, 0, 255).astype(np.uint8).reshape(1, 1, 3),
+                        cv2.COLOR_LAB2BGR)[0, 0]
+
+    def photo(beyond):
+        image = np.zeros((200, 200, 3), np.uint8)
+        image[:] = cloth
+        image[:88] = beyond  # past the line y = 88 px: the cushion (or a hole)
+        cv2.circle(image, (100, 100), 20, (40, 30, 190), -1)
+        return image
+
+    ball = balls.BallFit(np.zeros(2), np.array([100.0, 100.0]), 20.0, np.zeros((4, 2)), 0.85,
+                         1.0, clamped=True)
+
+    def past(pixels):
+        return np.asarray(pixels)[:, 1] < 88
+
+    shaded, hole = photo(nose), photo((10, 10, 10))
+    assert balls._cloth_around(shaded, ball, [ball], lab) < balls.CLOTH_AROUND
+    assert balls._cloth_around(shaded, ball, [ball], lab, past) >= balls.CLOTH_AROUND
+    assert balls._cloth_around(hole, ball, [ball], lab, past) < balls.CLOTH_AROUND
+
+
 def test_past_the_cushion_line_near_a_pocket_is_not_against_a_cushion():
     """``balls._near_pocket``: within ``POCKET_CLEAR`` radii of a corner or of a side pocket's
     middle a centre past the cushion line is in the jaws or the net, so the clamp up to a
