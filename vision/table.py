@@ -28,6 +28,7 @@ from physics.errors import BadInput
 from physics.params import Params
 from vision.camera import Pinhole, pose_from_homography, prior_focal
 from vision.cut_table import complete, frame_sides
+from vision.inner_rail import agrees, fit_inner_rails, measured_aspect
 from vision.lens import Lens, estimate
 
 HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
@@ -65,6 +66,8 @@ MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, 
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
 CUT_OUTLINE_REACH = 3.0  # ... where the hidden rail of a table cut by the photo's edge was placed
 ASPECT_TOLERANCE = 0.12  # measured/configured table aspect off by more: a warning
+ASPECT_ELEVATION = 60.0  # degrees: in lower views the aspect is not judged (the focal length is
+# then fitted to the configured shape, vision.camera)
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
 
@@ -135,6 +138,9 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
+        if not completed and not frame_sides(_to_small(corners, scale), small.shape[1],
+                                             small.shape[0]):
+            corners = _inner_rails(image_bgr, corners, params, warnings)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
     cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
     if len(cloth_pixels) < 50:
@@ -496,21 +502,59 @@ def _check_outline(corners: np.ndarray, width: int, height: int,
         )
 
 
+def _configured_aspect(params: Params) -> float:
+    """The configured table's cloth outline, ``(L + 2cw) / (W + 2cw)``."""
+    outline = outline_points(params)
+    return float((outline[1, 0] - outline[0, 0]) / (outline[3, 1] - outline[0, 1]))
+
+
+def _camera(corners: np.ndarray, params: Params, width: int, height: int) -> Pinhole:
+    """The camera that sees the configured table's outline at ``corners`` (table order)."""
+    H = cv2.getPerspectiveTransform(
+        outline_points(params).astype(np.float32), np.asarray(corners, np.float32))
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
+    return pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
+
+
+def _inner_rails(image_bgr: np.ndarray, corners: np.ndarray, params: Params,
+                 warnings: list) -> np.ndarray:
+    """``corners`` (full px, table order), or, where their shape is not the configured table's
+    and moving sides in to straight edges inside them gives it (a rail of the cloth's colour the
+    region ran over: :mod:`vision.inner_rail`), those moved corners, with a warning."""
+    height, width = image_bgr.shape[:2]
+    cam = _camera(corners, params, width, height)
+    configured = _configured_aspect(params)
+    if cam.centre[2] <= 0 or cam.elevation_deg < ASPECT_ELEVATION or agrees(
+            measured_aspect(corners, cam.K), configured, ASPECT_TOLERANCE):
+        return corners
+    outline = outline_points(params)
+    across = (float(outline[3, 1] - outline[0, 1]), float(outline[1, 0] - outline[0, 0]))
+    fit = fit_inner_rails(image_bgr, corners, cam.K, configured, ASPECT_TOLERANCE, across,
+                          params.camera.cushion_width, params.camera.rail_width)
+    if fit is None:
+        return corners
+    moved, sides = fit
+    try:
+        _check_outline(moved, width, height)
+    except BadInput:
+        return corners
+    warnings.append(f"the cloth's outline was not the configured table's shape: {len(sides)} of "
+                    "its sides were moved to the straight edges beside them where it is (a rail "
+                    "that takes the cloth's colour under a coloured light, a cushion lit unlike "
+                    "the cloth); check table.length and table.width if the table looks wrong")
+    return _order(moved, params, width, height)
+
+
 def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinhole) -> list[str]:
     """A warning where the photo's table is not the configured one's shape: the outline's aspect
     measured through the camera (the table's plane made metric with the camera's focal length)
     against ``(L + 2cw) / (W + 2cw)``. Not judged in low views (the focal length is then fitted
     to the configured shape)."""
-    if cam.elevation_deg < 60:
+    if cam.elevation_deg < ASPECT_ELEVATION:
         return []
-    K_inv = np.linalg.inv(cam.K)
-    unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
-    Hs = cv2.getPerspectiveTransform(unit, np.asarray(corners, np.float32))
-    M = K_inv @ Hs
-    measured = float(np.linalg.norm(M[:, 0]) / np.linalg.norm(M[:, 1]))
-    outline = outline_points(params)
-    configured = float((outline[1, 0] - outline[0, 0]) / (outline[3, 1] - outline[0, 1]))
-    if abs(math.log(measured / configured)) <= math.log(1 + ASPECT_TOLERANCE):
+    measured = measured_aspect(corners, cam.K)
+    configured = _configured_aspect(params)
+    if agrees(measured, configured, ASPECT_TOLERANCE):
         return []
     return [f"the table in the photo is {measured:.2f}:1, the configured one "
             f"({params.table.length:.3f} × {params.table.width:.3f} m) is {configured:.2f}:1 "
