@@ -1,23 +1,30 @@
-"""An outline not of the configured table's shape: a rail line moved in to a straight edge.
+"""An outline not of the configured table's shape: its sides moved to straight edges nearby.
 
 The cloth's region (:mod:`vision.table`) is grown over pixels of the cloth's colour. Under a
 coloured light (a blue or UV lamp over a green cloth) a dark rail can take the cloth's hue and
 lightness, and the region runs over it to the rail's outer edge: that side of the outline is a
-rail's width too far out, and the table looks longer (or wider) than it is.
+rail's width too far out, and the table looks longer (or wider) than it is. The same light can
+make a cushion unlike the cloth, and the region stops at its nose, a cushion short.
 
 A rail is not cloth even when its colour is: where the cushion's cloth ends and the rail begins
 there is a long straight edge (the seam), parallel on the table to the rail's outer edge and to
-the opposite side. So where the outline's shape, measured through the camera, is not the
-configured table's (:func:`vision.table.aspect_warnings`' test), each side's straight edges
-*inside* the outline are the candidates: lines through the vanishing point of that side and the
-opposite one (parallel on the table), at least half a cushion's width inside (nearer is the
-side's own edge) and at most a rail's width and a quarter (the region ran over one rail at most),
-where the colour steps by the same LAB vector along most of the side (the median step: a
-pocket, a diamond or a ball changes it along a few profiles only). Of the outlines made by
-moving sides to such edges, the one of the configured shape with the fewest sides moved, then
-the least moved, is taken, the moved side refitted to its edge at full resolution. The
-configured shape is used only to choose among edges the image shows: where none gives it, the
-outline stays as found (and the aspect warning says so).
+the opposite side, and a cushion's width inside it another (the cushion's nose). So where the
+outline's shape, measured through the camera, is not the configured table's (the aspect
+warning's test, :func:`vision.table.aspect_warnings`), each side's straight edges nearby are
+the candidates: lines through the vanishing point of that side and the opposite one (parallel on
+the table) where the colour steps by the same LAB vector along most of the side (the median
+step: a pocket, a diamond or a ball changes it along a few profiles only), at least half a
+cushion's width from the side (nearer is the side's own edge), at most a rail's width and a
+quarter inside (the region ran over one rail at most) or a cushion and a half outside (it fell
+short by a cushion at most). Of the outlines made of such lines, the one of the configured
+shape is taken — within ``ASPECT_FIT`` before merely within the warning's tolerance, then with
+the most sides on a seam (an edge with another edge a cushion's width inside it), the fewest
+sides moved, the least moved — each moved side refitted to its edge at full resolution.
+
+The configured shape is used only to choose among edges the image shows, never to place a side:
+where no outline of them has it, the outline stays as found and the aspect warning says so. An
+outline within the warning's tolerance is never changed (a table's configured size is an
+estimate: whole percents off), and in low views the aspect is not judged at all.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ MAX_MOVE = 1.25  # share of the rail's width: the farthest a region runs over a 
 OUT_MOVE = 1.5  # share of the cushion's width: the farthest a region falls short of the seam
 # (outwards: it stopped at the cushion's nose, the cushion lit unlike the cloth)
 CANDIDATES = 2  # nearest edges per side and direction that are tried
+SEAM_GAP = (0.6, 1.4)  # shares of the cushion's width: a seam has its cushion's nose this far in
 ASPECT_FIT = 0.05  # an outline this near the configured aspect is preferred to one only within
 # the warning's tolerance: a cushion's width on a long side (the seam against the nose)
 REFIT_SHARE = 0.5  # a profile's step along the median step's colour, share of it, to be fitted
@@ -61,45 +69,55 @@ def agrees(measured: float, configured: float, tolerance: float) -> bool:
 def fit_inner_rails(image_bgr: np.ndarray, corners: np.ndarray, K: np.ndarray,
                     configured: float, tolerance: float, across_m: tuple[float, float],
                     cushion_m: float, rail_m: float) -> tuple[np.ndarray, list[int]] | None:
-    """(corners (4, 2) px, the sides moved) of the outline with sides moved in to straight edges
-    inside it that has the ``configured`` aspect (side 0→1 over 1→2) within ``tolerance``; None
-    where no such outline is found. ``across_m``: the outline's (width, length) in m, the distance
-    across a long and a short side; ``cushion_m``, ``rail_m``: the cushions' and rails' widths."""
+    """(corners (4, 2) px, the sides moved) of the outline with sides moved to straight edges
+    beside them that has the ``configured`` aspect (side 0→1 over 1→2) within ``tolerance``
+    (the module's docstring says which); None where no such outline is found. ``across_m``:
+    the outline's (width, length) in m, the distance across a long and a short side;
+    ``cushion_m``, ``rail_m``: the cushions' and rails' widths."""
     corners = np.asarray(corners, float)
     height, width = image_bgr.shape[:2]
     half = max(2.0, EDGE_HALF * max(width, height))
     blurred = cv2.GaussianBlur(image_bgr, (0, 0), EDGE_BLUR * half)
     lab = cv2.cvtColor(blurred, cv2.COLOR_BGR2LAB).astype(np.float32)
     centre = corners.mean(axis=0)
-    options: list[list[tuple[float, tuple]]] = []
+    options: list[list[tuple]] = []  # per side: (share moved, line, a seam) of each option
     for i in range(4):
         side = _Side(corners, i, centre)
-        px_per_m = side.across / across_m[i % 2]
-        lo, hi = MIN_MOVE * cushion_m * px_per_m, MAX_MOVE * rail_m * px_per_m
-        out = OUT_MOVE * cushion_m * px_per_m
-        edges = side.edges(lab, half, lo, hi)[:CANDIDATES] + side.edges(
-            lab, half, -out, -lo)[::-1][:CANDIDATES]
-        options.append([(0.0, side.line)] + [
-            (abs(offset) / side.across, line) for offset, line in
-            ((o, side.refit(lab, half, o, step)) for o, step in edges) if line is not None])
+        cushion = cushion_m * side.across / across_m[i % 2]  # px, across this side
+        lo, hi = MIN_MOVE * cushion, MAX_MOVE * rail_m * side.across / across_m[i % 2]
+        out = OUT_MOVE * cushion
+        # every edge from the farthest out to a cushion past the farthest in (the noses)
+        edges = side.edges(lab, half, -out, hi + SEAM_GAP[1] * cushion)
+        offsets = np.array([o for o, _ in edges])
+
+        def seam(o, offsets=offsets, cushion=cushion):
+            gap = offsets - o
+            return bool(((gap >= SEAM_GAP[0] * cushion) & (gap <= SEAM_GAP[1] * cushion)).any())
+
+        inward = [e for e in edges if lo <= e[0] <= hi][:CANDIDATES]
+        outward = [e for e in edges if -out <= e[0] <= -lo][::-1][:CANDIDATES]
+        options.append([(0.0, side.line, seam(0.0))] + [
+            (abs(o) / side.across, line, seam(o)) for o, line in
+            ((o, side.refit(lab, half, o, step)) for o, step in inward + outward)
+            if line is not None])
     best = None
     for choice in itertools.product(*[range(len(o)) for o in options]):
+        picked = [options[i][choice[i]] for i in range(4)]
         moved = [i for i in range(4) if choice[i]]
         if not moved:
             continue
-        lines = [options[i][choice[i]][1] for i in range(4)]
-        quad = np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)])
+        quad = np.array([_intersect(picked[i - 1][1], picked[i][1]) for i in range(4)])
         if not np.isfinite(quad).all() or not cv2.isContourConvex(
                 np.round(quad).astype(np.int32).reshape(-1, 1, 2)):
             continue
         aspect = measured_aspect(quad, K)
         if not agrees(aspect, configured, tolerance):
             continue
-        key = (not agrees(aspect, configured, ASPECT_FIT), len(moved),
-               sum(options[i][choice[i]][0] for i in moved))
+        key = (not agrees(aspect, configured, ASPECT_FIT), sum(not p[2] for p in picked),
+               len(moved), sum(p[0] for p in picked))
         if best is None or key < best[0]:
             best = (key, quad, moved)
-    return None if best is None else (best[1], best[2])
+    return None if best is None else (best[1].astype(float), best[2])
 
 
 class _Side:

@@ -106,6 +106,7 @@ def render_scene(
     cue_stick: bool = False,
     roll_deg: float = 0.0,
     jitter: bool = True,
+    end_rails_rgb=None,
 ) -> tuple[np.ndarray, Pinhole]:
     """The photo and the camera that took it.
 
@@ -139,6 +140,9 @@ def render_scene(
     img[:] = floor[::-1].astype(np.uint8)  # BGR
     _fill(img, cam, [_at(outer, h), _at(outer, h - APRON_DEPTH)], np.array(WOOD) * 0.45, hull=True)
     _fill(img, cam, [_at(outer, h)], WOOD)
+    if end_rails_rgb is not None:
+        for x0 in (-cw - rw, L + cw):
+            _fill(img, cam, [_at(_rect(x0, -cw, x0 + rw, W + cw), h)], end_rails_rgb)
     _diamonds(img, cam, params)
     _fill(img, cam, [_at(_rect(-cw, -cw, L + cw, W + cw), h)], cloth_col * 0.93)
     cloth_mask = np.zeros((height, width), np.uint8)

@@ -105,6 +105,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     lens = None
     cut_sides = 0
+    completed = False  # a hidden rail placed from the three in view
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
@@ -138,18 +139,11 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
-        if not completed and not frame_sides(_to_small(corners, scale), small.shape[1],
-                                             small.shape[0]):
-            corners = _inner_rails(image_bgr, corners, params, warnings)
     lab = cv2.cvtColor(small, cv2.COLOR_BGR2LAB)
     cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
     if len(cloth_pixels) < 50:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
-    H = cv2.getPerspectiveTransform(
-        outline_points(params).astype(np.float32), corners.astype(np.float32)
-    )
-    f0 = prior_focal(params.camera.focal_ratio, width, height)
-    cam = pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
+    cam = _camera(corners, params, width, height)
     if cam.centre[2] <= 0:
         raise BadInput(
             "the table corners do not make sense as a view from above",
@@ -164,6 +158,8 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
                         "table ends is not seen, so the balls' positions along them are not "
                         "measured; photograph the whole table")
     else:
+        if calibration is None and not completed:
+            corners, cam = _inner_rails(image_bgr, corners, cam, params, warnings)
         warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
                      tuple(warnings), lens, cut_sides, border)
@@ -516,33 +512,38 @@ def _camera(corners: np.ndarray, params: Params, width: int, height: int) -> Pin
     return pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
 
 
-def _inner_rails(image_bgr: np.ndarray, corners: np.ndarray, params: Params,
-                 warnings: list) -> np.ndarray:
-    """``corners`` (full px, table order), or, where their shape is not the configured table's
-    and moving sides in to straight edges inside them gives it (a rail of the cloth's colour the
-    region ran over: :mod:`vision.inner_rail`), those moved corners, with a warning."""
+def _inner_rails(image_bgr: np.ndarray, corners: np.ndarray, cam: Pinhole, params: Params,
+                 warnings: list) -> tuple[np.ndarray, Pinhole]:
+    """(corners, camera): ``corners`` (full px, table order) and ``cam``, the camera that sees
+    them, or, where their shape is not the configured table's and moving sides to straight
+    edges beside them gives it (a rail of the cloth's colour the region ran over, a cushion lit
+    unlike the cloth: :mod:`vision.inner_rail`), those moved corners and their camera, with a
+    warning."""
     height, width = image_bgr.shape[:2]
-    cam = _camera(corners, params, width, height)
     configured = _configured_aspect(params)
-    if cam.centre[2] <= 0 or cam.elevation_deg < ASPECT_ELEVATION or agrees(
+    if cam.elevation_deg < ASPECT_ELEVATION or agrees(
             measured_aspect(corners, cam.K), configured, ASPECT_TOLERANCE):
-        return corners
+        return corners, cam
     outline = outline_points(params)
     across = (float(outline[3, 1] - outline[0, 1]), float(outline[1, 0] - outline[0, 0]))
     fit = fit_inner_rails(image_bgr, corners, cam.K, configured, ASPECT_TOLERANCE, across,
                           params.camera.cushion_width, params.camera.rail_width)
     if fit is None:
-        return corners
+        return corners, cam
     moved, sides = fit
     try:
         _check_outline(moved, width, height)
     except BadInput:
-        return corners
+        return corners, cam
+    moved = _order(moved, params, width, height)
+    moved_cam = _camera(moved, params, width, height)
+    if moved_cam.centre[2] <= 0:
+        return corners, cam
     warnings.append(f"the cloth's outline was not the configured table's shape: {len(sides)} of "
                     "its sides were moved to the straight edges beside them where it is (a rail "
                     "that takes the cloth's colour under a coloured light, a cushion lit unlike "
                     "the cloth); check table.length and table.width if the table looks wrong")
-    return _order(moved, params, width, height)
+    return moved, moved_cam
 
 
 def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinhole) -> list[str]:

@@ -188,6 +188,20 @@ def test_one_unidentifiable_ball_is_a_warning_not_a_refusal(monkeypatch):
     assert any("matches no ball's colours" in w for w in found.warnings), found.warnings
 
 
+
+@needs_photos
+def test_a_rail_of_the_cloths_colour_under_a_coloured_light_is_not_the_cloth():
+    """``rin_green_overhead_bluelight``: under a blue light the right rail takes the cloth's
+    colour and the cloth's region runs over it, while the long rails' cushions, lit unlike the
+    cloth, stop it at their noses (the outline 2.18:1 against the table's 1.89:1, the right
+    corners 4.8 % of the diagonal off). The seams beside them are straight edges parallel to the
+    far rails: the outline is taken there (vision.inner_rail), of the table's shape (1.5 %)."""
+    name = "rin_green_overhead_bluelight.jpg"
+    label = LABELS[name]
+    view = find_table(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    assert _corner_error(view.corners, label) <= CORNER_TOLERANCE
+    assert not any("configured one" in w for w in view.warnings)
+
 def test_table_presets_and_the_aspect_warning():
     from vision.synthetic import render
     from vision.table import find_table

@@ -857,3 +857,43 @@ def test_past_the_cushion_line_near_a_pocket_is_not_against_a_cushion():
     assert _near_pocket(np.array([L / 2 + 1.5 * R, W - R]), PARAMS)
     assert not _near_pocket(np.array([L / 4, R]), PARAMS)
     assert not _near_pocket(np.array([L / 2 + (POCKET_CLEAR + 0.5) * R, R]), PARAMS)
+
+
+SMALL_TABLE = PARAMS.with_values({"table": {"length": 1.69, "width": 0.845}})  # a bar table:
+# both its end rails, run over, make its outline 13 % too long (past the aspect warning's 12 %)
+RAIL_LIKE_CLOTH = 0.7  # the end rails' colour, a share of the cloth's: a seam still seen
+RAIL_TOO_LIKE_CLOTH = 0.9  # ... the cushions are the cloth's 0.93: no seam left to see
+MOVED_RAIL_TOLERANCE_PX = 1.5  # corner of an outline whose end rails were moved in, vs truth
+
+
+@pytest.mark.parametrize("shade, moved", [(RAIL_LIKE_CLOTH, True), (RAIL_TOO_LIKE_CLOTH, False)])
+def test_end_rails_of_the_cloths_colour_are_not_the_cloth(shade, moved, monkeypatch):
+    """Rails that take the cloth's colour (a coloured light) are grown over with the cloth: the
+    outline is a rail too long at both ends, not the configured table's shape. The seam between
+    cushion and rail is a straight edge inside it, parallel to the far rail: the outline is taken
+    there (vision.inner_rail), with a warning. Where the rail is too like the cushion to show a
+    seam, the outline stays and the aspect warning says the table is not the configured one."""
+    import vision.table
+    from vision.synthetic import cloth_rgb
+
+    rails = tuple(shade * c for c in cloth_rgb("green"))
+    image, cam = render_scene(spread_layout(), SMALL_TABLE, 80, -90, "green", 3, WIDTH, HEIGHT,
+                              end_rails_rgb=rails)
+    h = SMALL_TABLE.camera.cushion_height
+    truth = cam.project(np.column_stack([outline_points(SMALL_TABLE), np.full(4, h)]))
+
+    def error(view):
+        return min(np.linalg.norm(np.roll(view.corners, -k, axis=0) - truth, axis=1).max()
+                   for k in (0, 2))
+
+    view = find_table(image, SMALL_TABLE)
+    if moved:
+        assert error(view) < MOVED_RAIL_TOLERANCE_PX
+        assert any("sides were moved" in w for w in view.warnings)
+        assert not any("configured one" in w for w in view.warnings)
+        monkeypatch.setattr(vision.table, "_inner_rails", lambda image, corners, p, w: corners)
+        view = find_table(image, SMALL_TABLE)  # without: the outer edges of the rails
+    assert error(view) > 0.5 * SMALL_TABLE.camera.rail_width / (
+        SMALL_TABLE.table.length + 2 * SMALL_TABLE.camera.cushion_width) * np.linalg.norm(
+        truth[1] - truth[0])
+    assert any("configured one" in w for w in view.warnings)
