@@ -891,7 +891,8 @@ def test_end_rails_of_the_cloths_colour_are_not_the_cloth(shade, moved, monkeypa
         assert error(view) < MOVED_RAIL_TOLERANCE_PX
         assert any("sides were moved" in w for w in view.warnings)
         assert not any("configured one" in w for w in view.warnings)
-        monkeypatch.setattr(vision.table, "_inner_rails", lambda image, corners, p, w: corners)
+        monkeypatch.setattr(vision.table, "_inner_rails",
+                            lambda image, corners, cam, p, w: (corners, cam))
         view = find_table(image, SMALL_TABLE)  # without: the outer edges of the rails
     assert error(view) > 0.5 * SMALL_TABLE.camera.rail_width / (
         SMALL_TABLE.table.length + 2 * SMALL_TABLE.camera.cushion_width) * np.linalg.norm(
