@@ -28,6 +28,7 @@ from physics.errors import BadInput
 from physics.params import Params
 from vision.camera import Pinhole, pose_from_homography, prior_focal
 from vision.cut_table import complete, frame_sides
+from vision.inner_rail import agrees, fit_inner_rails, measured_aspect
 from vision.lens import Lens, estimate
 
 HINT_VISION = (  # the camera's troubleshooting hints (seed §8.2.1), in every vision refusal
@@ -65,6 +66,8 @@ MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, 
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
 CUT_OUTLINE_REACH = 3.0  # ... where the hidden rail of a table cut by the photo's edge was placed
 ASPECT_TOLERANCE = 0.12  # measured/configured table aspect off by more: a warning
+ASPECT_ELEVATION = 60.0  # degrees: in lower views the aspect is not judged (the focal length is
+# then fitted to the configured shape, vision.camera)
 AMBIGUOUS_CAMERA_Y = 0.15  # camera within this share of W of the centre line: use the picture
 
 
@@ -102,6 +105,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
     lens = None
     cut_sides = 0
+    completed = False  # a hidden rail placed from the three in view
     if calibration is not None:
         corners = _calibration_corners(calibration, width, height)
         mask = _polygon_mask(small.shape[:2], _to_small(corners, scale))
@@ -139,11 +143,7 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
     cloth_pixels = lab[(mask > 0) & _near_colour(lab, np.median(lab[mask > 0], axis=0))]
     if len(cloth_pixels) < 50:
         raise BadInput("no table cloth found in the photo", hint=HINT_VISION, code="no_table")
-    H = cv2.getPerspectiveTransform(
-        outline_points(params).astype(np.float32), corners.astype(np.float32)
-    )
-    f0 = prior_focal(params.camera.focal_ratio, width, height)
-    cam = pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
+    cam = _camera(corners, params, width, height)
     if cam.centre[2] <= 0:
         raise BadInput(
             "the table corners do not make sense as a view from above",
@@ -158,6 +158,8 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
                         "table ends is not seen, so the balls' positions along them are not "
                         "measured; photograph the whole table")
     else:
+        if calibration is None and not completed:
+            corners, cam = _inner_rails(image_bgr, corners, cam, params, warnings)
         warnings += aspect_warnings(corners, params, width, height, cam)
     return TableView(corners, cam, np.median(cloth_pixels, axis=0), hue, calibration is not None,
                      tuple(warnings), lens, cut_sides, border)
@@ -496,21 +498,64 @@ def _check_outline(corners: np.ndarray, width: int, height: int,
         )
 
 
+def _configured_aspect(params: Params) -> float:
+    """The configured table's cloth outline, ``(L + 2cw) / (W + 2cw)``."""
+    outline = outline_points(params)
+    return float((outline[1, 0] - outline[0, 0]) / (outline[3, 1] - outline[0, 1]))
+
+
+def _camera(corners: np.ndarray, params: Params, width: int, height: int) -> Pinhole:
+    """The camera that sees the configured table's outline at ``corners`` (table order)."""
+    H = cv2.getPerspectiveTransform(
+        outline_points(params).astype(np.float32), np.asarray(corners, np.float32))
+    f0 = prior_focal(params.camera.focal_ratio, width, height)
+    return pose_from_homography(H, width, height, f0, plane_z=params.camera.cushion_height)
+
+
+def _inner_rails(image_bgr: np.ndarray, corners: np.ndarray, cam: Pinhole, params: Params,
+                 warnings: list) -> tuple[np.ndarray, Pinhole]:
+    """(corners, camera): ``corners`` (full px, table order) and ``cam``, the camera that sees
+    them, or, where their shape is not the configured table's and moving sides to straight
+    edges beside them gives it (a rail of the cloth's colour the region ran over, a cushion lit
+    unlike the cloth: :mod:`vision.inner_rail`), those moved corners and their camera, with a
+    warning."""
+    height, width = image_bgr.shape[:2]
+    configured = _configured_aspect(params)
+    if cam.elevation_deg < ASPECT_ELEVATION or agrees(
+            measured_aspect(corners, cam.K), configured, ASPECT_TOLERANCE):
+        return corners, cam
+    outline = outline_points(params)
+    across = (float(outline[3, 1] - outline[0, 1]), float(outline[1, 0] - outline[0, 0]))
+    fit = fit_inner_rails(image_bgr, corners, cam.K, configured, ASPECT_TOLERANCE, across,
+                          params.camera.cushion_width, params.camera.rail_width)
+    if fit is None:
+        return corners, cam
+    moved, sides = fit
+    try:
+        _check_outline(moved, width, height)
+    except BadInput:
+        return corners, cam
+    moved = _order(moved, params, width, height)
+    moved_cam = _camera(moved, params, width, height)
+    if moved_cam.centre[2] <= 0:
+        return corners, cam
+    warnings.append(f"the cloth's outline was not the configured table's shape: {len(sides)} of "
+                    "its sides were moved to the straight edges beside them where it is (a rail "
+                    "that takes the cloth's colour under a coloured light, a cushion lit unlike "
+                    "the cloth); check table.length and table.width if the table looks wrong")
+    return moved, moved_cam
+
+
 def aspect_warnings(corners, params: Params, width: int, height: int, cam: Pinhole) -> list[str]:
     """A warning where the photo's table is not the configured one's shape: the outline's aspect
     measured through the camera (the table's plane made metric with the camera's focal length)
     against ``(L + 2cw) / (W + 2cw)``. Not judged in low views (the focal length is then fitted
     to the configured shape)."""
-    if cam.elevation_deg < 60:
+    if cam.elevation_deg < ASPECT_ELEVATION:
         return []
-    K_inv = np.linalg.inv(cam.K)
-    unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
-    Hs = cv2.getPerspectiveTransform(unit, np.asarray(corners, np.float32))
-    M = K_inv @ Hs
-    measured = float(np.linalg.norm(M[:, 0]) / np.linalg.norm(M[:, 1]))
-    outline = outline_points(params)
-    configured = float((outline[1, 0] - outline[0, 0]) / (outline[3, 1] - outline[0, 1]))
-    if abs(math.log(measured / configured)) <= math.log(1 + ASPECT_TOLERANCE):
+    measured = measured_aspect(corners, cam.K)
+    configured = _configured_aspect(params)
+    if agrees(measured, configured, ASPECT_TOLERANCE):
         return []
     return [f"the table in the photo is {measured:.2f}:1, the configured one "
             f"({params.table.length:.3f} × {params.table.width:.3f} m) is {configured:.2f}:1 "
