@@ -307,7 +307,9 @@ def find_balls(image_bgr: np.ndarray, view: TableView, params: Params) -> list[B
         if _completeness(found) <= _completeness(best):
             break
         best = found
-    return best
+    from vision.cluster import refine_clusters  # a rack's balls, placed together
+
+    return refine_clusters(image_bgr, view, params, best)
 
 
 def _size_field(image_bgr, cam: Pinhole, fits: list[BallFit],
