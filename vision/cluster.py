@@ -8,24 +8,28 @@ balls is one). Fitted one at a time, the balls of a rack slide onto a neighbour'
 rack's frame or a number disc, or one circle takes the halves of two balls; together they
 cannot, and where the lattice is, the balls the search missed are too:
 
-1. *Hypotheses*: from each fit and two neighbours of it, the lattice they span (an origin and
+1. *Hypotheses*: from each triangle of neighbouring fits, the lattice it spans (an origin and
    two lattice vectors: affine, not forced to 60° and ``2R``: where a cut table's pose is off in
-   tilt, its table frame is sheared and the rack with it, ``AXES_ANGLE``); refined by least
+   tilt, its table frame is sheared and the rack with it, ``AXES_ANGLE``), refined by least
    squares on the fits that lie on it (``ON_SITE``: a site is linear in the origin and the
-   vectors). Lattices with fewer than ``MIN_ON_SITE`` fits on them are none (a bent chain).
-2. *Joint fit*: a lattice's origin and vectors are fitted to the edges of all its balls at once
-   (robust least squares on the sphere model of :mod:`vision.balls`: each ray's residual is its
-   ball's centre moving along it, and every centre moves with the lattice), the rays hidden by
-   a ball nearer the camera left out (:func:`visible_rays`).
+   vectors); one per set of fits on it, the best supported triangles first.
+2. *Joint fit*: a lattice's origin and vectors, and the balls' common size, are fitted to the
+   edges of all its balls at once (robust least squares on the sphere model of
+   :mod:`vision.balls`: each ray's residual is its ball's centre moving along it and its outline
+   growing, and every centre moves with the lattice), the rays hidden by a ball nearer the
+   camera left out (:class:`Occlusion`); a weak prior holds the lattice's shape.
 3. *Sites*: a site next to an occupied one holds a ball where its visible outline has edges
    (``SITE_SUPPORT`` of its visible rays, ``MIN_VISIBLE`` of them in view) and its visible inside
    is not the cloth (``SITE_PAINT``); sites are added nearest the camera first (a ball in front
-   decides what one behind it shows), then each judged again behind all the others.
-4. *Choice*: of the hypotheses, the one whose sites explain the edges best
-   (:func:`vision.balls._completeness` of its balls) is kept, where it explains them better than
-   the cluster's own fits did; its occupied sites are the cluster's balls. A fit of the cluster
-   that lies on no occupied site and overlaps none (a ball against the rack off its lattice) is
-   kept as it was.
+   decides what one behind it shows) and the lattice fitted again, round by round; then every
+   site is judged again behind all the others.
+4. *Choice*: of the hypotheses, the one whose balls explain the edges best
+   (:func:`vision.balls._completeness`, each ball judged over its rays in view) is kept. A fit
+   of the search that lies on one of its balls (``KEEP``) and explains its edges as well is
+   kept as it was (exact where the lattice is a little off); the lattice's balls replace every
+   fit that overlaps one of them (``OVERLAP``: the same ball, or a circle across two) where
+   together they explain the edges better than those fits. A fit clear of the lattice's balls
+   (a ball against the rack off its lattice) stays.
 
 Only dense clusters are touched: photos of scattered balls are left as the search found them.
 """
@@ -59,6 +63,7 @@ AXES_ANGLE = (40.0, 80.0)  # degrees between the two lattice vectors: 60 on the 
 # less through a pose whose tilt is off (the rack of kento_navy_racked: 67°)
 ON_SITE = 0.5  # R: a fit this close to a lattice site is on it (fits in a rack slide up to
 # half a radius; a circle fitted across two touching balls lies a radius from both sites)
+MIN_ON_SITE = 3  # fits on a seed lattice, at least (its triangle's)
 SIDE_RATIO = 1.3  # a seed triangle's longest side at most this times its shortest
 REFINE_ROUNDS = 2  # a seed lattice refitted to the points on it, then those taken again
 HYPOTHESES = 6  # seed lattices fitted to the image at most (the best supported triangles)
@@ -77,6 +82,7 @@ SITE_SUPPORT = 0.42  # share of a site's visible rays with an edge on its outlin
 CLOTH_COLOUR = 20.0  # LAB distance from the cloth of a ball's inside pixel, at least
 SITE_PAINT = 0.35  # share of a site's visible inside unlike the cloth, at least (a black
 # ball on navy cloth: 0.54 of it; a site on bare cloth beside a rack: 0.06 at most)
+KEEP = 0.25  # R: a fit this near a lattice's ball may be kept in its place (:func:`_merge`)
 OVERLAP = 0.8  # of the pitch: a fit this close to an occupied site overlaps its ball (it is
 # that ball, or a circle fitted across two)
 MAX_BALLS = 16  # a cluster grows to at most this many balls
@@ -117,13 +123,47 @@ def refine_clusters(image_bgr, view, params: Params, fits: list[BallFit]) -> lis
             continue
         balls, pitch = placed
         sites = np.array([f.xy for f in balls])
-        covered = keep & (np.linalg.norm(xy[:, None] - sites[None], axis=-1).min(axis=1)
-                          < OVERLAP * pitch)
-        own, _, _ = scene.sites(xy[covered]).judge(np.ones(int(covered.sum()), bool))
-        if _completeness(balls) > float((own**4).sum()):
+        gaps = np.linalg.norm(xy[:, None] - sites[None], axis=-1)
+        covered = keep & (gaps.min(axis=1) < OVERLAP * pitch)
+        scene.size = balls[0].scale  # the lattice's own
+        merged = _merge(scene, balls, fits, np.flatnonzero(covered), gaps)
+        if _explained(scene, merged) > _explained(scene, [fits[i] for i in
+                                                          np.flatnonzero(covered)]):
             keep &= ~covered
-            added += balls
+            added += merged
     return [f for f, k in zip(fits, keep, strict=True) if k] + added
+
+
+def _merge(scene: _Scene, balls: list[BallFit], fits: list[BallFit], covered: np.ndarray,
+           gaps: np.ndarray) -> list[BallFit]:
+    """The lattice's ``balls``, where a fit of ``covered`` (indices into ``fits``; ``gaps``
+    their table distances from the balls) lies on one of them (within ``KEEP`` radii) and its
+    centre explains the edges as well or better (both judged at the lattice's size, over
+    their rays in view behind the lattice's other balls) that fit as it was: the search's fit
+    is exact where the lattice is a little off (touching balls a millimetre apart)."""
+    R = scene.R
+    own = [int(covered[np.argmin(gaps[covered, j])]) for j in range(len(balls))]
+    near = np.array([gaps[i, j] < KEEP * R * scene.size for j, i in enumerate(own)])
+    if not near.any():
+        return balls
+    sites = np.array([f.xy for f in balls])
+    idx = np.flatnonzero(near)
+    judged = scene.sites(np.vstack([sites, [fits[own[j]].xy for j in idx]]),
+                         np.arange(len(balls)), np.concatenate([np.full(len(balls), -1), idx]))
+    support, _, _ = judged.judge(np.arange(len(balls) + len(idx)) < len(balls))
+    out = list(balls)
+    for n, j in enumerate(idx):
+        if support[len(balls) + n] >= support[j]:
+            out[j] = fits[own[j]]
+    return out
+
+
+def _explained(scene: _Scene, fits: list[BallFit]) -> float:
+    """:func:`vision.balls._completeness` of the ``fits``, each judged at its own size over
+    its rays in view behind the others."""
+    support, _, _ = scene.sites(np.array([f.xy for f in fits]), sizes=np.array(
+        [f.scale for f in fits])).judge(np.ones(len(fits), bool))
+    return float((support**4).sum())
 
 
 def dense_clusters(xy: np.ndarray, reach: float) -> list[np.ndarray]:
@@ -187,7 +227,7 @@ def hypotheses(xy: np.ndarray, support: np.ndarray, pitch_range: tuple[float, fl
             on = _on_sites(xy, origin, axes, on_site)
             origin, axes = _least_squares(xy[on], origin, axes)
         on = _on_sites(xy, origin, axes, on_site)
-        if on.sum() >= 3 and plausible(axes, pitch_range):
+        if on.sum() >= MIN_ON_SITE and plausible(axes, pitch_range):
             sites = {(int(m), int(k)) for m, k in lattice_index(xy[on], origin, axes)}
             out.setdefault(frozenset(np.flatnonzero(on).tolist()), (origin, axes, sites))
         if len(out) >= HYPOTHESES:
@@ -250,7 +290,8 @@ class Occlusion:
     centres ``centre_px`` (B, 2), ray directions ``u`` (B, RAYS, 2), outline radii ``r_pred``
     (B, RAYS) and ``distance`` (B,) from the camera, the points ``points`` (B, P, 2) of each
     (its outline's, its inside's), behind the spheres ``front`` (indices: those that may be
-    present; all by default). Every outline is taken in polar form about its centre, a
+    present; all by default) other than the one ``same`` (B,) names for each (another fit of
+    the same ball; -1 for none). Every outline is taken in polar form about its centre, a
     second-order Fourier series of its radii (a sphere's outline is an ellipse, nearly a
     circle); a point lies behind sphere ``j`` where it is nearer ``j``'s centre than that
     outline grown by ``margin`` of it. Kept per pair of overlapping spheres, so that any choice
@@ -258,7 +299,7 @@ class Occlusion:
 
     def __init__(self, points: np.ndarray, centre_px: np.ndarray, u: np.ndarray,
                  r_pred: np.ndarray, distance: np.ndarray, margin: float,
-                 front: np.ndarray | None = None):
+                 front: np.ndarray | None = None, same: np.ndarray | None = None):
         n = len(points)
         front = np.arange(n) if front is None else np.asarray(front, int)
         coef = _polar_fit(np.arctan2(u[front, :, 1], u[front, :, 0]), r_pred[front])
@@ -266,6 +307,8 @@ class Occlusion:
         gap = np.linalg.norm(centre_px[:, None] - centre_px[None, front], axis=-1)
         near = (gap < reach[:, None] + reach[None, front]) & (
             distance[None, front] < distance[:, None])
+        if same is not None:  # a sphere in the place of another is not behind it
+            near &= np.asarray(same)[:, None] != front[None]
         self.i, k = np.nonzero(near)  # sphere i's points, sphere front[k] in front of it
         self.j = front[k]
         rel = points[self.i] - centre_px[self.j, None]
@@ -316,28 +359,31 @@ class _Scene:
         self.R = params.ball.radius
         self.cloth = np.asarray(cloth_lab, np.float32)
 
-    def measure(self, xy: np.ndarray):
-        """The spheres at ``xy`` (B, 2) against the photo: projected centres, rays, predicted
-        and measured edge radii, edge found (:func:`vision.balls._rays`), and each sphere's
-        distance from the camera."""
+    def measure(self, xy: np.ndarray, sizes: np.ndarray | None = None):
+        """The spheres at ``xy`` (B, 2) against the photo, of the scene's size (or ``sizes``
+        (B,)): projected centres, rays, predicted and measured edge radii, edge found
+        (:func:`vision.balls._rays`), and each sphere's distance from the camera."""
         centre_px, u, r_pred, measured, ok = _rays(self.image, self.cam, xy, self.R, MIN_EDGE,
-                                                   self.size)
+                                                   self.size if sizes is None else sizes)
         S = np.column_stack([xy, np.full(len(xy), self.R)])
         return centre_px, u, r_pred, measured, ok, np.linalg.norm(S - self.cam.centre, axis=1)
 
-    def sites(self, xy: np.ndarray, front: np.ndarray | None = None) -> _Sites:
-        return _Sites(self, xy, front)
+    def sites(self, xy: np.ndarray, front: np.ndarray | None = None,
+              same: np.ndarray | None = None, sizes: np.ndarray | None = None) -> _Sites:
+        return _Sites(self, xy, front, same, sizes)
 
 
 class _Sites:
     """The evidence of spheres at the table points ``xy`` (B, 2): which rays have an edge on
     the outline, which inside samples are unlike the cloth, and which of both each sphere of
-    ``front`` (indices; all by default) would hide; judged for any choice of the spheres present
-    (:meth:`judge`: what is measured does not depend on it)."""
+    ``front`` (indices; all by default) would hide (:class:`Occlusion`; ``same``: each one's
+    other fit); judged for any choice of the spheres present (:meth:`judge`: what is measured
+    does not depend on it)."""
 
-    def __init__(self, scene: _Scene, xy: np.ndarray, front: np.ndarray | None = None):
+    def __init__(self, scene: _Scene, xy: np.ndarray, front: np.ndarray | None = None,
+                 same: np.ndarray | None = None, sizes: np.ndarray | None = None):
         self.xy = np.asarray(xy, float).reshape(-1, 2)
-        c, u, r_pred, measured, ok, dist = scene.measure(self.xy)
+        c, u, r_pred, measured, ok, dist = scene.measure(self.xy, sizes)
         self.dist = dist
         base = np.maximum(1.0, INLIER_BAND * r_pred.mean(axis=1))
         self.inlier = ok & (np.abs(measured - r_pred) < base[:, None])
@@ -351,8 +397,8 @@ class _Sites:
         lab = cv2.cvtColor(prof, cv2.COLOR_BGR2LAB).astype(np.float32)
         self.unlike = np.linalg.norm(lab - scene.cloth, axis=-1) > CLOTH_COLOUR
         outline = c[:, None] + u * r_pred[..., None]
-        self.ray_hidden = Occlusion(outline, c, u, r_pred, dist, HIDDEN_MARGIN, front)
-        self.inside_hidden = Occlusion(inside, c, u, r_pred, dist, 0.0, front)
+        self.ray_hidden = Occlusion(outline, c, u, r_pred, dist, HIDDEN_MARGIN, front, same)
+        self.inside_hidden = Occlusion(inside, c, u, r_pred, dist, 0.0, front, same)
 
     def judge(self, present: np.ndarray):
         """Per sphere: its support (share of its visible rays with an edge on the outline),
