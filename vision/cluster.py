@@ -142,6 +142,8 @@ def _merge(scene: _Scene, balls: list[BallFit], fits: list[BallFit], covered: np
     their rays in view behind the lattice's other balls) that fit as it was: the search's fit
     is exact where the lattice is a little off (touching balls a millimetre apart)."""
     R = scene.R
+    if not len(covered):
+        return balls
     own = [int(covered[np.argmin(gaps[covered, j])]) for j in range(len(balls))]
     near = np.array([gaps[i, j] < KEEP * R * scene.size for j, i in enumerate(own)])
     if not near.any():
@@ -161,6 +163,8 @@ def _merge(scene: _Scene, balls: list[BallFit], fits: list[BallFit], covered: np
 def _explained(scene: _Scene, fits: list[BallFit]) -> float:
     """:func:`vision.balls._completeness` of the ``fits``, each judged at its own size over
     its rays in view behind the others."""
+    if not fits:
+        return 0.0
     support, _, _ = scene.sites(np.array([f.xy for f in fits]), sizes=np.array(
         [f.scale for f in fits])).judge(np.ones(len(fits), bool))
     return float((support**4).sum())
@@ -223,10 +227,15 @@ def hypotheses(xy: np.ndarray, support: np.ndarray, pitch_range: tuple[float, fl
         if any({i, j, k} <= on for on in out):
             continue  # a triangle of a lattice found already
         origin, axes = xy[i].copy(), np.array([xy[j] - xy[i], xy[k] - xy[i]])
+        if not plausible(axes, pitch_range):
+            continue
         for _ in range(REFINE_ROUNDS):
             on = _on_sites(xy, origin, axes, on_site)
             origin, axes = _least_squares(xy[on], origin, axes)
-        on = _on_sites(xy, origin, axes, on_site)
+            if not plausible(axes, pitch_range):  # (and never two vectors on one line)
+                break
+        else:
+            on = _on_sites(xy, origin, axes, on_site)
         if on.sum() >= MIN_ON_SITE and plausible(axes, pitch_range):
             sites = {(int(m), int(k)) for m, k in lattice_index(xy[on], origin, axes)}
             out.setdefault(frozenset(np.flatnonzero(on).tolist()), (origin, axes, sites))
