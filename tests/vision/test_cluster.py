@@ -55,6 +55,24 @@ def test_a_rendered_rack_is_found_whole(elevation, azimuth, cloth, seed):
     assert len(found) == len(present)
 
 
+def test_a_ball_against_the_rack_off_its_lattice_stays():
+    """The cue ball against the rack's apex ball, 20° off the rack's rows (a third of a radius
+    off the lattice's nearest site): the rack's balls placed together do not take its place,
+    and every ball (before: 12 of 16) is found within ``RACK_CENTRE_M``."""
+    truth = rack(PARAMS, np.random.default_rng(3))
+    spots = truth[1:][~np.isnan(truth[1:, 0])]
+    apex = spots[np.argmin(spots[:, 0])]  # the rack's ball nearest the head
+    away = math.radians(180 - 20)
+    truth[0] = apex + (2 * R + 0.0005) * np.array([math.cos(away), math.sin(away)])
+    image = render(truth, PARAMS, 35.0, -80.0, "red", 4, WIDTH, HEIGHT, light=1.0, tint=0.04,
+                   noise=2.5, jpeg_quality=88)
+    found = np.array([f.xy for f in detect(image, PARAMS).fits])
+    present = truth[~np.isnan(truth[:, 0])]
+    nearest = np.linalg.norm(present[:, None] - found[None], axis=-1).min(axis=1)
+    assert (nearest < RACK_CENTRE_M).all() and len(found) == len(present), np.round(
+        nearest * 1000, 1)
+
+
 def test_a_lattice_is_found_among_fits_across_two_balls():
     """``cluster.hypotheses``: fits of a rack seen through a sheared frame (67° between its rows,
     as ``kento_navy_racked``'s), each up to 2 mm off its site, with two circles fitted across
