@@ -132,6 +132,11 @@ STRIP_SECTOR = 3  # rays either side of an axis (of RAYS): no edge at all in bot
 # sectors of 2·this + 1 rays (about 40° each) is a strip, not a ball (below)
 CLOSED_OUTLINE = 0.55  # share of the rays that find an edge at all (any radius of the search),
 # at least: a ball's outline is closed (:func:`_closed`)
+MAX_BALLS = 16  # balls a table can hold: more ball-like shapes found, the least ball-like go
+SPILL_REACH = 4.0  # R: the window around a fit in which what its inside is part of is measured
+SPILL_MAX = 2.0  # ball areas: a fit whose inside is part of a region off the cloth's colour
+# reaching this far past its outline (other balls cut out) is part of something larger (a hand,
+# an arm: 3.7-5.4 on a person's hand over the table, where its 16 balls reach 1.0 at most)
 
 
 @dataclass(frozen=True)
@@ -618,6 +623,54 @@ def _cloth_around(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
             lab[:, 0] >= AROUND_CUSHION_LIGHT * float(cloth_lab[0]))
         cloth = np.where(on_cushion, cloth | cushion, cloth)
     return float(cloth.mean())
+
+
+def most_ball_like(image_bgr: np.ndarray, fits: list[BallFit], view: TableView,
+                   params: Params) -> list[BallFit]:
+    """``fits`` ordered from the most ball-like: where more than a table's ``MAX_BALLS`` were
+    found (a hand or an arm over the table fits circles too), the ones to leave out. Edge
+    support alone does not tell a ball from a hand: a ball half hidden or dark on a dark cloth
+    fits fewer edges than a circle on a hand's fingers. So the fits with a sign of being no ball
+    on the cloth come last — little cloth around them (under ``CLOTH_AROUND`` of the ring,
+    :func:`_cloth_around`) or an inside that is part of a region off the cloth's colour spilling
+    far past its outline (:func:`_spill`: a hand, an arm) — each group by support."""
+    past = _past_cushions(view.camera, params, view.border_sides)
+
+    def doubts(f: BallFit) -> int:
+        return (int(_cloth_around(image_bgr, f, fits, view.cloth_lab, past) < CLOTH_AROUND)
+                + int(_spill(image_bgr, f, fits, view.cloth_lab) > SPILL_MAX))
+
+    if len(fits) <= MAX_BALLS:
+        return sorted(fits, key=lambda f: -f.support)
+    return sorted(fits, key=lambda f: (doubts(f), -f.support))
+
+
+def _spill(image_bgr: np.ndarray, fit: BallFit, fits: list[BallFit],
+           cloth_lab: np.ndarray) -> float:
+    """How far the region off the cloth's colour (``AROUND_COLOUR``, lightness counted half)
+    that ``fit``'s inside is part of reaches past its outline (1.2 radii on), in ball areas,
+    within ``SPILL_REACH`` radii; the other ``fits`` (balls it touches) cut out. A ball on the
+    cloth is an island (its shadow, a cue's tip beside it: a ball area or so); a circle fitted
+    on a hand is part of the hand and the arm."""
+    r = fit.radius_px
+    h, w = image_bgr.shape[:2]
+    x0, y0 = np.maximum(np.floor(fit.pixel - SPILL_REACH * r).astype(int), 0)
+    x1, y1 = np.minimum(np.ceil(fit.pixel + SPILL_REACH * r).astype(int) + 1, [w, h])
+    if x1 <= x0 or y1 <= y0:
+        return 0.0
+    lab = cv2.cvtColor(image_bgr[y0:y1, x0:x1], cv2.COLOR_BGR2LAB).astype(np.float32)
+    d = lab - np.asarray(cloth_lab, np.float32)
+    d[..., 0] *= 0.5
+    off = np.linalg.norm(d, axis=-1) >= AROUND_COLOUR
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    for g in fits:
+        if g is not fit:
+            off &= (xx - g.pixel[0]) ** 2 + (yy - g.pixel[1]) ** 2 >= (1.1 * g.radius_px) ** 2
+    rr = (xx - fit.pixel[0]) ** 2 + (yy - fit.pixel[1]) ** 2
+    _, comp = cv2.connectedComponents(off.astype(np.uint8), connectivity=8)
+    inside = np.unique(comp[off & (rr < (0.95 * r) ** 2)])
+    beyond = np.isin(comp, inside[inside > 0]) & (rr >= (1.2 * r) ** 2)
+    return float(beyond.sum() / (math.pi * r * r))
 
 
 def _free_scales(image_bgr, cam: Pinhole, fits: list[BallFit], params: Params,

@@ -19,7 +19,7 @@ import numpy as np
 from physics import table_state
 from physics.errors import BadInput
 from physics.params import Params
-from vision.balls import BallFit, find_balls
+from vision.balls import MAX_BALLS, BallFit, find_balls, most_ball_like
 from vision.identify import (
     UNIDENTIFIABLE_COST,
     describe,
@@ -97,12 +97,14 @@ def detect(image_bgr: np.ndarray, params: Params, calibration=None, archetypes=N
     fits = find_balls(image_bgr, view, params)
     if not fits:
         raise BadInput("no balls found on the table", hint=HINT_VISION, code="no_balls")
-    if len(fits) > 16:
-        fits = sorted(fits, key=lambda f: -f.support)
-        dropped = fits[16:]
-        fits = fits[:16]
-        warnings.append(f"{16 + len(dropped)} ball-like shapes found on the table, at most 16 "
-                        f"balls can be there: the {len(dropped)} least ball-like left out")
+    if len(fits) > MAX_BALLS:
+        fits = most_ball_like(image_bgr, fits, view, params)
+        dropped = fits[MAX_BALLS:]
+        fits = fits[:MAX_BALLS]
+        warnings.append(f"{MAX_BALLS + len(dropped)} ball-like shapes found on the table, at most "
+                        f"{MAX_BALLS} balls can be there: the {len(dropped)} least ball-like "
+                        "(little cloth around them, or part of something larger: a hand, an "
+                        "arm) left out")
     offsets: list = []
     looks = describe(sample_balls(image_bgr, fits, offsets), offsets,
                      stripe_evidences(image_bgr, fits))
