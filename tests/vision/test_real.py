@@ -363,3 +363,18 @@ def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
     assert len({round(f.scale, 3) for f in det.fits}) > 1  # sizes vary over the photo
     assert not any("configured" in w for w in det.warnings)
     assert any("cuts the table" in w for w in det.warnings)
+
+
+@needs_photos
+def test_more_than_16_shapes_the_circles_on_a_persons_hand_are_left_out():
+    """``rin_green_overhead_bluelight``: a person's arm and hand over the table fit circles too
+    (19 ball-like shapes), two of them better supported than the purple 4 on the dark cloth.
+    Those on the hand have little cloth around them or are part of the hand and arm spilling
+    past their outline (``balls.most_ball_like``): the 16 kept are the 16 labelled balls."""
+    name = "rin_green_overhead_bluelight.jpg"
+    label = LABELS[name]
+    det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
+    rows, cols = match(np.array([b.px for b in label.balls]),
+                       np.array([b.r for b in label.balls]), det.pixels())
+    assert len(cols) == len(det.fits) == len(label.balls) == 16
+    assert any("least ball-like" in w for w in det.warnings)

@@ -522,6 +522,55 @@ def test_a_weak_fit_needs_the_cloth_around_it():
     assert balls._cloth_around(image, on_hand, [on_hand, *ring], cloth_lab) == 1.0
 
 
+def test_more_than_16_shapes_the_ones_on_a_hand_are_left_out_first():
+    """``balls.most_ball_like``: more ball-like shapes than a table holds, those with a sign of
+    being no ball on the cloth go last, whatever their edge support — a circle on a hand is part
+    of a region off the cloth's colour spilling far past its outline (``balls._spill``, over
+    ``SPILL_MAX`` ball areas), a ball on the cloth is an island (a ball touching it cut out). A
+    weakly supported ball on open cloth is kept before them; with 16 or fewer, nothing is judged
+    but the support."""
+    from types import SimpleNamespace
+
+    from vision import balls
+    from vision.camera import look_at
+
+    cloth_bgr = (120, 60, 20)
+    image = np.zeros((240, 400, 3), np.uint8)
+    image[:] = cloth_bgr
+    cloth_lab = cv2.cvtColor(np.uint8([[cloth_bgr]]), cv2.COLOR_BGR2LAB)[0, 0].astype(np.float32)
+    L, W = PARAMS.table.length, PARAMS.table.width
+    # looking straight down on the middle of the cloth: the whole photo is the playing surface
+    cam = look_at((L / 2, W / 2, 3.0), (L / 2, W / 2, 0.0), (0, -1, 0), 800.0, 400, 240)
+    view = SimpleNamespace(camera=cam, border_sides=(), cloth_lab=cloth_lab)
+
+    def fit(x, y, support, r=8.0):
+        return balls.BallFit(np.zeros(2), np.array([x, y], float), r, np.zeros((4, 2)),
+                             support, 1.0)
+
+    grid = [fit(30 + 30 * (i % 5), 30 + 45 * (i // 5), 0.9) for i in range(15)]
+    for f in grid:
+        cv2.circle(image, tuple(int(v) for v in f.pixel), 8, (230, 230, 230), -1)
+    weak = fit(60, 215, 0.4)  # a ball whose outline found few edges
+    cv2.circle(image, (60, 215), 8, (40, 200, 230), -1)
+    image[60:110, 250:400] = (170, 160, 235)  # an arm from the photo's edge, its hand's fingers
+    for y in (120, 140, 160):
+        image[y:y + 10, 250:330] = (170, 160, 235)
+    image[110:170, 320:330] = (170, 160, 235)
+    on_hand = [fit(300, 85, 0.8), fit(290, 140, 0.7)]
+    assert balls._spill(image, grid[0], grid, cloth_lab) < 0.5
+    assert balls._spill(image, grid[1], grid, cloth_lab) < 0.5  # its neighbour is cut out
+    for f in on_hand:
+        assert balls._spill(image, f, grid + on_hand, cloth_lab) > balls.SPILL_MAX
+    found = grid + on_hand + [weak]
+    ranked = balls.most_ball_like(image, found, view, PARAMS)
+    assert len(found) > balls.MAX_BALLS
+    assert set(map(id, ranked[-2:])) == set(map(id, on_hand))
+    assert id(weak) in map(id, ranked[:balls.MAX_BALLS])
+    few = grid[:10] + on_hand + [weak]
+    assert list(map(id, balls.most_ball_like(image, few, view, PARAMS))) == list(
+        map(id, sorted(few, key=lambda f: -f.support)))
+
+
 def test_real_reds_lighter_than_the_renderers_are_told_apart():
     """A phone's red, orange and maroon solids (as measured on the kento table: LAB and (r, g)
     chromaticity of their purest pixels) are lighter than the renderer's, which moves their
