@@ -869,6 +869,17 @@ def test_the_eight_is_told_by_its_colour_before_the_doubtful_kinds(monkeypatch):
     assert ident.identify(looks)[0][7] != 8  # one assignment over all of them
 
 
+def _painted_disc(image, x, bgr, highlight=False):
+    """A disc of radius 20 px painted at ``(x, 60)`` of ``image`` (with a highlight if asked),
+    and the :class:`vision.balls.BallFit` of it."""
+    from vision import balls
+
+    cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
+    if highlight:
+        cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
+    return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+
+
 def test_a_shadow_on_the_cloth_is_no_ball():
     """``balls._shadow``: a disc of the cloth darkened (a shadow at a cushion's foot) shows no
     sign of a ball; a ball of the cloth's own colour shows its highlight, a dark red one its
@@ -880,10 +891,7 @@ def test_a_shadow_on_the_cloth_is_no_ball():
     image[:] = cloth
 
     def disc(x, bgr, highlight=False):
-        cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
-        if highlight:
-            cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
-        return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+        return _painted_disc(image, x, bgr, highlight)
 
     shadow = disc(50, 0.45 * cloth)
     same_colour = disc(150, 0.6 * cloth, highlight=True)
@@ -912,10 +920,7 @@ def test_at_the_tables_edge_a_shadow_may_be_tinted():
     image[:] = cloth
 
     def disc(x, bgr, highlight=False):
-        cv2.circle(image, (x, 60), 20, tuple(int(c) for c in bgr), -1)
-        if highlight:
-            cv2.circle(image, (x - 6, 54), 4, (250, 250, 250), -1)
-        return balls.BallFit(np.zeros(2), np.array([x, 60.0]), 20.0, np.zeros((4, 2)), 0.8, 1.0)
+        return _painted_disc(image, x, bgr, highlight)
 
     shadow = disc(50, tint)
     glossy = disc(150, tint, highlight=True)
