@@ -60,6 +60,7 @@ CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (ra
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
 RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
+QUAD_OVER_REGION = 1.2  # ... and at most this much more than the region (else not its rails)
 CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
@@ -432,7 +433,10 @@ def _without_ring(region: np.ndarray, core: np.ndarray) -> np.ndarray:
     inside = np.zeros_like(core)
     cv2.fillPoly(inside, [np.round(quad).astype(np.int32)], 1)
     outside = float((rest & (inside == 0)).sum()) / float(rest.sum())
-    big = abs(cv2.contourArea(quad.astype(np.float32))) >= RING_CORE * float(region.sum())
+    area = abs(cv2.contourArea(quad.astype(np.float32)))
+    # a core whose four longest edges are not its rails (a cloth of little colour, its hue's
+    # pixels patchy) has corners far out: its quadrilateral exceeds the whole region
+    big = RING_CORE * float(region.sum()) <= area <= QUAD_OVER_REGION * float(region.sum())
     return core if outside >= RING_OUTSIDE and big else region
 
 
@@ -627,8 +631,11 @@ def _quad(mask: np.ndarray) -> np.ndarray:
     chosen = []
     for length, i, a, b in edges:
         d = (b - a) / length
-        n = np.array([-d[1], d[0]])
-        same_line = [abs(d @ c[4]) > 0.97 and abs((c[2] - a) @ n) < 0.05 * length
+        # a rail the hull bends into two edges: nearly parallel, this edge's middle near the
+        # longer one's line (its middle, not an end: the same test for the photo mirrored)
+        middle = (a + b) / 2
+        same_line = [abs(d @ c[4]) > 0.97
+                     and abs((middle - c[2]) @ np.array([-c[4][1], c[4][0]])) < 0.05 * length
                      for c in chosen]
         if not any(same_line):
             chosen.append((length, i, a, b, d))
