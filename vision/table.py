@@ -60,6 +60,7 @@ CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (ra
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
 RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
+SAME_SIDE = 0.97  # cosine: hull edges this near in direction are pieces of one side
 QUAD_OVER_REGION = 1.2  # ... and at most this much more than the region (else not its rails)
 CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
@@ -631,12 +632,10 @@ def _quad(mask: np.ndarray) -> np.ndarray:
     chosen = []
     for length, i, a, b in edges:
         d = (b - a) / length
-        # a rail the hull bends into two edges: nearly parallel, this edge's middle near the
-        # longer one's line (its middle, not an end: the same test for the photo mirrored)
-        middle = (a + b) / 2
-        same_line = [abs(d @ c[4]) > 0.97
-                     and abs((middle - c[2]) @ np.array([-c[4][1], c[4][0]])) < 0.05 * length
-                     for c in chosen]
+        # a rail the hull bends into two edges (a lens, a cushion's shade): edges run one way
+        # round a convex hull, so two of nearly one direction are one side; the opposite rail
+        # runs the other way (no test of their offset, which a bend makes fail)
+        same_line = [d @ c[4] > SAME_SIDE for c in chosen]
         if not any(same_line):
             chosen.append((length, i, a, b, d))
         if len(chosen) == 4:
