@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 BORDER = 1.5  # search-image px: a side whose two corners lie this near one photo border is it
+BORDER_TILT = 0.01  # ... or this share of its length in view (a border side fitted a little askew)
 FIT_SLACK = 1.08  # the rails' part in view may exceed the hypothesised side by this share (noise)
 
 
@@ -33,12 +34,30 @@ def frame_sides(corners: np.ndarray, width: int, height: int) -> list[int]:
     photo's border (search-image px, ``width`` × ``height``)."""
     out = []
     for i in range(4):
-        a, b = corners[i], corners[(i + 1) % 4]
+        # judged over the part of the side in the photo: a corner placed past the photo's
+        # corner, where a border side meets a rail, drifts off the border by its slight tilt
+        a, b = _in_photo(corners[i], corners[(i + 1) % 4], width, height)
+        near = max(BORDER, BORDER_TILT * float(np.linalg.norm(b - a)))
         for axis, edge in ((0, 0.0), (0, width - 1.0), (1, 0.0), (1, height - 1.0)):
-            if abs(a[axis] - edge) <= BORDER and abs(b[axis] - edge) <= BORDER:
+            if abs(a[axis] - edge) <= near and abs(b[axis] - edge) <= near:
                 out.append(i)
                 break
     return out
+
+
+def _in_photo(a: np.ndarray, b: np.ndarray, width: int, height: int):
+    """The segment ``a``–``b`` clipped to the photo (``a``, ``b`` where it misses the photo)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = b - a
+    lo, hi = 0.0, 1.0
+    for axis, size in ((0, width - 1.0), (1, height - 1.0)):
+        if abs(d[axis]) < 1e-12:
+            continue
+        t0, t1 = sorted(((0.0 - a[axis]) / d[axis], (size - a[axis]) / d[axis]))
+        lo, hi = max(lo, t0), min(hi, t1)
+    if lo >= hi:
+        return a, b
+    return a + lo * d, a + hi * d
 
 
 def _homogeneous(line) -> np.ndarray:
