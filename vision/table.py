@@ -63,6 +63,7 @@ RING_CORE = 0.6  # ... whose outline covers this share of the region at least (r
 SAME_SIDE = 0.97  # cosine: hull edges this near in direction are pieces of one side
 QUAD_OVER_REGION = 1.2  # ... and at most this much more than the region (else not its rails)
 CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
+CLOTH_SATURATION_MAX = 2.5  # ... and at most this many times it (a lit cushion gains some)
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
 MAX_OUTLINE = 0.97  # an outline covering this share of the photo is the photo, not a table
 OUTLINE_REACH = 1.0  # corners at most this many photo sizes outside the photo (tables cut off)
@@ -136,8 +137,18 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                               coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
-        lines, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
-                                              height, warnings)
+        seen = list(warnings)
+        placed, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
+                                               height, warnings)
+        if completed:  # a hidden rail placed absurdly far (rails in view nearly parallel in
+            # the picture put its vanishing point anywhere): the border side is kept instead
+            corners = _to_full(np.array([_intersect(placed[i - 1], placed[i])
+                                         for i in range(4)]), scale)
+            try:
+                _check_outline(corners, width, height, CUT_OUTLINE_REACH)
+                lines = placed
+            except BadInput:
+                completed, warnings[:] = False, seen
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
@@ -572,13 +583,15 @@ def _cloth_hued(hsv: np.ndarray, hue: float, where: np.ndarray) -> np.ndarray:
     """Pixels of the cloth's ``hue`` that are also nearly as saturated as the cloth ``where``
     (its grown region): a cushion keeps the cloth's saturation at any lightness (HSV saturation
     is a ratio), a rail tinted by a coloured light or the cloth's reflection takes its hue but
-    little of its saturation."""
+    little of its saturation, a wooden rail round a tan cloth its hue and more."""
     near = _hue_near(hsv, hue)
     s = hsv[..., 1]
     inside = s[near & where]
     if len(inside) == 0:
         return near
-    return near & (s >= CLOTH_SATURATION * float(np.median(inside)))
+    # nor much more saturated: a wooden rail round a tan or brown cloth has its hue, and more
+    median = float(np.median(inside))
+    return near & (s >= CLOTH_SATURATION * median) & (s <= CLOTH_SATURATION_MAX * median)
 
 
 def _hue_near(hsv: np.ndarray, hue: float) -> np.ndarray:
