@@ -73,14 +73,19 @@ def test_a_hidden_rail_placed_past_all_sense_leaves_the_border_side_open(monkeyp
     assert any("edge cuts the table" in w for w in view.warnings)
 
 
-@pytest.mark.parametrize("gains", [(1.12, 1.0, 0.88), (0.88, 1.0, 1.12)])
-def test_the_outline_holds_under_another_white_balance(gains):
-    """The same table photographed under a cooler and a warmer light (the blue and red channels
-    scaled 12 % apart): the same outline."""
+@pytest.mark.parametrize("gains", [(1.0, 1.0, 1.0), (1.12, 1.0, 0.88), (0.88, 1.0, 1.12)])
+def test_a_tan_cloth_inside_wooden_rails_under_any_white_balance(gains):
+    """A tan cloth of little colour inside wooden rails of its hue (and more saturated), seen
+    from above, under a neutral, a cooler and a warmer light (blue and red 12 % apart): the
+    outline is the cloth's, not the rails'."""
+    from vision.table import outline_points
+
     params = Params()
     state = np.full((16, 2), np.nan)
     state[[0, 3, 9]] = [(0.4, 0.5), (1.2, 0.3), (1.8, 0.8)]
-    image, _ = render_scene(state, params, 60, -70, "blue", 5, 1600, 1200, jitter=False)
+    image, cam = render_scene(state, params, 90, -90, "170,160,135", 5, 1600, 1200,
+                              jitter=False)
     shifted = np.clip(image * np.array(gains, np.float32), 0, 255).astype(np.uint8)
-    a, b = find_table(image, params).corners, find_table(shifted, params).corners
-    assert _matched(a, b) < CORNER_PX
+    outline = outline_points(params)
+    truth = cam.project(np.column_stack([outline, np.full(4, params.camera.cushion_height)]))
+    assert _matched(find_table(shifted, params).corners, truth) < CORNER_PX
