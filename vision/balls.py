@@ -636,14 +636,14 @@ def most_ball_like(image_bgr: np.ndarray, fits: list[BallFit], view: TableView,
     on the cloth come last — little cloth around them (under ``CLOTH_AROUND`` of the ring,
     :func:`_cloth_around`) or an inside that is part of a region off the cloth's colour spilling
     far past its outline (:func:`_spill`: a hand, an arm) — each group by support."""
+    if len(fits) <= MAX_BALLS:
+        return sorted(fits, key=lambda f: -f.support)
     past = _past_cushions(view.camera, params, view.border_sides)
 
     def doubts(f: BallFit) -> int:
         return (int(_cloth_around(image_bgr, f, fits, view.cloth_lab, past) < CLOTH_AROUND)
                 + int(_spill(image_bgr, f, fits, view.cloth_lab) > SPILL_MAX))
 
-    if len(fits) <= MAX_BALLS:
-        return sorted(fits, key=lambda f: -f.support)
     return sorted(fits, key=lambda f: (doubts(f), -f.support))
 
 

@@ -45,6 +45,7 @@ import numpy as np
 from physics.params import Params
 from vision.balls import (
     INLIER_BAND,
+    MAX_BALLS,
     MIN_EDGE,
     SCALE_RANGE,
     BallFit,
@@ -85,7 +86,6 @@ SITE_PAINT = 0.35  # share of a site's visible inside unlike the cloth, at least
 KEEP = 0.25  # R: a fit this near a lattice's ball may be kept in its place (:func:`_merge`)
 OVERLAP = 0.8  # of the pitch: a fit this close to an occupied site overlaps its ball (it is
 # that ball, or a circle fitted across two)
-MAX_BALLS = 16  # a cluster grows to at most this many balls
 GROW_ROUNDS = 8  # rounds of growth at most (each adds the sites next to the last ones)
 RECHECK_ROUNDS = 3  # rounds of judging every site again behind all the others
 INSIDE_RADII = np.linspace(0.15, 0.8, 6)  # radii of the inside's sample rings

@@ -60,8 +60,8 @@ CLOTH_COLOUR = 14.0  # LAB distance from the cloth's colour of a cloth pixel (ra
 RING_OUTSIDE = 0.8  # share of a region's off-hue part outside the hue part's outline: a rail ring
 RING_AREA = 0.5  # a rail ring around a cloth is at most this share of the cloth's area
 RING_CORE = 0.6  # ... whose outline covers this share of the region at least (rails are narrow)
-SAME_SIDE = 0.97  # cosine: hull edges this near in direction are pieces of one side
 QUAD_OVER_REGION = 1.2  # ... and at most this much more than the region (else not its rails)
+SAME_SIDE = 0.97  # cosine: hull edges this near in direction are pieces of one side (_quad)
 CLOTH_SATURATION = 0.6  # share of the cloth's median HSV saturation a cushion pixel keeps
 CLOTH_SATURATION_MAX = 2.5  # ... and at most this many times it (a lit cushion gains some)
 HUE_REGION_AGREES = 0.08  # the cloth's hue region must keep the grown region's corners this near
@@ -137,18 +137,8 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
         lines = [_refine_side(image_bgr, lines[i], (coarse[i], coarse[(i + 1) % 4]),
                               coarse.mean(axis=0), scale, cloth, warnings, hue)
                  for i in range(4)]
-        seen = list(warnings)
-        placed, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
-                                               height, warnings)
-        if completed:  # a hidden rail placed absurdly far (rails in view nearly parallel in
-            # the picture put its vanishing point anywhere): the border side is kept instead
-            corners = _to_full(np.array([_intersect(placed[i - 1], placed[i])
-                                         for i in range(4)]), scale)
-            try:
-                _check_outline(corners, width, height, CUT_OUTLINE_REACH)
-                lines = placed
-            except BadInput:
-                completed, warnings[:] = False, seen
+        lines, completed = _complete_cut_side(lines, coarse, small.shape, scale, params, width,
+                                              height, warnings)
         corners = _to_full(np.array([_intersect(lines[i - 1], lines[i]) for i in range(4)]), scale)
         _check_outline(corners, width, height, CUT_OUTLINE_REACH if completed else OUTLINE_REACH)
         corners = _order(corners, params, width, height)
@@ -181,7 +171,8 @@ def find_table(image_bgr: np.ndarray, params: Params, calibration=None) -> Table
 def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, height,
                        warnings: list) -> tuple[list, bool]:
     """(``lines`` (search-image px) with a side that is the photo's border, not a rail, replaced
-    by the hidden rail placed from the three in view (:mod:`vision.cut_table`), whether one was)."""
+    by the hidden rail placed from the three in view (:mod:`vision.cut_table`), whether one was:
+    not where the outline would then reach past ``CUT_OUTLINE_REACH``)."""
     cut = frame_sides(coarse, shape[1], shape[0])
     if len(cut) != 1:
         return lines, False
@@ -195,11 +186,17 @@ def _complete_cut_side(lines, coarse, shape, scale, params: Params, width, heigh
     hidden = complete(full, k, f0, centre, sides, ends)
     if hidden is None:
         return lines, False
+    out = list(lines)
+    out[k] = (_to_small(hidden[0], scale), hidden[1])
+    try:  # placed absurdly far (rails in view nearly parallel in the picture put its vanishing
+        # point anywhere): the border side is kept instead
+        _check_outline(_to_full(np.array([_intersect(out[i - 1], out[i]) for i in range(4)]),
+                                scale), width, height, CUT_OUTLINE_REACH)
+    except BadInput:
+        return lines, False
     warnings.append("the photo's edge cuts the table: its hidden rail was placed from the three "
                     "in view and a phone's usual focal length; photograph the whole table for "
                     "the best accuracy")
-    out = list(lines)
-    out[k] = (_to_small(hidden[0], scale), hidden[1])
     return out, True
 
 
@@ -589,7 +586,6 @@ def _cloth_hued(hsv: np.ndarray, hue: float, where: np.ndarray) -> np.ndarray:
     inside = s[near & where]
     if len(inside) == 0:
         return near
-    # nor much more saturated: a wooden rail round a tan or brown cloth has its hue, and more
     median = float(np.median(inside))
     return near & (s >= CLOTH_SATURATION * median) & (s <= CLOTH_SATURATION_MAX * median)
 

@@ -139,6 +139,13 @@ def test_english_set_decision():
     assert english_set([red, yellow] + [numbered] * 8 + [cue]) is None  # an American rack
 
 
+def _matched(label, pixels):
+    """(label rows, detection columns) of ``pixels`` matched to ``label``'s balls, as the bench
+    matches them."""
+    return match(np.array([b.px for b in label.balls]), np.array([b.r for b in label.balls]),
+                 pixels)
+
+
 def _exif_jpeg(image: np.ndarray, orientation: int) -> bytes:
     """JPEG bytes with an APP1 Exif segment holding only the orientation tag (0x0112)."""
     ok, buf = cv2.imencode(".jpg", image)
@@ -188,7 +195,6 @@ def test_one_unidentifiable_ball_is_a_warning_not_a_refusal(monkeypatch):
     assert any("matches no ball's colours" in w for w in found.warnings), found.warnings
 
 
-
 @needs_photos
 def test_a_rail_of_the_cloths_colour_under_a_coloured_light_is_not_the_cloth():
     """``rin_green_overhead_bluelight``: under a blue light the right rail takes the cloth's
@@ -201,6 +207,7 @@ def test_a_rail_of_the_cloths_colour_under_a_coloured_light_is_not_the_cloth():
     view = find_table(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
     assert _corner_error(view.corners, label) <= CORNER_TOLERANCE
     assert not any("configured one" in w for w in view.warnings)
+
 
 def test_table_presets_and_the_aspect_warning():
     from vision.synthetic import render
@@ -303,8 +310,7 @@ def test_no_ball_in_the_shadow_at_a_cushions_foot():
     name = "kkoch_tan_fixedcam.jpg"
     label = LABELS[name]
     det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
-    rows, cols = match(np.array([b.px for b in label.balls]),
-                       np.array([b.r for b in label.balls]), det.pixels())
+    rows, cols = _matched(label, det.pixels())
     assert len(cols) == len(det.fits) == len(label.balls)
     assert any(label.balls[r].kind == "eight" for r in rows)
 
@@ -318,8 +324,7 @@ def test_no_ball_in_a_pockets_hole_or_a_cushions_tinted_shadow():
     name = "dapeef_red_oblique.jpg"
     label = LABELS[name]
     det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
-    rows, cols = match(np.array([b.px for b in label.balls]),
-                       np.array([b.r for b in label.balls]), det.pixels())
+    rows, cols = _matched(label, det.pixels())
     assert len(cols) == len(det.fits) == len(label.balls)
 
 
@@ -334,8 +339,7 @@ def test_a_ball_against_a_cushion_beside_its_shaded_nose_is_found():
     with pytest.raises(IdentificationRefused) as exc:  # an English set: found, not numbered
         detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
     found = exc.value.located.pixels()
-    rows, cols = match(np.array([b.px for b in label.balls]),
-                       np.array([b.r for b in label.balls]), found)
+    rows, cols = _matched(label, found)
     assert len(cols) == len(found) == len(label.balls)
 
 
@@ -355,8 +359,7 @@ def test_a_cut_tables_balls_are_found_where_its_tilt_is_off():
     image = decode_image((PHOTOS / name).read_bytes())
     assert find_table(image, params).border_sides == (1, 3)
     det = detect(image, params)
-    rows, cols = match(np.array([b.px for b in label.balls]),
-                       np.array([b.r for b in label.balls]), det.pixels())
+    rows, cols = _matched(label, det.pixels())
     required = {i for i, b in enumerate(label.balls) if not b.partial}
     assert required <= set(rows)
     assert len(cols) == len(det.fits)  # no false find
@@ -374,7 +377,6 @@ def test_more_than_16_shapes_the_circles_on_a_persons_hand_are_left_out():
     name = "rin_green_overhead_bluelight.jpg"
     label = LABELS[name]
     det = detect(decode_image((PHOTOS / name).read_bytes()), label.params(Params()))
-    rows, cols = match(np.array([b.px for b in label.balls]),
-                       np.array([b.r for b in label.balls]), det.pixels())
+    rows, cols = _matched(label, det.pixels())
     assert len(cols) == len(det.fits) == len(label.balls) == 16
     assert any("least ball-like" in w for w in det.warnings)
